@@ -1,0 +1,7 @@
+# verge::cad: assimp import (isolated) -> mesh -> feature lines -> junctions; visibility
+# (CGAL AABB tree), per-view predictions, FLANN junction index.
+verge_add_library(cad
+  SOURCES
+    src/mesh.cpp
+  PUBLIC_LINK verge::common
+  PRIVATE_LINK assimp::assimp CGAL::CGAL flann::flann_cpp)

@@ -1,0 +1,58 @@
+# Helpers shared by every module: one to add a library, one to add a test, one to add a
+# benchmark (after COLMAP's CMakeHelper.cmake and Ceres' ceres_test()).
+
+set(VERGE_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor
+                   -Wno-unused-parameter)
+
+if(VERGE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# verge_add_library(<name> SOURCES ... [PUBLIC_LINK ...] [PRIVATE_LINK ...])
+# Makes target verge_<name>, alias verge::<name>, with public headers in
+# ${CMAKE_CURRENT_SOURCE_DIR}/include.
+function(verge_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_LINK;PRIVATE_LINK" ${ARGN})
+  add_library(verge_${name} STATIC ${ARG_SOURCES})
+  add_library(verge::${name} ALIAS verge_${name})
+  set_target_properties(verge_${name} PROPERTIES EXPORT_NAME ${name}
+                                                 OUTPUT_NAME verge_${name})
+  target_include_directories(verge_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:include>)
+  target_compile_options(verge_${name} PRIVATE ${VERGE_WARNINGS})
+  target_link_libraries(verge_${name} PUBLIC ${ARG_PUBLIC_LINK} PRIVATE ${ARG_PRIVATE_LINK})
+  set_property(GLOBAL APPEND PROPERTY VERGE_LIBRARIES verge_${name})
+endfunction()
+
+# verge_add_test(<name> SOURCES ... [LINK ...] [LABELS ...] [TIMEOUT s])
+# One GoogleTest executable per suite, registered with ctest through gtest_discover_tests.
+function(verge_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LINK;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_compile_options(${name} PRIVATE ${VERGE_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARG_LINK} verge_test_support GTest::gtest_main GTest::gtest
+                                        GTest::gmock)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                                           ${CMAKE_BINARY_DIR}/tests)
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  include(GoogleTest)
+  gtest_discover_tests(${name}
+    WORKING_DIRECTORY ${CMAKE_BINARY_DIR}
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}"
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# verge_add_benchmark(<name> SOURCES ... [LINK ...])
+function(verge_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LINK" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_compile_options(${name} PRIVATE ${VERGE_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARG_LINK} benchmark::benchmark)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY
+                                           ${CMAKE_BINARY_DIR}/benchmarks)
+endfunction()

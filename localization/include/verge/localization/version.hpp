@@ -1,0 +1,6 @@
+#pragma once
+
+namespace verge {
+// "major.minor.patch" of this build of verge.
+const char* VersionString();
+}  // namespace verge

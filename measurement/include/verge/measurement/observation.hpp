@@ -1,0 +1,35 @@
+// What a measurement of a junction hands to the localisation solver. Both the verging
+// method and the photogrammetry baseline produce these, so the methods meet the solver
+// on equal terms.
+#pragma once
+
+#include <string>
+
+#include "verge/common/geometry.hpp"
+#include "verge/measurement/kinematics.hpp"
+
+namespace verge::measurement {
+
+// A junction seen by both cameras from one head configuration: its undistorted normalised
+// coordinates in each camera (zero for a converged verging fixation up to the residual
+// error of the last image), with the covariance of those four numbers including the
+// effect of encoder quantisation and centring noise. The solver predicts them from the
+// robot pose through the head kinematics at `encoders`.
+struct BearingObservation {
+  int junction_id = -1;
+  JointVector encoders = JointVector::Zero();  // encoder readings (rad)
+  Vec4 xn = Vec4::Zero();                      // (xl, yl, xr, yr)
+  Eigen::Matrix4d covariance = Eigen::Matrix4d::Identity();
+  std::string method;  // "verging" or "photogrammetry"
+};
+
+// A junction as a 3D point in the head frame with its covariance (formula (1) of the
+// paper, or a triangulation).
+struct PointObservation {
+  int junction_id = -1;
+  Vec3 p_in_head = Vec3::Zero();
+  Mat3 covariance = Mat3::Identity();
+  std::string method;
+};
+
+}  // namespace verge::measurement

@@ -1,0 +1,127 @@
+#include "verge/measurement/kinematics.hpp"
+
+#include <ceres/jet.h>
+
+#include <cmath>
+
+namespace verge::measurement {
+
+namespace {
+
+// Closest point of the two optical axes at q (templated for forward-mode derivatives).
+// Returns false when the axes are parallel or the point lies behind either camera.
+template <typename T>
+bool AxesClosestPoint(const HeadGeometry& g, const T* q, Eigen::Matrix<T, 3, 1>* p,
+                      T* miss_distance) {
+  Eigen::Matrix<T, 3, 3> Rl, Rr;
+  Eigen::Matrix<T, 3, 1> ol, orr;
+  const T baseline(g.baseline_m);
+  HeadFromCamera<T>(g, q, baseline, Side::kLeft, &Rl, &ol);
+  HeadFromCamera<T>(g, q, baseline, Side::kRight, &Rr, &orr);
+  const Eigen::Matrix<T, 3, 1> dl = Rl.col(2), dr = Rr.col(2);
+  const Eigen::Matrix<T, 3, 1> w0 = ol - orr;
+  const T a = dl.dot(dl), b = dl.dot(dr), c = dr.dot(dr), d = dl.dot(w0), e = dr.dot(w0);
+  const T denom = a * c - b * b;
+  using std::abs;
+  if (!(abs(denom) > T(1e-14))) return false;
+  const T s = (b * e - c * d) / denom;
+  const T t = (a * e - b * d) / denom;
+  const Eigen::Matrix<T, 3, 1> pl = ol + s * dl, pr = orr + t * dr;
+  *p = (pl + pr) * T(0.5);
+  *miss_distance = (pl - pr).norm();
+  return s > T(0) && t > T(0);
+}
+
+}  // namespace
+
+Eigen::Matrix4d PseudoInverse(const Eigen::Matrix4d& J, double relative_threshold) {
+  const Eigen::JacobiSVD<Eigen::Matrix4d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Vec4& s = svd.singularValues();
+  Vec4 inv = Vec4::Zero();
+  for (int i = 0; i < 4; ++i) {
+    if (s[i] > relative_threshold * s[0]) inv[i] = 1.0 / s[i];
+  }
+  return svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
+}
+
+Pose3 HeadKinematics::HeadTCamera(const JointVector& q, Side side) const {
+  Mat3 R;
+  Vec3 t;
+  HeadFromCamera<double>(g_, q.data(), g_.baseline_m, side, &R, &t);
+  Pose3 pose = Pose3::Identity();
+  pose.linear() = R;
+  pose.translation() = t;
+  return pose;
+}
+
+FixationPoint HeadKinematics::Fixate(const JointVector& q) const {
+  using Jet = ceres::Jet<double, 4>;
+  Jet qj[4];
+  for (int i = 0; i < 4; ++i) qj[i] = Jet(q[i], i);
+  Eigen::Matrix<Jet, 3, 1> p;
+  Jet miss;
+  FixationPoint out;
+  out.valid = AxesClosestPoint<Jet>(g_, qj, &p, &miss);
+  for (int r = 0; r < 3; ++r) {
+    out.p_in_head[r] = p[r].a;
+    out.jacobian.row(r) = p[r].v.transpose();
+  }
+  out.miss_distance_m = miss.a;
+  if (!AllFinite(out.p_in_head)) out.valid = false;
+  return out;
+}
+
+Vec4 HeadKinematics::Residual(const JointVector& q, const Vec3& p_in_head, Eigen::Matrix4d* d_dq,
+                              Eigen::Matrix<double, 4, 3>* d_dp) const {
+  using Jet = ceres::Jet<double, 7>;
+  Jet qj[4];
+  for (int i = 0; i < 4; ++i) qj[i] = Jet(q[i], i);
+  Eigen::Matrix<Jet, 3, 1> pj;
+  for (int i = 0; i < 3; ++i) pj[i] = Jet(p_in_head[i], 4 + i);
+  const Eigen::Matrix<Jet, 4, 1> r = FixationResidual<Jet>(g_, qj, Jet(g_.baseline_m), pj);
+  Vec4 out;
+  for (int i = 0; i < 4; ++i) {
+    out[i] = r[i].a;
+    if (d_dq) d_dq->row(i) = r[i].v.head<4>().transpose();
+    if (d_dp) d_dp->row(i) = r[i].v.tail<3>().transpose();
+  }
+  return out;
+}
+
+std::optional<JointVector> HeadKinematics::InverseFixate(const Vec3& p_in_head) const {
+  // Closed-form start for the nominal geometry.
+  const double horizontal = std::hypot(p_in_head.x(), p_in_head.y());
+  if (horizontal < 1e-6) return std::nullopt;
+  JointVector q;
+  q[kPan] = std::atan2(p_in_head.y(), p_in_head.x());
+  q[kTilt] = std::atan2(g_.tilt_axis_height_m + g_.camera_up_m - p_in_head.z(), horizontal);
+  const double range = (p_in_head - Vec3(0, 0, g_.tilt_axis_height_m)).norm();
+  if (range < 2.0 * g_.baseline_m) return std::nullopt;
+  q[kVergeLeft] = q[kVergeRight] = std::atan2(0.5 * g_.baseline_m, range);
+  // Least squares over the four residuals by Gauss-Newton with a truncated pseudo-inverse.
+  // With misaligned cameras (different pitch) no q zeroes both y residuals: the weak
+  // direction (yl - yr) is left alone, exactly as the 3-DOF loop of the paper does, and the
+  // optical axes stay skew by the misalignment.
+  double last = 0.0;
+  for (int it = 0; it < 100; ++it) {
+    Eigen::Matrix4d J;
+    const Vec4 r = Residual(q, p_in_head, &J, nullptr);
+    if (!AllFinite(r)) return std::nullopt;
+    JointVector dq = -PseudoInverse(J) * r;
+    const double n = dq.norm();
+    if (n > 0.2) dq *= 0.2 / n;
+    q += dq;
+    last = n;
+    if (n < 1e-14) break;
+  }
+  if (last > 1e-9) return std::nullopt;
+  if (Residual(q, p_in_head).cwiseAbs().maxCoeff() > kMaxInverseResidual) return std::nullopt;
+  // The point must be in front of both cameras.
+  for (Side s : {Side::kLeft, Side::kRight}) {
+    const Vec3 p_cam = HeadTCamera(q, s).inverse() * p_in_head;
+    if (p_cam.z() <= 0) return std::nullopt;
+  }
+  return q;
+}
+
+}  // namespace verge::measurement

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Installs, by Debian package name and only where missing, everything that verge's
+# build, tests and tools need on Debian 12 (bookworm). Idempotent; needs root or sudo.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git
+  # libraries named by the design card
+  libassimp-dev      # CAD import
+  libcgal-dev        # surface mesh, AABB tree
+  libeigen3-dev      # linear algebra
+  libopencv-dev      # images, calibration, triangulation
+  libceres-dev       # pose solver and covariance
+  libflann-dev       # junction neighbourhood index
+  # small helpers
+  nlohmann-json3-dev # JSON I/O
+  libcli11-dev       # command line parsing (cli only)
+  # tests and benchmarks
+  libgtest-dev libgmock-dev libbenchmark-dev
+  assimp-testmodels  # real CAD files nobody here wrote (tests read /usr/share/assimp/models)
+  visp-images-data   # real camera images (mbt/cube) for the junction detector
+  # tooling
+  clang clang-format clang-tidy libclang-rt-14-dev
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install_deps: all ${#PACKAGES[@]} packages present" >&2
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+echo "install_deps: installing ${missing[*]}" >&2
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2

@@ -1,0 +1,83 @@
+#include "cli_util.hpp"
+
+#include <unistd.h>
+
+#include <cstdarg>
+#include <cstdlib>
+#include <vector>
+
+namespace verge::cli {
+
+std::string DatasetsDir() {
+  if (const char* env = std::getenv("VERGE_DATASETS")) return env;
+  return VERGE_DATASETS_DIR;
+}
+std::string DefaultScenePath() { return DatasetsDir() + "/mockup/scene.json"; }
+std::string DefaultSequencePath() { return DatasetsDir() + "/mockup/walk.json"; }
+std::string DefaultModelPath() { return DatasetsDir() + "/mockup/mockup.obj"; }
+
+Logger StderrLogger(LogLevel min_level) {
+  Logger logger;
+  logger.min_level = min_level;
+  logger.sink = [](LogLevel level, const std::string& message) {
+    std::fprintf(stderr, "verge: %s: %s\n", LogLevelName(level), message.c_str());
+  };
+  return logger;
+}
+
+ProgressBar::ProgressBar(std::string label, bool enabled)
+    : label_(std::move(label)), enabled_(enabled), tty_(isatty(STDERR_FILENO) != 0),
+      start_(std::chrono::steady_clock::now()), last_draw_(start_) {}
+
+ProgressBar::~ProgressBar() { Finish(); }
+
+void ProgressBar::Update(size_t done, size_t total) {
+  if (!enabled_ || total == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto now = std::chrono::steady_clock::now();
+  const int percent = static_cast<int>(100.0 * done / total);
+  const double elapsed = std::chrono::duration<double>(now - start_).count();
+  if (tty_) {
+    if (done < total && now - last_draw_ < std::chrono::milliseconds(100)) return;
+    last_draw_ = now;
+    const int width = 30;
+    const int filled = static_cast<int>(width * done / total);
+    std::fprintf(stderr, "\r%s [%s%s] %zu/%zu %3d%% %.1fs", label_.c_str(),
+                 std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
+                 total, percent, elapsed);
+    if (done >= total) std::fprintf(stderr, "\n");
+  } else {
+    // One line per 10 % so that logs stay short.
+    if (percent / 10 == last_percent_ / 10 && done < total) return;
+    std::fprintf(stderr, "%s: %zu/%zu (%d%%) %.1fs\n", label_.c_str(), done, total, percent,
+                 elapsed);
+  }
+  last_percent_ = percent;
+  if (done >= total) finished_ = true;
+  std::fflush(stderr);
+}
+
+ProgressCallback ProgressBar::Callback() {
+  return [this](size_t done, size_t total, const std::string&) { Update(done, total); };
+}
+
+void ProgressBar::Finish() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (enabled_ && tty_ && !finished_ && last_percent_ >= 0) std::fprintf(stderr, "\n");
+  finished_ = true;
+}
+
+std::string Format(const char* fmt, ...) {
+  va_list args;
+  va_start(args, fmt);
+  va_list copy;
+  va_copy(copy, args);
+  const int n = std::vsnprintf(nullptr, 0, fmt, copy);
+  va_end(copy);
+  std::vector<char> buf(static_cast<size_t>(n > 0 ? n : 0) + 1);
+  std::vsnprintf(buf.data(), buf.size(), fmt, args);
+  va_end(args);
+  return std::string(buf.data(), static_cast<size_t>(n > 0 ? n : 0));
+}
+
+}  // namespace verge::cli

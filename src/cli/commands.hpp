@@ -1,0 +1,24 @@
+// The subcommands of `verge`. Each SetupX adds its options and flags to `sub` and returns
+// the job to run after parsing. A job returns the process exit code: 0 on success, 1 on a
+// failed job. Bad usage (exit 2) is caught by CLI11 before any job runs; bad input found by
+// a job is a verge::Error that main turns into a message on stderr and exit code 1.
+// Results go to stdout, messages and progress to stderr.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace verge::cli {
+
+using CommandJob = std::function<int()>;
+
+CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
+CommandJob SetupView(CLI::App& sub);       // verge view MODEL --camera --pose
+CommandJob SetupSimulate(CLI::App& sub);   // verge simulate [SCENE] --joints
+CommandJob SetupJunctions(CLI::App& sub);  // verge junctions --image --model --camera --pose
+CommandJob SetupMeasure(CLI::App& sub);    // verge measure
+CommandJob SetupLocalize(CLI::App& sub);   // verge localize [SEQUENCE]
+CommandJob SetupBench(CLI::App& sub);      // verge bench
+CommandJob SetupCalibrate(CLI::App& sub);  // verge calibrate
+
+}  // namespace verge::cli

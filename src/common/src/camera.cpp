@@ -1,0 +1,152 @@
+#include "verge/common/camera.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <opencv2/core.hpp>
+
+#include "verge/common/error.hpp"
+
+namespace verge {
+
+void CameraIntrinsics::Validate(const std::string& what) const {
+  VERGE_THROW_IF(width <= 0 || height <= 0 || width > 20000 || height > 20000,
+                 what << ": image size " << width << "x" << height
+                      << " is not in 1..20000 pixels");
+  VERGE_THROW_IF(!(std::isfinite(fx) && std::isfinite(fy) && fx > 0 && fy > 0),
+                 what << ": focal lengths fx=" << fx << ", fy=" << fy << " must be positive");
+  VERGE_THROW_IF(!(std::isfinite(cx) && std::isfinite(cy) && cx >= 0 && cy >= 0 &&
+                   cx <= width && cy <= height),
+                 what << ": principal point (" << cx << ", " << cy << ") is outside the "
+                      << width << "x" << height << " image");
+  for (double d : distortion) {
+    VERGE_THROW_IF(!std::isfinite(d) || std::abs(d) > 100.0,
+                   what << ": distortion coefficient " << d << " is not a sane finite number");
+  }
+}
+
+bool CameraIntrinsics::HasDistortion() const {
+  for (double d : distortion) {
+    if (d != 0.0) return true;
+  }
+  return false;
+}
+
+Vec2 CameraIntrinsics::Distort(const Vec2& xn) const {
+  const double k1 = distortion[0], k2 = distortion[1], p1 = distortion[2], p2 = distortion[3],
+               k3 = distortion[4];
+  const double x = xn.x(), y = xn.y();
+  const double r2 = x * x + y * y;
+  const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+  return {x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+          y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y};
+}
+
+Vec2 CameraIntrinsics::Undistort(const Vec2& xd) const {
+  if (!HasDistortion()) return xd;
+  Vec2 x = xd;
+  for (int i = 0; i < 50; ++i) {
+    const Vec2 err = Distort(x) - xd;
+    x -= err;
+    if (err.squaredNorm() < 1e-24) break;
+  }
+  return x;
+}
+
+std::optional<Vec2> CameraIntrinsics::Project(const Vec3& p_in_cam) const {
+  if (p_in_cam.z() <= 1e-9) return std::nullopt;
+  return PixelFromNormalized({p_in_cam.x() / p_in_cam.z(), p_in_cam.y() / p_in_cam.z()});
+}
+
+Vec2 CameraIntrinsics::PixelFromNormalized(const Vec2& xn) const {
+  const Vec2 xd = Distort(xn);
+  return {fx * xd.x() + cx, fy * xd.y() + cy};
+}
+
+Vec2 CameraIntrinsics::NormalizedFromPixel(const Vec2& pixel) const {
+  return Undistort({(pixel.x() - cx) / fx, (pixel.y() - cy) / fy});
+}
+
+Vec3 CameraIntrinsics::RayFromPixel(const Vec2& pixel) const {
+  const Vec2 xn = NormalizedFromPixel(pixel);
+  return Vec3(xn.x(), xn.y(), 1.0).normalized();
+}
+
+bool CameraIntrinsics::InImage(const Vec2& pixel, double margin) const {
+  return pixel.x() >= -0.5 + margin && pixel.y() >= -0.5 + margin &&
+         pixel.x() <= width - 0.5 - margin && pixel.y() <= height - 0.5 - margin;
+}
+
+CameraIntrinsics ReadCameraYaml(const std::string& path) {
+  {
+    std::ifstream probe(path);
+    VERGE_THROW_IF(!probe, path << ": cannot open camera file");
+  }
+  cv::FileStorage fs;
+  try {
+    if (!fs.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
+      throw Error(path, "not an OpenCV FileStorage YAML camera file");
+    }
+  } catch (const cv::Exception& e) {
+    throw Error(path, std::string("not an OpenCV FileStorage YAML camera file (") + e.msg + ")");
+  }
+  CameraIntrinsics cam;
+  try {
+    const cv::FileNode w = fs["image_width"], h = fs["image_height"];
+    VERGE_THROW_IF(w.empty() || !w.isInt(), path << ": missing or non-integer 'image_width'");
+    VERGE_THROW_IF(h.empty() || !h.isInt(), path << ": missing or non-integer 'image_height'");
+    cam.width = static_cast<int>(w);
+    cam.height = static_cast<int>(h);
+    cv::Mat K, D;
+    fs["camera_matrix"] >> K;
+    VERGE_THROW_IF(K.empty() || K.rows != 3 || K.cols != 3,
+                   path << ": 'camera_matrix' must be a 3x3 opencv-matrix");
+    K.convertTo(K, CV_64F);
+    cam.fx = K.at<double>(0, 0);
+    cam.fy = K.at<double>(1, 1);
+    cam.cx = K.at<double>(0, 2);
+    cam.cy = K.at<double>(1, 2);
+    VERGE_THROW_IF(std::abs(K.at<double>(0, 1)) > 1e-9,
+                   path << ": 'camera_matrix' has a skew term; verge models zero skew");
+    const cv::FileNode dn = fs["distortion_coefficients"];
+    if (!dn.empty()) {
+      dn >> D;
+      VERGE_THROW_IF(D.empty() && !dn.empty(),
+                     path << ": 'distortion_coefficients' is not an opencv-matrix");
+      D.convertTo(D, CV_64F);
+      const int n = static_cast<int>(D.total());
+      VERGE_THROW_IF(n != 4 && n != 5 && n != 8 && n != 12 && n != 14,
+                     path << ": 'distortion_coefficients' has " << n
+                          << " terms; OpenCV uses 4, 5, 8, 12 or 14");
+      for (int i = 0; i < n; ++i) {
+        const double d = D.at<double>(i);
+        if (i < 5) {
+          cam.distortion[i] = d;
+        } else {
+          VERGE_THROW_IF(d != 0.0, path << ": distortion term " << i
+                                        << " is non-zero; verge supports k1,k2,p1,p2,k3 only");
+        }
+      }
+    }
+  } catch (const cv::Exception& e) {
+    throw Error(path, std::string("malformed camera file (") + e.msg + ")");
+  }
+  cam.Validate(path);
+  return cam;
+}
+
+void WriteCameraYaml(const std::string& path, const CameraIntrinsics& camera) {
+  cv::FileStorage fs;
+  try {
+    fs.open(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& e) {
+    throw Error(path, std::string("cannot write camera file (") + e.msg + ")");
+  }
+  VERGE_THROW_IF(!fs.isOpened(), path << ": cannot write camera file");
+  fs << "image_width" << camera.width << "image_height" << camera.height;
+  cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+  cv::Mat D(1, 5, CV_64F);
+  for (int i = 0; i < 5; ++i) D.at<double>(i) = camera.distortion[i];
+  fs << "camera_matrix" << K << "distortion_coefficients" << D;
+}
+
+}  // namespace verge

@@ -1,0 +1,14 @@
+# Shared test helpers (tests/support) and one folder of suites per module.
+add_library(verge_test_support STATIC support/test_support.cpp)
+target_include_directories(verge_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(verge_test_support PUBLIC verge::common GTest::gtest GTest::gmock)
+target_compile_definitions(verge_test_support PUBLIC
+  VERGE_DATASETS_DIR="${VERGE_DATASETS_DIR}"
+  VERGE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VERGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+foreach(_module common cad measurement localization cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_module}/CMakeLists.txt)
+    add_subdirectory(${_module})
+  endif()
+endforeach()

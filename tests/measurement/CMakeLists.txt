@@ -1,0 +1,3 @@
+verge_add_test(measurement_kinematics_tests
+  SOURCES kinematics_test.cpp
+  LINK verge::measurement)
