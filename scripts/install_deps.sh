@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   # toolchain
-  build-essential cmake ninja-build pkg-config git
+  build-essential cmake ninja-build pkg-config git ccache
   # libraries named by the design card
   libassimp-dev      # CAD import
   libcgal-dev        # surface mesh, AABB tree

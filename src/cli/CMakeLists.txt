@@ -3,6 +3,7 @@
 add_library(verge_cli STATIC
   cli_util.cpp
   inspect_command.cpp
+  mockup_command.cpp
   view_command.cpp
   simulate_command.cpp
   junctions_command.cpp

@@ -13,6 +13,7 @@ namespace verge::cli {
 using CommandJob = std::function<int()>;
 
 CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
+CommandJob SetupMockup(CLI::App& sub);     // verge mockup --out FILE
 CommandJob SetupView(CLI::App& sub);       // verge view MODEL --camera --pose
 CommandJob SetupSimulate(CLI::App& sub);   // verge simulate [SCENE] --joints
 CommandJob SetupJunctions(CLI::App& sub);  // verge junctions --image --model --camera --pose

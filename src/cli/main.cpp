@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   const Entry entries[] = {
       {"inspect", "Counts, bounding box, feature lines and junctions of a CAD model",
        verge::cli::SetupInspect},
+      {"mockup", "Generate the parametric double-hull cell mockup as an OBJ file",
+       verge::cli::SetupMockup},
       {"view", "Junctions and lines a camera at a pose should see, with a wireframe picture",
        verge::cli::SetupView},
       {"simulate", "Render the stereo pair of the simulated head at given joint angles",

@@ -1,0 +1,3 @@
+foreach(_part head vision verging)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${_part}_benchmarks.cmake OPTIONAL)
+endforeach()

@@ -1,0 +1,1 @@
+# list(APPEND VERGE_MEASUREMENT_SOURCES src/....cpp)
