@@ -57,5 +57,8 @@ if(VERGE_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(benchmarks)
 endif()
+if(VERGE_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 
 include(VergeInstall)

@@ -10,6 +10,28 @@ if(VERGE_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# VERGE_FUZZ (clang only, docs/reliability.md): every verge target gets libFuzzer's coverage
+# instrumentation plus ASan and UBSan; only the harnesses (verge_add_fuzzer) link libFuzzer's
+# main. Libraries from the system (assimp, OpenCV, ...) are not instrumented.
+if(VERGE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "VERGE_FUZZ needs clang (configure with CC=clang CXX=clang++)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# verge_add_fuzzer(<name> SOURCES ... [LINK ...]): a libFuzzer harness in bin/fuzz/.
+function(verge_add_fuzzer name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LINK" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_compile_options(${name} PRIVATE ${VERGE_WARNINGS})
+  target_link_libraries(${name} PRIVATE ${ARG_LINK})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+endfunction()
+
 # verge_add_library(<name> SOURCES ... [PUBLIC_LINK ...] [PRIVATE_LINK ...])
 # Makes target verge_<name>, alias verge::<name>, with public headers in
 # ${CMAKE_CURRENT_SOURCE_DIR}/include.

@@ -3,5 +3,12 @@
 verge_add_library(localization
   SOURCES
     src/version.cpp
+    src/pose_solver.cpp
+    src/junction_map.cpp
+    src/noise_model.cpp
+    src/selection.cpp
+    src/geometric_measurer.cpp
+    src/localizer.cpp
+    src/model_junction_map.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common
   PRIVATE_LINK Ceres::ceres)

@@ -5,6 +5,7 @@ set(VERGE_MEASUREMENT_SOURCES src/kinematics.cpp src/head_driver.cpp)
 include(${CMAKE_CURRENT_SOURCE_DIR}/head_sources.cmake)     # simulated head, renderer, scene
 include(${CMAKE_CURRENT_SOURCE_DIR}/vision_sources.cmake)   # SUSAN, Hough, junction tracker
 include(${CMAKE_CURRENT_SOURCE_DIR}/verging_sources.cmake)  # loop, photogrammetry, calibration
+include(${CMAKE_CURRENT_SOURCE_DIR}/faults_sources.cmake OPTIONAL)  # fault injection
 verge_add_library(measurement
   SOURCES ${VERGE_MEASUREMENT_SOURCES}
   PUBLIC_LINK verge::cad verge::common

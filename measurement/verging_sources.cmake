@@ -1,1 +1,3 @@
-# list(APPEND VERGE_MEASUREMENT_SOURCES src/....cpp)
+# Closed-loop verging, photogrammetry baseline, head and camera calibration (issue 4).
+list(APPEND VERGE_MEASUREMENT_SOURCES src/verging.cpp src/calibration.cpp src/photogrammetry.cpp
+     src/cad_detector.cpp)

@@ -1,1 +1,2 @@
-# list(APPEND VERGE_MEASUREMENT_SOURCES src/....cpp)
+# Vision: SUSAN edges, the normalised Hough transform, the junction tracker (issue 4).
+list(APPEND VERGE_MEASUREMENT_SOURCES src/susan.cpp src/hough.cpp src/junction_tracker.cpp)

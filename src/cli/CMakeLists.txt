@@ -10,7 +10,8 @@ add_library(verge_cli STATIC
   measure_command.cpp
   localize_command.cpp
   bench_command.cpp
-  calibrate_command.cpp)
+  calibrate_command.cpp
+  plot.cpp)
 target_include_directories(verge_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(verge_cli PRIVATE ${VERGE_WARNINGS})
 target_compile_definitions(verge_cli PUBLIC VERGE_DATASETS_DIR="${VERGE_DATASETS_DIR}")

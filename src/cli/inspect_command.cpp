@@ -1,11 +1,82 @@
-// verge inspect: PLACEHOLDER until its issue lands (the owner replaces this file).
+// verge inspect MODEL [--unit U] [--json]: counts, bounding box, feature lines and
+// junctions of a CAD model.
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "cli_util.hpp"
 #include "commands.hpp"
+#include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 
 namespace verge::cli {
 
+namespace {
+nlohmann::json JsonVec(const Vec3& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+}  // namespace
+
 CommandJob SetupInspect(CLI::App& sub) {
-  return []() -> int { throw Error("verge inspect: not implemented yet"); };
+  struct Args {
+    std::string model;
+    std::string unit = "m";
+    bool json = false;
+    double feature_angle_deg = 30.0;
+  };
+  auto args = std::make_shared<Args>();
+  sub.add_option("MODEL", args->model, "CAD file (OBJ, STL, PLY, OFF, glTF, GLB, ...)")
+      ->required();
+  sub.add_option("--unit", args->unit, "Unit of the file's coordinates: m, cm or mm")
+      ->check(CLI::IsMember({"m", "cm", "mm"}))
+      ->capture_default_str();
+  sub.add_option("--feature-angle", args->feature_angle_deg,
+                 "Dihedral angle above which an edge is a feature edge (deg)")
+      ->capture_default_str();
+  sub.add_flag("--json", args->json,
+               "Print one JSON object: counts, bbox, junctions (id, position, line_ids) and "
+               "lines (id, a, b)");
+  return [args]() -> int {
+    cad::ImportOptions import_options;
+    import_options.unit = cad::ParseLengthUnit(args->unit);
+    cad::ModelOptions model_options;
+    model_options.feature_angle_deg = args->feature_angle_deg;
+    const cad::Model model = cad::Model::Load(args->model, import_options, model_options);
+    const Vec3 lo = model.bbox_min(), hi = model.bbox_max();
+    if (args->json) {
+      nlohmann::json out;
+      out["model"] = args->model;
+      out["vertices"] = model.mesh().num_vertices();
+      out["triangles"] = model.mesh().num_triangles();
+      out["feature_lines"] = model.lines().size();
+      out["num_junctions"] = model.junctions().size();
+      out["bbox_min"] = JsonVec(lo);
+      out["bbox_max"] = JsonVec(hi);
+      nlohmann::json junctions = nlohmann::json::array();
+      for (const cad::Junction& j : model.junctions()) {
+        junctions.push_back(
+            {{"id", j.id}, {"position", JsonVec(j.position)}, {"line_ids", j.line_ids}});
+      }
+      nlohmann::json lines = nlohmann::json::array();
+      for (const cad::FeatureLine& l : model.lines()) {
+        lines.push_back({{"id", l.id}, {"a", JsonVec(l.a)}, {"b", JsonVec(l.b)}});
+      }
+      out["junctions"] = std::move(junctions);
+      out["lines"] = std::move(lines);
+      std::printf("%s\n", out.dump(2).c_str());
+      return 0;
+    }
+    std::printf("model:         %s\n", args->model.c_str());
+    std::printf("vertices:      %zu\n", model.mesh().num_vertices());
+    std::printf("triangles:     %zu\n", model.mesh().num_triangles());
+    std::printf("feature lines: %zu\n", model.lines().size());
+    std::printf("junctions:     %zu\n", model.junctions().size());
+    std::printf("bbox min:      %.6g %.6g %.6g m\n", lo.x(), lo.y(), lo.z());
+    std::printf("bbox max:      %.6g %.6g %.6g m\n", hi.x(), hi.y(), hi.z());
+    std::printf("size:          %.6g x %.6g x %.6g m\n", hi.x() - lo.x(), hi.y() - lo.y(),
+                hi.z() - lo.z());
+    return 0;
+  };
 }
 
 }  // namespace verge::cli

@@ -1,11 +1,62 @@
-// verge mockup: PLACEHOLDER until its issue lands (the owner replaces this file).
+// verge mockup --out FILE [options]: writes the parametric double-hull cell (OBJ, metres).
+// With the default options it reproduces datasets/mockup/mockup.obj.
+#include <cstdio>
+#include <memory>
+#include <string>
+
 #include "commands.hpp"
+#include "verge/cad/mockup.hpp"
 #include "verge/common/error.hpp"
 
 namespace verge::cli {
 
 CommandJob SetupMockup(CLI::App& sub) {
-  return []() -> int { throw Error("verge mockup: not implemented yet"); };
+  struct Args {
+    std::string out;
+    cad::MockupOptions options;
+    bool no_stringers = false;
+  };
+  auto args = std::make_shared<Args>();
+  cad::MockupOptions& o = args->options;
+  sub.add_option("--out,-o", args->out, "Output OBJ file (metres)")->required();
+  sub.add_option("--length", o.length_x_m, "Inner size along x (m)")->capture_default_str();
+  sub.add_option("--width", o.width_y_m, "Inner size along y (m)")->capture_default_str();
+  sub.add_option("--height", o.height_z_m, "Inner size along z (m)")->capture_default_str();
+  sub.add_option("--plate-thickness", o.plate_thickness_m, "Plate thickness (m)")
+      ->capture_default_str();
+  sub.add_option("--long-wall-spacing", o.long_wall_stiffener_spacing_m,
+                 "Stiffener spacing on the long walls x = +-length/2 (m)")
+      ->capture_default_str();
+  sub.add_option("--short-wall-spacing", o.short_wall_stiffener_spacing_m,
+                 "Stiffener spacing on the short walls y = +-width/2 (m)")
+      ->capture_default_str();
+  sub.add_option("--ceiling-spacing", o.ceiling_stiffener_spacing_m,
+                 "Spacing of the ceiling flat bars (m)")
+      ->capture_default_str();
+  sub.add_option("--stiffener-depth", o.stiffener_depth_m, "Stiffener web height (m)")
+      ->capture_default_str();
+  sub.add_option("--stiffener-thickness", o.stiffener_thickness_m,
+                 "Stiffener web thickness (m)")
+      ->capture_default_str();
+  sub.add_option("--stringer-height", o.stringer_height_m,
+                 "Height of the long-wall stringer above the floor (m)")
+      ->capture_default_str();
+  sub.add_flag("--no-stringers", args->no_stringers, "Leave out the long-wall stringers");
+  sub.add_option("--girder-depth", o.girder_depth_m, "Ceiling girder web height (m)")
+      ->capture_default_str();
+  sub.add_option("--manhole-width", o.manhole_width_m, "Manhole width (m)")
+      ->capture_default_str();
+  sub.add_option("--manhole-height", o.manhole_height_m, "Manhole height (m)")
+      ->capture_default_str();
+  return [args]() -> int {
+    cad::MockupOptions options = args->options;
+    if (args->no_stringers) options.stringers = false;
+    const cad::TriangleMesh mesh = cad::MakeMockup(options);
+    cad::WriteObj(args->out, mesh, cad::MockupObjHeader(options));
+    std::fprintf(stderr, "verge mockup: wrote %s (%zu vertices, %zu triangles)\n",
+                 args->out.c_str(), mesh.num_vertices(), mesh.num_triangles());
+    return 0;
+  };
 }
 
 }  // namespace verge::cli

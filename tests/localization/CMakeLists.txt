@@ -1,1 +1,3 @@
-# (localization suites)
+# verge::localization suites.
+verge_add_test(localization_pose_solver_test SOURCES pose_solver_test.cpp
+  LINK verge::localization LABELS localization)

@@ -44,6 +44,10 @@ struct ModelOptions {
   double collinear_angle_deg = 0.5;
   // Lines shorter than this are ignored (metres; 0 = relative to the model size).
   double min_line_length_m = 0.0;
+  // Distance below which end points, lines and junctions are taken to touch (T junctions of
+  // separately modelled parts, duplicate junctions). Metres; 0 = 1e-4 of the bounding-box
+  // diagonal (0.5 mm for the mockup).
+  double merge_tolerance_m = 0.0;
   void Validate() const;
 };
 
@@ -53,6 +57,11 @@ struct ViewOptions {
   double occlusion_epsilon_m = 2e-3;  // a hit closer than this to the target is not occlusion
   double max_distance_m = 1e9;
   double min_branch_px = 10.0;  // a junction needs >= 2 branches at least this long in view
+  // ... whose image directions differ by at least this angle (not along one image line).
+  double min_branch_angle_deg = 10.0;
+  // Spacing of the occlusion samples along each line (pixels); transitions between a
+  // visible and a hidden sample are refined by bisection to ~1/64 of this.
+  double sample_spacing_px = 6.0;
   void Validate() const;
 };
 
@@ -101,6 +110,8 @@ class Model {
   const std::string& source() const;
   Vec3 bbox_min() const;
   Vec3 bbox_max() const;
+  // The merge tolerance used (ModelOptions::merge_tolerance_m or its default), metres.
+  double tolerance_m() const;
 
   // First hit of the ray origin + s * direction (direction need not be unit), s > 0, as the
   // distance s * |direction| in metres; negative when nothing is hit. AABB tree.

@@ -1,0 +1,4 @@
+# Simulated head and renderer benchmarks (issue 3).
+verge_add_benchmark(measurement_renderer_benchmark
+  SOURCES renderer_benchmark.cpp
+  LINK verge::measurement opencv_core opencv_imgproc)

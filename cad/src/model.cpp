@@ -1,0 +1,784 @@
+// Model: feature lines and junctions of a triangle mesh, CGAL AABB trees for ray casts and
+// line neighbourhoods, a FLANN k-d tree over the junctions, and the per-view predictions.
+//
+// Feature edges are found on an edge map built here rather than on a CGAL halfedge mesh,
+// because CAD parts are routinely non-manifold (a stiffener standing on a plate, an L
+// profile made of two boxes sharing an edge) and halfedge structures need manifold input.
+#include "verge/cad/model.hpp"
+
+#include <CGAL/AABB_segment_primitive.h>
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Simple_cartesian.h>
+#include <flann/flann.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+
+#include "verge/common/error.hpp"
+
+namespace verge::cad {
+
+namespace {
+
+using K = CGAL::Simple_cartesian<double>;
+using Point = K::Point_3;
+using Triangles = std::vector<K::Triangle_3>;
+using TrianglePrimitive = CGAL::AABB_triangle_primitive<K, Triangles::const_iterator>;
+using TriangleTree = CGAL::AABB_tree<CGAL::AABB_traits<K, TrianglePrimitive>>;
+using Segments = std::vector<K::Segment_3>;
+using SegmentPrimitive = CGAL::AABB_segment_primitive<K, Segments::const_iterator>;
+using SegmentTree = CGAL::AABB_tree<CGAL::AABB_traits<K, SegmentPrimitive>>;
+using KdTree = flann::Index<flann::L2_Simple<double>>;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kNearPlaneM = 0.02;  // clipping distance in front of the camera
+
+Point ToPoint(const Vec3& v) { return Point(v.x(), v.y(), v.z()); }
+
+// Union-find over 0..n-1.
+struct DisjointSets {
+  std::vector<int> parent;
+  explicit DisjointSets(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+  int Find(int i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  }
+  void Union(int a, int b) {
+    a = Find(a);
+    b = Find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+};
+
+// Uniform grid hashing of points for "all points within tol".
+struct PointGrid {
+  double cell;
+  std::unordered_map<long long, std::vector<int>> cells;
+  explicit PointGrid(double c) : cell(c) {}
+  static long long Key(long long x, long long y, long long z) {
+    return (x * 73856093LL) ^ (y * 19349663LL) ^ (z * 83492791LL);
+  }
+  Eigen::Array3i CellOf(const Vec3& p) const {
+    return Eigen::Array3i(static_cast<int>(std::floor(p.x() / cell)),
+                          static_cast<int>(std::floor(p.y() / cell)),
+                          static_cast<int>(std::floor(p.z() / cell)));
+  }
+  void Insert(const Vec3& p, int id) {
+    const Eigen::Array3i c = CellOf(p);
+    cells[Key(c.x(), c.y(), c.z())].push_back(id);
+  }
+  template <typename F>
+  void ForNear(const Vec3& p, F&& f) const {
+    const Eigen::Array3i c = CellOf(p);
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          auto it = cells.find(Key(c.x() + dx, c.y() + dy, c.z() + dz));
+          if (it == cells.end()) continue;
+          for (int id : it->second) f(id);
+        }
+  }
+};
+
+// Closest points between segments p0-p1 and q0-q1: parameters s, t in [0, 1].
+void ClosestSegmentParams(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1,
+                          double* s_out, double* t_out) {
+  const Vec3 d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0, t = 0;
+  const double c = d1.dot(r), b = d1.dot(d2);
+  const double denom = a * e - b * b;
+  s = denom > 1e-300 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+  t = (b * s + f) / e;
+  if (t < 0) {
+    t = 0;
+    s = std::clamp(-c / a, 0.0, 1.0);
+  } else if (t > 1) {
+    t = 1;
+    s = std::clamp((b - c) / a, 0.0, 1.0);
+  }
+  *s_out = s;
+  *t_out = t;
+}
+
+// Clips the parameter range [*t0, *t1] of p(t) = p + t * d to f(t) = f0 + t * f1 >= 0.
+bool ClipHalfSpace(double f0, double f1, double* t0, double* t1) {
+  if (std::abs(f1) < 1e-300) return f0 >= 0;
+  const double t = -f0 / f1;
+  if (f1 > 0) {
+    *t0 = std::max(*t0, t);
+  } else {
+    *t1 = std::min(*t1, t);
+  }
+  return *t0 <= *t1;
+}
+
+// Clips segment [a, b] against the square window [lo, hi] (Liang-Barsky); true if any
+// part of it lies inside.
+bool SegmentTouchesBox(const Vec2& a, const Vec2& b, const Vec2& lo, const Vec2& hi) {
+  double t0 = 0, t1 = 1;
+  const Vec2 d = b - a;
+  for (int k = 0; k < 2; ++k) {
+    if (!ClipHalfSpace(a[k] - lo[k], d[k], &t0, &t1)) return false;
+    if (!ClipHalfSpace(hi[k] - a[k], -d[k], &t0, &t1)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+void ModelOptions::Validate() const {
+  VERGE_THROW_IF(!(feature_angle_deg > 0 && feature_angle_deg < 180),
+                 "ModelOptions.feature_angle_deg must be in (0, 180), got " << feature_angle_deg);
+  VERGE_THROW_IF(!(collinear_angle_deg > 0 && collinear_angle_deg < 45),
+                 "ModelOptions.collinear_angle_deg must be in (0, 45), got "
+                     << collinear_angle_deg);
+  VERGE_THROW_IF(!(min_line_length_m >= 0) || !std::isfinite(min_line_length_m),
+                 "ModelOptions.min_line_length_m must be >= 0, got " << min_line_length_m);
+  VERGE_THROW_IF(!(merge_tolerance_m >= 0) || !std::isfinite(merge_tolerance_m),
+                 "ModelOptions.merge_tolerance_m must be >= 0, got " << merge_tolerance_m);
+}
+
+void ViewOptions::Validate() const {
+  VERGE_THROW_IF(window_half_size_px <= 0,
+                 "ViewOptions.window_half_size_px must be positive, got " << window_half_size_px);
+  VERGE_THROW_IF(!(min_segment_px >= 0), "ViewOptions.min_segment_px must be >= 0");
+  VERGE_THROW_IF(!(occlusion_epsilon_m >= 0), "ViewOptions.occlusion_epsilon_m must be >= 0");
+  VERGE_THROW_IF(!(max_distance_m > 0), "ViewOptions.max_distance_m must be positive");
+  VERGE_THROW_IF(!(min_branch_px >= 0), "ViewOptions.min_branch_px must be >= 0");
+  VERGE_THROW_IF(!(sample_spacing_px > 0.5 && sample_spacing_px <= 1000),
+                 "ViewOptions.sample_spacing_px must be in (0.5, 1000], got "
+                     << sample_spacing_px);
+  VERGE_THROW_IF(!(min_branch_angle_deg >= 0 && min_branch_angle_deg < 90),
+                 "ViewOptions.min_branch_angle_deg must be in [0, 90)");
+}
+
+struct Model::Impl {
+  TriangleMesh mesh;
+  std::vector<FeatureLine> lines;
+  std::vector<Junction> junctions;
+  std::string source;
+  Vec3 bbox_min = Vec3::Zero(), bbox_max = Vec3::Zero();
+  double tolerance_m = 0;  // merge tolerance actually used
+
+  Triangles triangles;
+  TriangleTree tree;
+  std::vector<double> junction_xyz;  // FLANN data, n x 3
+  std::unique_ptr<KdTree> kdtree;
+  // Per line: the parameters (0 at a, 1 at b) of its junctions, sorted.
+  std::vector<std::vector<double>> line_junction_params;
+
+  bool SegmentBlocked(const Vec3& from, const Vec3& to) const {
+    if (triangles.empty() || (to - from).squaredNorm() == 0) return false;
+    return tree.do_intersect(K::Segment_3(ToPoint(from), ToPoint(to)));
+  }
+  bool Visible(const Vec3& from, const Vec3& to, double eps) const {
+    const Vec3 d = to - from;
+    const double len = d.norm();
+    if (len <= eps) return true;
+    return !SegmentBlocked(from, from + d * ((len - eps) / len));
+  }
+};
+
+Model::Model(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
+
+const TriangleMesh& Model::mesh() const { return impl_->mesh; }
+const std::vector<FeatureLine>& Model::lines() const { return impl_->lines; }
+const std::vector<Junction>& Model::junctions() const { return impl_->junctions; }
+const std::string& Model::source() const { return impl_->source; }
+Vec3 Model::bbox_min() const { return impl_->bbox_min; }
+Vec3 Model::bbox_max() const { return impl_->bbox_max; }
+double Model::tolerance_m() const { return impl_->tolerance_m; }
+
+Model Model::Load(const std::string& path, const ImportOptions& import_options,
+                  const ModelOptions& model_options) {
+  return FromMesh(ImportMesh(path, import_options), model_options, path);
+}
+
+Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
+                      const std::string& source) {
+  options.Validate();
+  input.Validate(source);
+  auto impl = std::make_shared<Impl>();
+  impl->source = source;
+  input.BoundingBox(&impl->bbox_min, &impl->bbox_max);
+  const double diag = (impl->bbox_max - impl->bbox_min).norm();
+  const double scale = diag > 0 ? diag : 1.0;
+  const double tol = options.merge_tolerance_m > 0 ? options.merge_tolerance_m : 1e-4 * scale;
+  impl->tolerance_m = tol;
+  const double min_len = options.min_line_length_m > 0 ? options.min_line_length_m : 2.0 * tol;
+
+  // 1. Weld vertices closer than a tiny fraction of the model (exporters duplicate
+  //    vertices per face or per part) and drop degenerate triangles.
+  TriangleMesh& mesh = impl->mesh;
+  {
+    const double weld = 1e-7 * scale;
+    PointGrid grid(weld);
+    std::vector<int> remap(input.vertices.size());
+    for (size_t i = 0; i < input.vertices.size(); ++i) {
+      const Vec3& p = input.vertices[i];
+      int found = -1;
+      grid.ForNear(p, [&](int j) {
+        if (found < 0 && (mesh.vertices[j] - p).norm() <= weld) found = j;
+      });
+      if (found < 0) {
+        found = static_cast<int>(mesh.vertices.size());
+        mesh.vertices.push_back(p);
+        grid.Insert(p, found);
+      }
+      remap[i] = found;
+    }
+    const double min_area2 = std::pow(1e-12 * scale * scale, 2);
+    for (const auto& f : input.triangles) {
+      const std::array<int, 3> g = {remap[f[0]], remap[f[1]], remap[f[2]]};
+      if (g[0] == g[1] || g[1] == g[2] || g[0] == g[2]) continue;
+      const Vec3 n = (mesh.vertices[g[1]] - mesh.vertices[g[0]])
+                         .cross(mesh.vertices[g[2]] - mesh.vertices[g[0]]);
+      if (n.squaredNorm() <= min_area2) continue;
+      mesh.triangles.push_back(g);
+    }
+  }
+  const auto& V = mesh.vertices;
+
+  // 2. Feature edges from an edge map. Around an edge, two faces that leave it in the same
+  //    direction with opposite normals are an internal interface of touching parts and
+  //    cancel; an edge is a feature when what remains is not two faces meeting at a
+  //    dihedral angle below feature_angle_deg (boundaries and non-manifold edges are).
+  struct EdgeUse {
+    int lo, hi, tri;
+    bool forward;  // the triangle runs lo -> hi
+  };
+  std::vector<EdgeUse> uses;
+  uses.reserve(mesh.triangles.size() * 3);
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& f = mesh.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      const int a = f[k], b = f[(k + 1) % 3];
+      uses.push_back({std::min(a, b), std::max(a, b), static_cast<int>(t), a < b});
+    }
+  }
+  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
+    return x.lo != y.lo ? x.lo < y.lo : x.hi != y.hi ? x.hi < y.hi : x.tri < y.tri;
+  });
+  std::vector<Vec3> normals(mesh.triangles.size());
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) normals[t] = mesh.Normal(t);
+  const double cos_feature = std::cos(options.feature_angle_deg * kPi / 180.0);
+  std::vector<std::pair<int, int>> feature_edges;
+  for (size_t i = 0; i < uses.size();) {
+    size_t j = i;
+    while (j < uses.size() && uses[j].lo == uses[i].lo && uses[j].hi == uses[i].hi) ++j;
+    const Vec3 e = (V[uses[i].hi] - V[uses[i].lo]).normalized();
+    // Per face: its normal and the in-plane direction from the edge into the face (a face
+    // running lo -> hi lies on the side n x e).
+    struct Side {
+      Vec3 n, w;
+      bool forward;
+      bool alive = true;
+    };
+    std::vector<Side> sides;
+    for (size_t k = i; k < j; ++k) {
+      Side s;
+      s.n = normals[uses[k].tri];
+      s.forward = uses[k].forward;
+      s.w = s.forward ? Vec3(s.n.cross(e)) : Vec3(-s.n.cross(e));
+      sides.push_back(s);
+    }
+    for (size_t p = 0; p < sides.size(); ++p) {
+      for (size_t q = p + 1; q < sides.size(); ++q) {
+        if (!sides[p].alive || !sides[q].alive) continue;
+        // Same side of the edge, opposite normals: coincident faces back to back.
+        if (sides[p].w.dot(sides[q].w) > 0.999 && sides[p].n.dot(sides[q].n) < -0.999) {
+          sides[p].alive = sides[q].alive = false;
+        }
+      }
+    }
+    std::vector<const Side*> alive;
+    for (const Side& s : sides) {
+      if (s.alive) alive.push_back(&s);
+    }
+    bool feature = false;
+    if (alive.size() == 2) {
+      double c = alive[0]->n.dot(alive[1]->n);
+      // Inconsistently oriented neighbours (both run the edge the same way): flip one.
+      if (alive[0]->forward == alive[1]->forward) c = -c;
+      feature = c < cos_feature;
+    } else {
+      feature = !alive.empty();
+    }
+    if (feature) feature_edges.emplace_back(uses[i].lo, uses[i].hi);
+    i = j;
+  }
+
+  // 3. Chains of collinear feature edges through shared vertices, walked from a seed edge
+  //    while the next edge stays within collinear_angle_deg of the seed direction.
+  const double cos_collinear = std::cos(options.collinear_angle_deg * kPi / 180.0);
+  std::vector<std::vector<int>> vertex_edges(V.size());
+  for (size_t e = 0; e < feature_edges.size(); ++e) {
+    vertex_edges[feature_edges[e].first].push_back(static_cast<int>(e));
+    vertex_edges[feature_edges[e].second].push_back(static_cast<int>(e));
+  }
+  struct RawLine {
+    Vec3 a, b;
+  };
+  std::vector<RawLine> raw;
+  std::vector<char> used(feature_edges.size(), 0);
+  for (size_t seed = 0; seed < feature_edges.size(); ++seed) {
+    if (used[seed]) continue;
+    used[seed] = 1;
+    const Vec3 p0 = V[feature_edges[seed].first], p1 = V[feature_edges[seed].second];
+    const Vec3 dir = (p1 - p0).normalized();
+    double t_min = 0, t_max = (p1 - p0).norm();
+    // Walk both ways.
+    for (int way = 0; way < 2; ++way) {
+      int v = way == 0 ? feature_edges[seed].second : feature_edges[seed].first;
+      const Vec3 out = way == 0 ? dir : Vec3(-dir);
+      while (true) {
+        int next = -1;
+        double best = cos_collinear;
+        for (int e : vertex_edges[v]) {
+          if (used[e]) continue;
+          const int w = feature_edges[e].first == v ? feature_edges[e].second
+                                                    : feature_edges[e].first;
+          const double c = (V[w] - V[v]).normalized().dot(out);
+          const double off = ((V[w] - p0) - (V[w] - p0).dot(dir) * dir).norm();
+          if (c > best && off <= tol) {
+            best = c;
+            next = e;
+          }
+        }
+        if (next < 0) break;
+        used[next] = 1;
+        v = feature_edges[next].first == v ? feature_edges[next].second
+                                           : feature_edges[next].first;
+        const double t = (V[v] - p0).dot(dir);
+        t_min = std::min(t_min, t);
+        t_max = std::max(t_max, t);
+      }
+    }
+    raw.push_back({p0 + t_min * dir, p0 + t_max * dir});
+  }
+
+  // 4. Merge collinear lines that touch or overlap without sharing vertices (separately
+  //    modelled parts), using an AABB tree over the chains.
+  std::vector<RawLine> merged;
+  {
+    Segments segs;
+    segs.reserve(raw.size());
+    for (const RawLine& l : raw) segs.emplace_back(ToPoint(l.a), ToPoint(l.b));
+    SegmentTree stree(segs.begin(), segs.end());
+    stree.build();
+    DisjointSets sets(raw.size());
+    std::vector<Segments::const_iterator> hits;
+    for (size_t i = 0; i < raw.size(); ++i) {
+      const Vec3 d = (raw[i].b - raw[i].a).normalized();
+      const Vec3 lo = raw[i].a.cwiseMin(raw[i].b).array() - tol;
+      const Vec3 hi = raw[i].a.cwiseMax(raw[i].b).array() + tol;
+      hits.clear();
+      stree.all_intersected_primitives(
+          CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
+          std::back_inserter(hits));
+      for (auto it : hits) {
+        const size_t j = static_cast<size_t>(it - segs.cbegin());
+        if (j <= i) continue;
+        const Vec3 dj = (raw[j].b - raw[j].a).normalized();
+        if (std::abs(d.dot(dj)) < cos_collinear) continue;
+        auto off = [&](const Vec3& p) { return ((p - raw[i].a) - (p - raw[i].a).dot(d) * d).norm(); };
+        if (off(raw[j].a) > tol || off(raw[j].b) > tol) continue;
+        const double len = (raw[i].b - raw[i].a).norm();
+        const double ta = (raw[j].a - raw[i].a).dot(d), tb = (raw[j].b - raw[i].a).dot(d);
+        if (std::max(ta, tb) < -tol || std::min(ta, tb) > len + tol) continue;
+        sets.Union(static_cast<int>(i), static_cast<int>(j));
+      }
+    }
+    std::unordered_map<int, std::vector<int>> groups;
+    std::vector<int> order;
+    for (size_t i = 0; i < raw.size(); ++i) {
+      const int r = sets.Find(static_cast<int>(i));
+      if (groups[r].empty()) order.push_back(r);
+      groups[r].push_back(static_cast<int>(i));
+    }
+    for (int r : order) {
+      const auto& members = groups[r];
+      // Direction of the longest member; extent of all end points along it.
+      int longest = members[0];
+      for (int m : members) {
+        if ((raw[m].b - raw[m].a).norm() > (raw[longest].b - raw[longest].a).norm()) longest = m;
+      }
+      const Vec3 o = raw[longest].a, d = (raw[longest].b - raw[longest].a).normalized();
+      double t0 = 0, t1 = 0;
+      bool first = true;
+      for (int m : members) {
+        for (const Vec3& p : {raw[m].a, raw[m].b}) {
+          const double t = (p - o).dot(d);
+          t0 = first ? t : std::min(t0, t);
+          t1 = first ? t : std::max(t1, t);
+          first = false;
+        }
+      }
+      if (t1 - t0 < min_len) continue;
+      merged.push_back({o + t0 * d, o + t1 * d});
+    }
+  }
+  auto& lines = impl->lines;
+  for (size_t i = 0; i < merged.size(); ++i) {
+    FeatureLine l;
+    l.id = static_cast<int>(i);
+    l.a = merged[i].a;
+    l.b = merged[i].b;
+    lines.push_back(l);
+  }
+
+  // 5. Junctions: every pair of non-collinear lines that comes within tol of each other
+  //    (shared end points, an end on another line's interior, interior crossings), the
+  //    meeting points clustered within tol.
+  {
+    Segments segs;
+    for (const FeatureLine& l : lines) segs.emplace_back(ToPoint(l.a), ToPoint(l.b));
+    SegmentTree stree(segs.begin(), segs.end());
+    if (!segs.empty()) stree.build();
+    struct Meet {
+      Vec3 p;
+      int i, j;
+    };
+    std::vector<Meet> meets;
+    std::vector<Segments::const_iterator> hits;
+    for (size_t i = 0; i < lines.size(); ++i) {
+      const Vec3 lo = lines[i].a.cwiseMin(lines[i].b).array() - tol;
+      const Vec3 hi = lines[i].a.cwiseMax(lines[i].b).array() + tol;
+      hits.clear();
+      stree.all_intersected_primitives(
+          CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
+          std::back_inserter(hits));
+      const Vec3 di = lines[i].direction();
+      for (auto it : hits) {
+        const size_t j = static_cast<size_t>(it - segs.cbegin());
+        if (j <= i) continue;
+        if (std::abs(di.dot(lines[j].direction())) >= cos_collinear) continue;
+        double s = 0, t = 0;
+        ClosestSegmentParams(lines[i].a, lines[i].b, lines[j].a, lines[j].b, &s, &t);
+        const Vec3 pi = lines[i].a + s * (lines[i].b - lines[i].a);
+        const Vec3 pj = lines[j].a + t * (lines[j].b - lines[j].a);
+        if ((pi - pj).norm() > tol) continue;
+        meets.push_back({0.5 * (pi + pj), static_cast<int>(i), static_cast<int>(j)});
+      }
+    }
+    PointGrid grid(tol);
+    DisjointSets sets(meets.size());
+    for (size_t m = 0; m < meets.size(); ++m) {
+      grid.ForNear(meets[m].p, [&](int k) {
+        if ((meets[k].p - meets[m].p).norm() <= tol) sets.Union(static_cast<int>(m), k);
+      });
+      grid.Insert(meets[m].p, static_cast<int>(m));
+    }
+    std::unordered_map<int, int> junction_of_root;
+    std::vector<Vec3> sums;
+    std::vector<int> counts;
+    auto& junctions = impl->junctions;
+    for (size_t m = 0; m < meets.size(); ++m) {
+      const int r = sets.Find(static_cast<int>(m));
+      auto it = junction_of_root.find(r);
+      int jid;
+      if (it == junction_of_root.end()) {
+        jid = static_cast<int>(junctions.size());
+        junction_of_root.emplace(r, jid);
+        junctions.emplace_back();
+        junctions.back().id = jid;
+        sums.push_back(Vec3::Zero());
+        counts.push_back(0);
+      } else {
+        jid = it->second;
+      }
+      sums[jid] += meets[m].p;
+      counts[jid] += 1;
+      for (int l : {meets[m].i, meets[m].j}) {
+        auto& ids = junctions[jid].line_ids;
+        if (std::find(ids.begin(), ids.end(), l) == ids.end()) ids.push_back(l);
+      }
+    }
+    impl->line_junction_params.assign(lines.size(), {});
+    for (Junction& j : junctions) {
+      j.position = sums[j.id] / counts[j.id];
+      std::sort(j.line_ids.begin(), j.line_ids.end());
+      for (int l : j.line_ids) {
+        FeatureLine& line = lines[l];
+        const double len = line.length();
+        const double t = (j.position - line.a).dot(line.direction());
+        if (t > tol) {
+          j.branch_directions.push_back(-line.direction());
+          j.branch_line_ids.push_back(l);
+        }
+        if (t < len - tol) {
+          j.branch_directions.push_back(line.direction());
+          j.branch_line_ids.push_back(l);
+        }
+        line.junction_ids.push_back(j.id);
+        impl->line_junction_params[l].push_back(std::clamp(t / len, 0.0, 1.0));
+      }
+    }
+    for (auto& params : impl->line_junction_params) std::sort(params.begin(), params.end());
+  }
+
+  // 6. Search structures.
+  impl->triangles.reserve(mesh.triangles.size());
+  for (const auto& f : mesh.triangles) {
+    impl->triangles.emplace_back(ToPoint(V[f[0]]), ToPoint(V[f[1]]), ToPoint(V[f[2]]));
+  }
+  if (!impl->triangles.empty()) {
+    impl->tree.insert(impl->triangles.begin(), impl->triangles.end());
+    impl->tree.build();
+  }
+  if (!impl->junctions.empty()) {
+    for (const Junction& j : impl->junctions) {
+      impl->junction_xyz.insert(impl->junction_xyz.end(),
+                                {j.position.x(), j.position.y(), j.position.z()});
+    }
+    flann::Matrix<double> data(impl->junction_xyz.data(), impl->junctions.size(), 3);
+    impl->kdtree = std::make_unique<KdTree>(data, flann::KDTreeSingleIndexParams(8));
+    impl->kdtree->buildIndex();
+  }
+  return Model(std::move(impl));
+}
+
+double Model::RayCast(const Vec3& origin, const Vec3& direction) const {
+  if (impl_->triangles.empty() || direction.squaredNorm() == 0) return -1.0;
+  const K::Ray_3 ray(ToPoint(origin), K::Vector_3(direction.x(), direction.y(), direction.z()));
+  const auto hit = impl_->tree.first_intersection(ray);
+  if (!hit) return -1.0;
+  const Point* p = boost::get<Point>(&hit->first);
+  Vec3 q;
+  if (p != nullptr) {
+    q = Vec3(p->x(), p->y(), p->z());
+  } else {
+    const K::Segment_3* s = boost::get<K::Segment_3>(&hit->first);
+    if (s == nullptr) return -1.0;
+    const Vec3 a(s->source().x(), s->source().y(), s->source().z());
+    const Vec3 b(s->target().x(), s->target().y(), s->target().z());
+    q = (a - origin).norm() < (b - origin).norm() ? a : b;
+  }
+  return (q - origin).norm();
+}
+
+bool Model::IsVisible(const Vec3& from, const Vec3& to, double epsilon_m) const {
+  return impl_->Visible(from, to, epsilon_m);
+}
+
+std::vector<int> Model::JunctionsWithin(const Vec3& p, double radius_m) const {
+  std::vector<int> out;
+  if (!impl_->kdtree || !(radius_m >= 0)) return out;
+  double q[3] = {p.x(), p.y(), p.z()};
+  flann::Matrix<double> query(q, 1, 3);
+  std::vector<std::vector<size_t>> indices;
+  std::vector<std::vector<double>> dists;
+  flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED);
+  params.sorted = true;
+  impl_->kdtree->radiusSearch(query, indices, dists, static_cast<float>(radius_m * radius_m),
+                              params);
+  for (size_t i : indices[0]) out.push_back(static_cast<int>(i));
+  return out;
+}
+
+std::vector<int> Model::NearestJunctions(const Vec3& p, int k) const {
+  std::vector<int> out;
+  if (!impl_->kdtree || k <= 0) return out;
+  k = std::min<int>(k, static_cast<int>(impl_->junctions.size()));
+  double q[3] = {p.x(), p.y(), p.z()};
+  flann::Matrix<double> query(q, 1, 3);
+  std::vector<std::vector<size_t>> indices;
+  std::vector<std::vector<double>> dists;
+  impl_->kdtree->knnSearch(query, indices, dists, static_cast<size_t>(k),
+                           flann::SearchParams(flann::FLANN_CHECKS_UNLIMITED));
+  for (size_t i : indices[0]) out.push_back(static_cast<int>(i));
+  return out;
+}
+
+ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
+                       const ViewOptions& options) const {
+  options.Validate();
+  const Impl& m = *impl_;
+  ViewResult result;
+  const Pose3 cam_T_world = world_T_cam.inverse();
+  const Vec3 centre = world_T_cam.translation();
+  const double eps = options.occlusion_epsilon_m;
+
+  // Bounds of the image in undistorted normalised coordinates (border pixels undistorted),
+  // widened a little: lines are clipped to this frustum before sampling.
+  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+  {
+    const int n = 16;
+    for (int i = 0; i <= n; ++i) {
+      const double u = -0.5 + (camera.width) * i / double(n);
+      const double v = -0.5 + (camera.height) * i / double(n);
+      for (const Vec2& px : {Vec2(u, -0.5), Vec2(u, camera.height - 0.5), Vec2(-0.5, v),
+                             Vec2(camera.width - 0.5, v)}) {
+        const Vec2 xn = camera.NormalizedFromPixel(px);
+        xmin = std::min(xmin, xn.x());
+        xmax = std::max(xmax, xn.x());
+        ymin = std::min(ymin, xn.y());
+        ymax = std::max(ymax, xn.y());
+      }
+    }
+    const double mx = 0.02 * (xmax - xmin), my = 0.02 * (ymax - ymin);
+    xmin -= mx;
+    xmax += mx;
+    ymin -= my;
+    ymax += my;
+  }
+
+  // Visible runs of each line, in its parameter (0 at a, 1 at b).
+  struct Run {
+    double t0, t1;
+  };
+  std::vector<std::vector<Run>> runs(m.lines.size());
+  std::vector<char> line_counted(m.lines.size(), 0);
+  auto pixel_of = [&](const Vec3& p_world, Vec2* px) {
+    const Vec3 pc = cam_T_world * p_world;
+    if (pc.z() < kNearPlaneM) return false;
+    const auto pix = camera.Project(pc);
+    if (!pix || !camera.InImage(*pix)) return false;
+    *px = *pix;
+    return true;
+  };
+  std::vector<double> ts;
+  std::vector<char> ok;
+  for (const FeatureLine& line : m.lines) {
+    const Vec3 ca = cam_T_world * line.a, cb = cam_T_world * line.b;
+    const Vec3 d = cb - ca;
+    double t0 = 0, t1 = 1;
+    bool in = ClipHalfSpace(ca.z() - kNearPlaneM, d.z(), &t0, &t1) &&
+              ClipHalfSpace(options.max_distance_m - ca.z(), -d.z(), &t0, &t1) &&
+              ClipHalfSpace(ca.x() - xmin * ca.z(), d.x() - xmin * d.z(), &t0, &t1) &&
+              ClipHalfSpace(xmax * ca.z() - ca.x(), xmax * d.z() - d.x(), &t0, &t1) &&
+              ClipHalfSpace(ca.y() - ymin * ca.z(), d.y() - ymin * d.z(), &t0, &t1) &&
+              ClipHalfSpace(ymax * ca.z() - ca.y(), ymax * d.z() - d.y(), &t0, &t1);
+    if (!in) continue;
+    // Sample count from the projected length (undistorted pinhole is enough for that).
+    auto pinhole = [&](double t) {
+      const Vec3 p = ca + t * d;
+      return Vec2(camera.fx * p.x() / p.z(), camera.fy * p.y() / p.z());
+    };
+    const double len_px = (pinhole(t1) - pinhole(t0)).norm() +
+                          (pinhole(0.5 * (t0 + t1)) - pinhole(t0)).norm() * 0.0;
+    const int n = std::clamp(static_cast<int>(std::ceil(len_px / options.sample_spacing_px)),
+                             1, 4096);
+    ts.clear();
+    for (int k = 0; k <= n; ++k) ts.push_back(t0 + (t1 - t0) * k / n);
+    for (double tj : m.line_junction_params[line.id]) {
+      if (tj > t0 && tj < t1) ts.push_back(tj);
+    }
+    std::sort(ts.begin(), ts.end());
+    auto sample_ok = [&](double t) {
+      const Vec3 p = line.a + t * (line.b - line.a);
+      Vec2 px;
+      if (!pixel_of(p, &px)) return false;
+      if ((p - centre).norm() > options.max_distance_m) return false;
+      return m.Visible(centre, p, eps);
+    };
+    ok.assign(ts.size(), 0);
+    for (size_t k = 0; k < ts.size(); ++k) ok[k] = sample_ok(ts[k]) ? 1 : 0;
+    // Refines a transition between an ok parameter and a failing one by bisection.
+    auto refine = [&](double good, double bad) {
+      for (int it = 0; it < 6; ++it) {
+        const double mid = 0.5 * (good + bad);
+        (sample_ok(mid) ? good : bad) = mid;
+      }
+      return good;
+    };
+    for (size_t k = 0; k < ts.size();) {
+      if (!ok[k]) {
+        ++k;
+        continue;
+      }
+      size_t e = k;
+      while (e + 1 < ts.size() && ok[e + 1]) ++e;
+      const double ra = k > 0 ? refine(ts[k], ts[k - 1]) : ts[k];
+      const double rb = e + 1 < ts.size() ? refine(ts[e], ts[e + 1]) : ts[e];
+      Vec2 pa, pb;
+      const bool has_a = pixel_of(line.a + ra * (line.b - line.a), &pa);
+      const bool has_b = pixel_of(line.a + rb * (line.b - line.a), &pb);
+      if (has_a && has_b) {
+        runs[line.id].push_back({ra, rb});
+        if ((pb - pa).norm() >= options.min_segment_px) {
+          result.segments.push_back({line.id, pa, pb});
+          line_counted[line.id] = 1;
+        }
+      }
+      k = e + 1;
+    }
+  }
+  for (char c : line_counted) result.lines_in_image += c;
+
+  // Junctions.
+  const double sin_branch = std::sin(options.min_branch_angle_deg * kPi / 180.0);
+  const double h = options.window_half_size_px;
+  for (const Junction& j : m.junctions) {
+    const Vec3 pc = cam_T_world * j.position;
+    if (pc.z() < kNearPlaneM || pc.norm() > options.max_distance_m) continue;
+    const auto pix = camera.Project(pc);
+    if (!pix || !camera.InImage(*pix)) continue;
+    if (!m.Visible(centre, j.position, eps)) continue;
+    VisibleJunction vj;
+    vj.junction_id = j.id;
+    vj.pixel = *pix;
+    vj.p_in_cam = pc;
+    vj.depth_m = pc.z();
+    for (size_t b = 0; b < j.branch_line_ids.size(); ++b) {
+      const int l = j.branch_line_ids[b];
+      const FeatureLine& line = m.lines[l];
+      const double len = line.length();
+      const double tj = std::clamp((j.position - line.a).dot(line.direction()) / len, 0.0, 1.0);
+      const bool towards_b = j.branch_directions[b].dot(line.direction()) > 0;
+      const double slack = 2.0 * m.tolerance_m / len;
+      double end = tj;
+      for (const Run& r : runs[l]) {
+        if (r.t0 - slack <= tj && tj <= r.t1 + slack) end = towards_b ? r.t1 : r.t0;
+      }
+      if (towards_b ? end <= tj : end >= tj) continue;
+      Vec2 pe;
+      if (!pixel_of(line.a + end * (line.b - line.a), &pe)) continue;
+      const double length_px = (pe - vj.pixel).norm();
+      if (length_px < options.min_branch_px || length_px <= 0) continue;
+      // Local image direction: a point a short way along the branch (<= 1/4 of it).
+      const double step = 0.25 * (end - tj);
+      Vec2 pn;
+      Vec2 dir = (pe - vj.pixel) / length_px;
+      if (pixel_of(line.a + (tj + step) * (line.b - line.a), &pn) && (pn - vj.pixel).norm() > 0) {
+        dir = (pn - vj.pixel).normalized();
+      }
+      vj.branch_line_ids.push_back(l);
+      vj.branch_directions_px.push_back(dir);
+      vj.branch_lengths_px.push_back(length_px);
+    }
+    bool two = false;
+    for (size_t p = 0; p < vj.branch_directions_px.size() && !two; ++p) {
+      for (size_t q = p + 1; q < vj.branch_directions_px.size(); ++q) {
+        const Vec2& a = vj.branch_directions_px[p];
+        const Vec2& c = vj.branch_directions_px[q];
+        if (std::abs(a.x() * c.y() - a.y() * c.x()) > sin_branch) {
+          two = true;
+          break;
+        }
+      }
+    }
+    if (!two) continue;
+    const Vec2 lo = vj.pixel.array() - h, hi = vj.pixel.array() + h;
+    std::vector<int> in_window;
+    for (const ImageSegment& s : result.segments) {
+      if (std::find(j.line_ids.begin(), j.line_ids.end(), s.line_id) != j.line_ids.end()) {
+        vj.segments.push_back(s);
+      }
+      if (SegmentTouchesBox(s.a, s.b, lo, hi) &&
+          std::find(in_window.begin(), in_window.end(), s.line_id) == in_window.end()) {
+        in_window.push_back(s.line_id);
+      }
+    }
+    vj.lines_in_window = static_cast<int>(in_window.size());
+    result.junctions.push_back(std::move(vj));
+  }
+  return result;
+}
+
+}  // namespace verge::cad

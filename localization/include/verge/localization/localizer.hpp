@@ -1,0 +1,133 @@
+// The Localizer: the embeddable API of verge (issues 5 and 7). From a pose guess it chooses
+// CAD junctions, has the head measure them one after another, and fuses them into the
+// robot's 6-DOF pose with a covariance.
+//
+//   auto map = std::make_shared<ModelJunctionMap>(model);
+//   Localizer localizer(map, measurer, calibration, spec, options);
+//   LocalizationSummary s = localizer.Localize(world_T_robot_guess, guess_covariance);
+//   if (s.usable()) use(s.world_T_robot, s.covariance_xyzrpy);
+//
+// The procedure (sequential, after the paper's one-junction-at-a-time measurement):
+//  1. predict the candidates from the guess (selection.hpp), choose an initial batch by
+//     greedy D-optimality, order it to keep head travel short, and measure it;
+//  2. solve (pose_solver.hpp) with the guess as a Gaussian prior and a robust loss;
+//     remove the worst measurement while its normalised residual fails the chi-square
+//     gate (data snooping), re-solve;
+//  3. re-predict from the new estimate and continue in smaller batches; each new
+//     measurement is gated BEFORE it joins by the Mahalanobis distance of its innovation
+//     (measurement covariance plus the pose uncertainty mapped through its Jacobian)
+//     against the chi-square quantile with 4 (or 3) degrees of freedom;
+//  4. status: LOST when fewer than min_junctions could be measured and kept; REJECTED when
+//     the fix is inconsistent (too many outliers, or the chi-square test of the whole
+//     solution fails); DEGRADED when the pose is poorly determined (rank-deficient or wide
+//     covariance); OK otherwise.
+// Frames: world = CAD frame; world_T_robot maps robot (REP-103 base) coordinates to the
+// CAD frame. Covariances: `covariance` over the world-frame tangent (dt, dtheta) of
+// pose_solver.hpp; `covariance_xyzrpy` over (x, y, z, roll, pitch, yaw), row-major, the
+// layout of ROS geometry_msgs/PoseWithCovariance.
+// Thread safety: a Localizer drives one head: call Localize from one thread at a time.
+// Separate Localizers (with separate heads) may run concurrently. No global state. The
+// library never prints; it logs through options.logger.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "verge/common/log.hpp"
+#include "verge/localization/junction_map.hpp"
+#include "verge/localization/measurer.hpp"
+#include "verge/localization/pose_solver.hpp"
+#include "verge/localization/selection.hpp"
+#include "verge/measurement/head_driver.hpp"
+
+namespace verge::localization {
+
+struct LocalizerOptions {
+  int max_junctions = 12;   // measurements attempted at most
+  int min_junctions = 4;    // kept measurements below this: LOST
+  int initial_batch = 5;    // measured before the first solve
+  int batch = 3;            // measured between later solves
+  // Probability of the chi-square gate on each measurement (4 dof for a bearing).
+  double gate_probability = 0.999;
+  // Probability of the chi-square test of the whole fix (dof = dims - 6 + prior dims).
+  double consistency_probability = 0.9999;
+  // More than this fraction of the measured junctions rejected: REJECTED.
+  double max_outlier_fraction = 0.34;
+  // Use the guess as a Gaussian prior in the solver (odometry prediction).
+  bool use_prior = true;
+  // Default guess uncertainty (1 sigma) for Localize(guess): per axis.
+  double guess_sigma_translation_m = 0.3;
+  double guess_sigma_rotation_rad = 0.1745;  // 10 deg
+  // Stop early once the largest predicted translation sigma falls below this (0 = never).
+  double target_sigma_translation_m = 0.0;
+  PoseSolverOptions solver;
+  SelectionOptions selection;
+  Logger logger;               // default: silent
+  ProgressCallback progress;   // (measured, max_junctions, "localize"); may be empty
+  void Validate() const;       // throws verge::Error naming the field
+};
+
+enum class LocalizationStatus { kOk = 0, kDegraded, kLost, kRejected };
+const char* LocalizationStatusName(LocalizationStatus status);
+
+// What happened to one junction the localiser tried.
+struct JunctionReport {
+  int junction_id = -1;
+  std::string status;  // "used", "outlier", or a MeasureStatus name (e.g. "NOT_FOUND")
+  double mahalanobis2 = 0.0;  // squared Mahalanobis distance at the gate (or final residual)
+  double head_time_s = 0.0;
+  double distance_m = 0.0;    // predicted distance from the head
+  std::string message;
+};
+
+struct LocalizationSummary {
+  LocalizationStatus status = LocalizationStatus::kLost;
+  std::string reason;
+  Pose3 world_T_robot = Pose3::Identity();  // the estimate (the guess when LOST)
+  Mat6 covariance = Mat6::Identity();       // tangent (dt, dtheta), world frame
+  Mat6 covariance_xyzrpy = Mat6::Identity();  // ROS PoseWithCovariance layout
+  std::vector<int> junctions_used;
+  std::vector<int> junctions_rejected;  // outliers
+  std::vector<JunctionReport> junctions;  // every junction tried, in visiting order
+  std::string method;
+  double head_time_s = 0.0;
+  double compute_time_s = 0.0;  // selection + solving (wall clock, excluding the head)
+  int solver_iterations = 0;    // summed over the solves
+  int solves = 0;
+  double chi2 = 0.0;  // final whitened residual sum of squares
+  int dof = 0;
+  bool usable() const {
+    return status == LocalizationStatus::kOk || status == LocalizationStatus::kDegraded;
+  }
+  std::string BriefReport() const;  // one line
+};
+
+class Localizer {
+ public:
+  // `calibration` and `spec`: the head as the software believes it is. Throws verge::Error
+  // on invalid options or null pointers.
+  Localizer(std::shared_ptr<const JunctionMap> map, std::shared_ptr<JunctionMeasurer> measurer,
+            measurement::HeadCalibration calibration, measurement::HeadSpec spec,
+            LocalizerOptions options = {});
+  ~Localizer();
+  Localizer(Localizer&&) noexcept;
+  Localizer& operator=(Localizer&&) noexcept;
+
+  // One fix from world_T_robot_guess with the 6x6 tangent covariance of the guess.
+  LocalizationSummary Localize(const Pose3& world_T_robot_guess, const Mat6& guess_covariance);
+  // Same, with the default guess uncertainty of the options.
+  LocalizationSummary Localize(const Pose3& world_T_robot_guess);
+
+  const LocalizerOptions& options() const;
+  const measurement::HeadCalibration& calibration() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Diagonal tangent covariance from per-axis sigmas.
+Mat6 DiagonalCovariance(double sigma_translation_m, double sigma_rotation_rad);
+
+}  // namespace verge::localization

@@ -1,0 +1,49 @@
+// "Measure junction j, given where I think the head is": the one thing the localiser asks of
+// the measurement engine. The verging loop (measurement/verging.hpp) and the photogrammetry
+// baseline implement it through adapters; GeometricMeasurer (geometric_measurer.hpp) is an
+// exact simulation of the noise model for tests and Monte Carlo checks.
+// Thread safety: a measurer drives a head and is used by one thread at a time.
+#pragma once
+
+#include <string>
+
+#include "verge/common/geometry.hpp"
+#include "verge/localization/pose_solver.hpp"
+#include "verge/measurement/kinematics.hpp"
+#include "verge/measurement/observation.hpp"
+
+namespace verge::localization {
+
+enum class MeasureStatus {
+  kOk = 0,
+  kNotFound,      // the junction was not where predicted (nothing detected in the window)
+  kJointLimit,    // the fixation is outside the joint range
+  kNotConverged,  // the loop did not settle
+  kHeadFault,     // the driver reported a fault
+};
+const char* MeasureStatusName(MeasureStatus status);
+
+struct JunctionMeasurement {
+  MeasureStatus status = MeasureStatus::kNotFound;
+  std::string message;
+  PoseMeasurement::Kind kind = PoseMeasurement::Kind::kBearing;
+  measurement::BearingObservation bearing;  // when kind == kBearing and status == kOk
+  measurement::PointObservation point;      // when kind == kPoint and status == kOk
+  double head_time_s = 0.0;                 // head time this measurement took
+  int iterations = 0;                       // loop iterations (verging), 0 otherwise
+};
+
+class JunctionMeasurer {
+ public:
+  virtual ~JunctionMeasurer() = default;
+  // "verging", "photogrammetry", ...
+  virtual std::string method() const = 0;
+  // Measures the junction `junction_id` whose CAD position is p_in_world, pointing the head
+  // from the estimate world_T_head_estimate (the robot pose estimate times robot_T_head).
+  virtual JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                      const Pose3& world_T_head_estimate) = 0;
+  // Current encoder readings (rad), where the next move starts.
+  virtual measurement::JointVector CurrentEncoders() const = 0;
+};
+
+}  // namespace verge::localization

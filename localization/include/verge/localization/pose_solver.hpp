@@ -1,0 +1,135 @@
+// The bundle-style pose solver: world_T_robot from junction measurements of the stereo head
+// (verging fixations or photogrammetry), with an honest covariance.
+//
+// Residuals live where the noise lives:
+//  * BearingObservation: the normalised image coordinates (xl, yl, xr, yr) that the CAD
+//    junction (world position, metres) would have in both cameras at the measured encoder
+//    angles, through HeadKinematics (HeadFromCamera / FixationResidual), minus the measured
+//    ones; whitened by the inverse Cholesky factor of the 4x4 covariance that the
+//    measurement reports (encoder quantisation mapped through the kinematics, plus centring
+//    noise). This is the paper's fixation K(q) read as a ray pair, not as a 3D point.
+//  * PointObservation: predicted p_in_head minus measured, whitened by its 3x3 covariance.
+//  * An optional Gaussian prior on the pose (odometry prediction), 6x6 over the tangent.
+// Pose parameterisation: world_T_robot on SE(3) as the product manifold of a unit
+// quaternion (Ceres' EigenQuaternionManifold: the update is R <- Exp(dtheta) * R, a rotation
+// vector in the WORLD frame) and R^3 (t <- t + dt).
+// Tangent order used everywhere in this module: (dt_x, dt_y, dt_z, dtheta_x, dtheta_y,
+// dtheta_z), world frame, metres and radians. PoseFromTangent / TangentBetween convert.
+// Thread safety: the functions are reentrant; they share no state.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "verge/common/geometry.hpp"
+#include "verge/measurement/kinematics.hpp"
+#include "verge/measurement/observation.hpp"
+
+namespace verge::localization {
+
+// A junction measurement paired with the CAD position it is supposed to be.
+struct PoseMeasurement {
+  enum class Kind { kBearing, kPoint };
+  Kind kind = Kind::kBearing;
+  Vec3 p_in_world = Vec3::Zero();  // CAD junction position (world = CAD frame), metres
+  measurement::BearingObservation bearing;  // when kind == kBearing
+  measurement::PointObservation point;      // when kind == kPoint
+  int junction_id() const { return kind == Kind::kBearing ? bearing.junction_id : point.junction_id; }
+  int dimension() const { return kind == Kind::kBearing ? 4 : 3; }
+  static PoseMeasurement Bearing(const Vec3& p_in_world, measurement::BearingObservation obs);
+  static PoseMeasurement Point(const Vec3& p_in_world, measurement::PointObservation obs);
+};
+
+// A Gaussian belief on world_T_robot: mean and 6x6 covariance over the tangent at the mean
+// (order above).
+struct PosePrior {
+  Pose3 world_T_robot = Pose3::Identity();
+  Mat6 covariance = Mat6::Identity();
+};
+
+enum class RobustLoss { kNone, kHuber, kCauchy };
+const char* RobustLossName(RobustLoss loss);
+RobustLoss ParseRobustLoss(const std::string& name);  // "none", "huber", "cauchy"; throws
+
+struct PoseSolverOptions {
+  RobustLoss loss = RobustLoss::kHuber;
+  // Scale of the robust loss in whitened units (norm of the whitened residual of one
+  // measurement); 3.08 = sqrt(chi2_4(0.95)).
+  double loss_scale = 3.08;
+  int max_iterations = 50;
+  double function_tolerance = 1e-12;
+  double parameter_tolerance = 1e-12;
+  // Covariance (ceres::Covariance, DENSE_SVD): eigenvalues of the information below this
+  // fraction of the largest count as null space.
+  double min_reciprocal_condition_number = 1e-12;
+  // A solution whose predicted standard deviation along any tangent direction exceeds
+  // these is DEGRADED (too few or badly placed junctions).
+  double max_sigma_translation_m = 0.05;
+  double max_sigma_rotation_rad = 0.0175;  // 1 deg
+  void Validate() const;  // throws verge::Error naming the field
+};
+
+enum class SolveStatus {
+  kOk = 0,
+  kDegraded,     // solved, but the geometry leaves the pose poorly determined
+  kNoSolution,   // nothing to solve, or the solver failed (non-finite, no convergence)
+};
+const char* SolveStatusName(SolveStatus status);
+
+struct PoseSolution {
+  SolveStatus status = SolveStatus::kNoSolution;
+  std::string message;
+  Pose3 world_T_robot = Pose3::Identity();
+  // Tangent covariance at the solution (order above); valid when status != kNoSolution.
+  // When the information is rank deficient the null-space directions get a variance of
+  // kUnobservableVariance so that the matrix stays usable (and says "unknown").
+  Mat6 covariance = Mat6::Identity();
+  bool covariance_full_rank = false;
+  int information_rank = 0;
+  int iterations = 0;
+  double initial_cost = 0.0;  // Ceres cost (half the sum of squared whitened residuals)
+  double final_cost = 0.0;
+  // Sum of squared whitened residuals of the measurements (without robust loss or prior)
+  // and its degrees of freedom (measurement dimensions + prior dimensions - 6).
+  double chi2 = 0.0;
+  int dof = 0;
+  // Per measurement, in input order: squared norm of the whitened residual at the solution.
+  std::vector<double> residual_chi2;
+  double compute_time_s = 0.0;
+};
+
+// Solves world_T_robot from `measurements` (and the prior, if any), starting from
+// `initial`. Never throws on geometry: an empty or degenerate problem is a status.
+// Precondition: calibration.geometry is the one the encoders' joint_zero refers to.
+PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
+                       const measurement::HeadCalibration& calibration, const Pose3& initial,
+                       const PosePrior* prior, const PoseSolverOptions& options);
+
+// Whitened residual (4 or 3 numbers) of one measurement at world_T_robot, and its Jacobian
+// with respect to the tangent perturbation of world_T_robot (order above), by automatic
+// differentiation through the same code the solver uses.
+Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m,
+                                 const measurement::HeadCalibration& calibration,
+                                 const Pose3& world_T_robot,
+                                 Eigen::Matrix<double, Eigen::Dynamic, 6>* jacobian = nullptr);
+
+// Square-root information (inverse of the lower Cholesky factor) of a covariance; false
+// when it is not symmetric positive definite.
+bool SqrtInformation(const Eigen::MatrixXd& covariance, Eigen::MatrixXd* sqrt_information);
+
+// Tangent helpers: pose = (Exp(dtheta) * R, t + dt); TangentBetween(a, b) is the delta
+// with PoseFromTangent(a, delta) == b.
+Pose3 PoseFromTangent(const Pose3& pose, const Vec6& delta);
+Vec6 TangentBetween(const Pose3& from, const Pose3& to);
+
+// The tangent covariance re-expressed over (x, y, z, roll, pitch, yaw) of world_T_robot
+// (REP-103 rpy, first-order), the layout of ROS PoseWithCovariance.
+Mat6 CovarianceXyzRpy(const Pose3& world_T_robot, const Mat6& tangent_covariance);
+
+// Variance (m^2 or rad^2) given to unobservable directions.
+constexpr double kUnobservableVariance = 1e6;
+
+// Quantile of the chi-square distribution with `dof` >= 1 degrees of freedom (Boost.Math).
+double ChiSquareQuantile(double probability, int dof);
+
+}  // namespace verge::localization

@@ -1,0 +1,208 @@
+#include "verge/localization/geometric_measurer.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "verge/common/error.hpp"
+#include "verge/common/random.hpp"
+#include "verge/localization/noise_model.hpp"
+
+namespace verge::localization {
+
+using measurement::HeadKinematics;
+using measurement::JointVector;
+using measurement::Side;
+
+const char* MeasureStatusName(MeasureStatus status) {
+  switch (status) {
+    case MeasureStatus::kOk: return "OK";
+    case MeasureStatus::kNotFound: return "NOT_FOUND";
+    case MeasureStatus::kJointLimit: return "JOINT_LIMIT";
+    case MeasureStatus::kNotConverged: return "NOT_CONVERGED";
+    case MeasureStatus::kHeadFault: return "HEAD_FAULT";
+  }
+  return "?";
+}
+
+void GeometricMeasurerOptions::Validate() const {
+  VERGE_THROW_IF(method != "verging" && method != "photogrammetry",
+                 "GeometricMeasurerOptions.method must be verging or photogrammetry, got '"
+                     << method << "'");
+  VERGE_THROW_IF(!(centring_sigma_px > 0) || !(detection_sigma_px > 0),
+                 "GeometricMeasurerOptions: noise sigmas must be positive");
+  VERGE_THROW_IF(window_half_size_px < 1, "GeometricMeasurerOptions.window_half_size_px < 1");
+  VERGE_THROW_IF(frames_per_fixation < 1, "GeometricMeasurerOptions.frames_per_fixation < 1");
+  VERGE_THROW_IF(!(settle_time_s >= 0), "GeometricMeasurerOptions.settle_time_s < 0");
+}
+
+struct GeometricMeasurer::Impl {
+  std::shared_ptr<const JunctionMap> map;
+  measurement::HeadCalibration truth, nominal;
+  HeadKinematics truth_kin, nominal_kin;
+  measurement::HeadSpec spec;
+  GeometricMeasurerOptions options;
+  Rng rng;
+  Pose3 world_T_robot = Pose3::Identity();
+  JointVector encoders = JointVector::Zero();
+  double head_time = 0.0;
+
+  Impl(std::shared_ptr<const JunctionMap> m, measurement::HeadCalibration t,
+       measurement::HeadCalibration n, measurement::HeadSpec s, GeometricMeasurerOptions o)
+      : map(std::move(m)), truth(std::move(t)), nominal(std::move(n)), truth_kin(truth.geometry),
+        nominal_kin(nominal.geometry), spec(std::move(s)), options(std::move(o)),
+        rng(options.seed) {
+    encoders = truth_kin.EncoderFromTrue(JointVector::Zero());
+    for (int i = 0; i < 4; ++i) encoders[i] = Quantise(encoders[i], i);
+  }
+
+  double Quantise(double value, int joint) const {
+    const double r = spec.resolution_rad[joint];
+    return r > 0 ? std::round(value / r) * r : value;
+  }
+  JointVector Quantise(const JointVector& v) const {
+    JointVector out;
+    for (int i = 0; i < 4; ++i) out[i] = Quantise(v[i], i);
+    return out;
+  }
+  bool InRange(const JointVector& e) const {
+    for (int i = 0; i < 4; ++i)
+      if (e[i] < spec.min_rad[i] || e[i] > spec.max_rad[i]) return false;
+    return true;
+  }
+  void MoveTo(const JointVector& target) {
+    head_time += MotionTime(encoders, target, spec) + options.settle_time_s;
+    encoders = target;
+  }
+  Vec3 TruePoint(const MapJunction& j) const {
+    return options.mis_detected.count(j.id) ? Vec3(j.p_in_world + options.mis_detection_offset_m)
+                                            : j.p_in_world;
+  }
+};
+
+GeometricMeasurer::GeometricMeasurer(std::shared_ptr<const JunctionMap> map,
+                                     measurement::HeadCalibration truth,
+                                     measurement::HeadCalibration nominal,
+                                     measurement::HeadSpec spec, GeometricMeasurerOptions options) {
+  options.Validate();
+  VERGE_THROW_IF(!map, "GeometricMeasurer: null junction map");
+  impl_ = std::make_unique<Impl>(std::move(map), std::move(truth), std::move(nominal),
+                                 std::move(spec), std::move(options));
+}
+
+GeometricMeasurer::~GeometricMeasurer() = default;
+
+void GeometricMeasurer::SetRobotPose(const Pose3& world_T_robot) {
+  impl_->world_T_robot = world_T_robot;
+}
+std::string GeometricMeasurer::method() const { return impl_->options.method; }
+JointVector GeometricMeasurer::CurrentEncoders() const { return impl_->encoders; }
+double GeometricMeasurer::HeadTime() const { return impl_->head_time; }
+
+JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                               const Pose3& world_T_head_estimate) {
+  Impl& s = *impl_;
+  const bool verging = s.options.method == "verging";
+  JunctionMeasurement out;
+  const double time_before = s.head_time;
+  auto done = [&](MeasureStatus status, const std::string& message) {
+    out.status = status;
+    out.message = message;
+    out.head_time_s = s.head_time - time_before;
+    return out;
+  };
+
+  // 1. Point the head where the estimate puts the junction.
+  const Vec3 p_est = world_T_head_estimate.inverse() * p_in_world;
+  const auto q_est = s.nominal_kin.InverseFixate(p_est);
+  if (!q_est) return done(MeasureStatus::kNotFound, "cannot fixate the predicted position");
+  JointVector q_cmd = *q_est;
+  if (!verging) q_cmd[2] = q_cmd[3] = 0.0;  // parallel cameras for photogrammetry
+  const JointVector enc_cmd = s.Quantise(s.nominal_kin.EncoderFromTrue(q_cmd));
+  if (!s.InRange(enc_cmd)) return done(MeasureStatus::kJointLimit, "predicted fixation out of range");
+  s.MoveTo(enc_cmd);
+  s.head_time += s.spec.frame_time_s;
+
+  // 2. Search window (around the predicted pixel) at the true head pose.
+  const Pose3 world_T_head = s.world_T_robot * s.truth.robot_T_head;
+  const Pose3 head_T_world = world_T_head.inverse();
+  const JointVector q_at = s.truth_kin.TrueFromEncoder(enc_cmd);
+  const Vec4 predicted = s.nominal_kin.Residual(s.nominal_kin.TrueFromEncoder(enc_cmd), p_est);
+  const CameraIntrinsics* cams[2] = {&s.truth.left, &s.truth.right};
+  Pose3 world_T_cam[2];
+  for (int c = 0; c < 2; ++c)
+    world_T_cam[c] = world_T_head * s.truth_kin.HeadTCamera(q_at, c == 0 ? Side::kLeft : Side::kRight);
+  const MapJunction* found = nullptr;
+  double best = std::numeric_limits<double>::infinity();
+  for (const MapJunction& j : s.map->junctions()) {
+    const Vec3 p_world = s.TruePoint(j);
+    const Vec3 p_head = head_T_world * p_world;
+    const Vec4 r = s.truth_kin.Residual(q_at, p_head);
+    bool inside = AllFinite(r);
+    double dist_left = 0;
+    for (int c = 0; c < 2 && inside; ++c) {
+      const Vec3 p_cam = world_T_cam[c].inverse() * p_world;
+      if (p_cam.z() <= 0) {
+        inside = false;
+        break;
+      }
+      const double dx = (r[2 * c] - predicted[2 * c]) * cams[c]->fx;
+      const double dy = (r[2 * c + 1] - predicted[2 * c + 1]) * cams[c]->fy;
+      inside = std::abs(dx) <= s.options.window_half_size_px &&
+               std::abs(dy) <= s.options.window_half_size_px;
+      if (c == 0) dist_left = std::hypot(dx, dy);
+    }
+    if (!inside || dist_left >= best) continue;
+    if (!s.map->IsVisible(world_T_cam[0].translation(), j.p_in_world) ||
+        !s.map->IsVisible(world_T_cam[1].translation(), j.p_in_world))
+      continue;
+    best = dist_left;
+    found = &j;
+  }
+  if (!found) return done(MeasureStatus::kNotFound, "no junction in the search window");
+  const Vec3 p_true = head_T_world * s.TruePoint(*found);
+
+  // 3. Fixate (verging) or keep still (photogrammetry); read the encoders.
+  JointVector enc = enc_cmd;
+  double sigma_px = s.options.detection_sigma_px;
+  if (verging) {
+    const auto q_fix = s.truth_kin.InverseFixate(p_true);
+    if (!q_fix) return done(MeasureStatus::kNotConverged, "the loop cannot centre the junction");
+    enc = s.Quantise(s.truth_kin.EncoderFromTrue(*q_fix));
+    if (!s.InRange(enc)) return done(MeasureStatus::kJointLimit, "fixation out of range");
+    s.MoveTo(enc);
+    s.head_time += (s.options.frames_per_fixation - 1) * s.spec.frame_time_s;
+    sigma_px = s.options.centring_sigma_px;
+  }
+  JointVector q_true = s.truth_kin.TrueFromEncoder(enc);
+  for (int i = 0; i < 4; ++i)
+    q_true[i] += Uniform(s.rng, -0.5, 0.5) * s.spec.resolution_rad[i];
+  Vec4 xn = s.truth_kin.Residual(q_true, p_true);
+  xn[0] += StandardNormal(s.rng) * sigma_px / s.truth.left.fx;
+  xn[1] += StandardNormal(s.rng) * sigma_px / s.truth.left.fy;
+  xn[2] += StandardNormal(s.rng) * sigma_px / s.truth.right.fx;
+  xn[3] += StandardNormal(s.rng) * sigma_px / s.truth.right.fy;
+  for (int c = 0; c < 2; ++c) {
+    const Vec2 px = cams[c]->PixelFromNormalized(Vec2(xn[2 * c], xn[2 * c + 1]));
+    if (!cams[c]->InImage(px)) return done(MeasureStatus::kNotFound, "junction outside the image");
+  }
+
+  // 4. The covariance the software believes in: nominal kinematics at the reading, around
+  // the point the reading says it looks at.
+  const JointVector q_nominal = s.nominal_kin.TrueFromEncoder(enc);
+  Vec3 p_believed = p_est;
+  if (verging) {
+    const auto fix = s.nominal_kin.Fixate(q_nominal);
+    if (fix.valid) p_believed = fix.p_in_head;
+  }
+  out.kind = PoseMeasurement::Kind::kBearing;
+  out.bearing.junction_id = junction_id;
+  out.bearing.encoders = enc;
+  out.bearing.xn = xn;
+  out.bearing.covariance = BearingCovariance(s.nominal_kin, q_nominal, p_believed,
+                                             s.spec.resolution_rad, sigma_px / s.nominal.left.fx);
+  out.bearing.method = s.options.method;
+  out.iterations = verging ? s.options.frames_per_fixation : 1;
+  return done(MeasureStatus::kOk, "");  // a tracker cannot tell a mis-association
+}
+
+}  // namespace verge::localization

@@ -1,0 +1,444 @@
+#include "verge/localization/pose_solver.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <boost/math/distributions/chi_squared.hpp>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <sstream>
+
+#include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
+
+namespace verge::localization {
+namespace {
+
+using measurement::HeadCalibration;
+using measurement::HeadGeometry;
+
+// Parameter block layout: quaternion (x, y, z, w; Eigen's storage order, as
+// EigenQuaternionManifold expects) then translation: 7 numbers.
+constexpr int kPoseSize = 7;
+using PoseManifold =
+    ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>>;
+
+void PoseToParameters(const Pose3& pose, double* x) {
+  Eigen::Quaterniond q(pose.linear());
+  q.normalize();
+  x[0] = q.x();
+  x[1] = q.y();
+  x[2] = q.z();
+  x[3] = q.w();
+  x[4] = pose.translation().x();
+  x[5] = pose.translation().y();
+  x[6] = pose.translation().z();
+}
+
+Pose3 PoseFromParameters(const double* x) {
+  Eigen::Quaterniond q(x[3], x[0], x[1], x[2]);
+  q.normalize();
+  return PoseFromTranslationQuaternion(Vec3(x[4], x[5], x[6]), q);
+}
+
+// p_in_head of a world point for world_T_robot given as parameters (templated).
+template <typename T>
+Eigen::Matrix<T, 3, 1> HeadPoint(const T* x, const Pose3& head_T_robot, const Vec3& p_in_world) {
+  const Eigen::Quaternion<T> q(x[3], x[0], x[1], x[2]);
+  const Eigen::Matrix<T, 3, 1> t(x[4], x[5], x[6]);
+  // robot_T_world * p = R^T (p - t); the quaternion is kept unit by the manifold.
+  const Eigen::Matrix<T, 3, 1> p_in_robot = q.conjugate() * (p_in_world.cast<T>() - t);
+  return head_T_robot.linear().cast<T>() * p_in_robot + head_T_robot.translation().cast<T>();
+}
+
+struct BearingCost {
+  HeadGeometry geometry;
+  Pose3 head_T_robot;
+  Vec3 p_in_world;
+  measurement::JointVector q_true;  // encoders - joint_zero
+  Vec4 xn;
+  Eigen::Matrix4d sqrt_information;
+
+  template <typename T>
+  bool operator()(const T* x, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> p_in_head = HeadPoint<T>(x, head_T_robot, p_in_world);
+    const T q[4] = {T(q_true[0]), T(q_true[1]), T(q_true[2]), T(q_true[3])};
+    const Eigen::Matrix<T, 4, 1> predicted =
+        measurement::FixationResidual<T>(geometry, q, T(geometry.baseline_m), p_in_head);
+    Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
+    r = sqrt_information.cast<T>() * (predicted - xn.cast<T>());
+    return true;
+  }
+};
+
+struct PointCost {
+  Pose3 head_T_robot;
+  Vec3 p_in_world;
+  Vec3 p_in_head;
+  Mat3 sqrt_information;
+
+  template <typename T>
+  bool operator()(const T* x, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> predicted = HeadPoint<T>(x, head_T_robot, p_in_world);
+    Eigen::Map<Eigen::Matrix<T, 3, 1>> r(residual);
+    r = sqrt_information.cast<T>() * (predicted - p_in_head.cast<T>());
+    return true;
+  }
+};
+
+// Prior residual: sqrt_info * (t - t0, Log(R * R0^T)), the world-frame tangent difference.
+struct PriorCost {
+  Vec3 t0;
+  Eigen::Quaterniond q0_inverse;
+  Mat6 sqrt_information;
+
+  template <typename T>
+  bool operator()(const T* x, T* residual) const {
+    const Eigen::Quaternion<T> q(x[3], x[0], x[1], x[2]);
+    const Eigen::Quaternion<T> dq = q * q0_inverse.cast<T>();
+    const T dq_wxyz[4] = {dq.w(), dq.x(), dq.y(), dq.z()};
+    T omega[3];
+    ceres::QuaternionToAngleAxis(dq_wxyz, omega);
+    Eigen::Matrix<T, 6, 1> d;
+    d << x[4] - T(t0.x()), x[5] - T(t0.y()), x[6] - T(t0.z()), omega[0], omega[1], omega[2];
+    Eigen::Map<Eigen::Matrix<T, 6, 1>> r(residual);
+    r = sqrt_information.cast<T>() * d;
+    return true;
+  }
+};
+
+// Cost function of one measurement; nullptr when its covariance is not positive definite.
+ceres::CostFunction* MakeCost(const PoseMeasurement& m, const HeadCalibration& calibration) {
+  if (m.kind == PoseMeasurement::Kind::kBearing) {
+    Eigen::MatrixXd L;
+    if (!SqrtInformation(m.bearing.covariance, &L)) return nullptr;
+    auto* functor = new BearingCost{calibration.geometry,
+                                    calibration.robot_T_head.inverse(),
+                                    m.p_in_world,
+                                    m.bearing.encoders - calibration.geometry.joint_zero,
+                                    m.bearing.xn,
+                                    L};
+    return new ceres::AutoDiffCostFunction<BearingCost, 4, kPoseSize>(functor);
+  }
+  Eigen::MatrixXd L;
+  if (!SqrtInformation(m.point.covariance, &L)) return nullptr;
+  auto* functor =
+      new PointCost{calibration.robot_T_head.inverse(), m.p_in_world, m.point.p_in_head, L};
+  return new ceres::AutoDiffCostFunction<PointCost, 3, kPoseSize>(functor);
+}
+
+// Ceres' quaternion manifold updates q <- [cos|d|, sin|d| d/|d|] * q: its tangent d is
+// HALF the world-frame rotation vector, and the product manifold orders it before the
+// translation. T maps the Ceres tangent (d, dt) to this module's (dt, dtheta = 2 d).
+Mat6 CeresToTangent() {
+  Mat6 T = Mat6::Zero();
+  T.block<3, 3>(0, 3).setIdentity();
+  T.block<3, 3>(3, 0) = 2.0 * Mat3::Identity();
+  return T;
+}
+
+}  // namespace
+
+PoseMeasurement PoseMeasurement::Bearing(const Vec3& p_in_world,
+                                         measurement::BearingObservation obs) {
+  PoseMeasurement m;
+  m.kind = Kind::kBearing;
+  m.p_in_world = p_in_world;
+  m.bearing = std::move(obs);
+  return m;
+}
+
+PoseMeasurement PoseMeasurement::Point(const Vec3& p_in_world,
+                                       measurement::PointObservation obs) {
+  PoseMeasurement m;
+  m.kind = Kind::kPoint;
+  m.p_in_world = p_in_world;
+  m.point = std::move(obs);
+  return m;
+}
+
+const char* RobustLossName(RobustLoss loss) {
+  switch (loss) {
+    case RobustLoss::kNone: return "none";
+    case RobustLoss::kHuber: return "huber";
+    case RobustLoss::kCauchy: return "cauchy";
+  }
+  return "?";
+}
+
+RobustLoss ParseRobustLoss(const std::string& name) {
+  if (name == "none") return RobustLoss::kNone;
+  if (name == "huber") return RobustLoss::kHuber;
+  if (name == "cauchy") return RobustLoss::kCauchy;
+  throw Error("robust loss '" + name + "' is not one of none, huber, cauchy");
+}
+
+const char* SolveStatusName(SolveStatus status) {
+  switch (status) {
+    case SolveStatus::kOk: return "OK";
+    case SolveStatus::kDegraded: return "DEGRADED";
+    case SolveStatus::kNoSolution: return "NO_SOLUTION";
+  }
+  return "?";
+}
+
+void PoseSolverOptions::Validate() const {
+  VERGE_THROW_IF(!(loss_scale > 0) || !std::isfinite(loss_scale),
+                 "PoseSolverOptions.loss_scale must be positive, got " << loss_scale);
+  VERGE_THROW_IF(max_iterations < 1,
+                 "PoseSolverOptions.max_iterations must be >= 1, got " << max_iterations);
+  VERGE_THROW_IF(!(function_tolerance > 0) || !(parameter_tolerance > 0),
+                 "PoseSolverOptions tolerances must be positive");
+  VERGE_THROW_IF(!(min_reciprocal_condition_number > 0 && min_reciprocal_condition_number < 1),
+                 "PoseSolverOptions.min_reciprocal_condition_number must be in (0, 1)");
+  VERGE_THROW_IF(!(max_sigma_translation_m > 0) || !(max_sigma_rotation_rad > 0),
+                 "PoseSolverOptions.max_sigma_* must be positive");
+}
+
+bool SqrtInformation(const Eigen::MatrixXd& covariance, Eigen::MatrixXd* sqrt_information) {
+  if (covariance.rows() != covariance.cols() || covariance.rows() == 0) return false;
+  if (!AllFinite(covariance)) return false;
+  if ((covariance - covariance.transpose()).cwiseAbs().maxCoeff() >
+      1e-9 * covariance.cwiseAbs().maxCoeff())
+    return false;
+  Eigen::LLT<Eigen::MatrixXd> llt(covariance);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::MatrixXd L = llt.matrixL();
+  if (L.diagonal().minCoeff() <= 0) return false;
+  *sqrt_information =
+      L.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(L.rows(), L.cols()));
+  return AllFinite(*sqrt_information);
+}
+
+Pose3 PoseFromTangent(const Pose3& pose, const Vec6& delta) {
+  Pose3 out = Pose3::Identity();
+  out.linear() = ExpSO3(delta.tail<3>()) * pose.linear();
+  out.translation() = pose.translation() + delta.head<3>();
+  return out;
+}
+
+Vec6 TangentBetween(const Pose3& from, const Pose3& to) {
+  Vec6 d;
+  d.head<3>() = to.translation() - from.translation();
+  d.tail<3>() = LogSO3(to.linear() * from.linear().transpose());
+  return d;
+}
+
+Mat6 CovarianceXyzRpy(const Pose3& world_T_robot, const Mat6& tangent_covariance) {
+  // d(rpy)/d(dtheta) by central differences of the exact map (rpy is smooth away from
+  // pitch = +-90 deg, which a walking robot never reaches).
+  Mat6 J = Mat6::Identity();
+  const double h = 1e-6;
+  for (int k = 0; k < 3; ++k) {
+    Vec3 e = Vec3::Zero();
+    e[k] = h;
+    const Vec3 plus = RpyFromRotation(ExpSO3(e) * world_T_robot.linear());
+    const Vec3 minus = RpyFromRotation(ExpSO3(-e) * world_T_robot.linear());
+    Vec3 d = plus - minus;
+    for (int i = 0; i < 3; ++i) d[i] = std::remainder(d[i], 2.0 * kPi);
+    J.block<3, 1>(3, 3 + k) = d / (2.0 * h);
+  }
+  return J * tangent_covariance * J.transpose();
+}
+
+double ChiSquareQuantile(double probability, int dof) {
+  VERGE_CHECK(dof >= 1);
+  VERGE_CHECK(probability > 0 && probability < 1);
+  boost::math::chi_squared dist(static_cast<double>(dof));
+  return boost::math::quantile(dist, probability);
+}
+
+Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m, const HeadCalibration& calibration,
+                                 const Pose3& world_T_robot,
+                                 Eigen::Matrix<double, Eigen::Dynamic, 6>* jacobian) {
+  std::unique_ptr<ceres::CostFunction> cost(MakeCost(m, calibration));
+  const int n = m.dimension();
+  if (!cost) {
+    if (jacobian) jacobian->setZero(n, 6);
+    return Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  }
+  double x[kPoseSize];
+  PoseToParameters(world_T_robot, x);
+  Eigen::VectorXd r(n);
+  Eigen::Matrix<double, Eigen::Dynamic, kPoseSize, Eigen::RowMajor> J_ambient(n, kPoseSize);
+  const double* params[1] = {x};
+  double* jacs[1] = {J_ambient.data()};
+  cost->Evaluate(params, r.data(), jacobian ? jacs : nullptr);
+  if (jacobian) {
+    PoseManifold manifold;
+    Eigen::Matrix<double, kPoseSize, 6, Eigen::RowMajor> plus_jacobian;
+    manifold.PlusJacobian(x, plus_jacobian.data());
+    const Eigen::Matrix<double, Eigen::Dynamic, 6> J_tangent = J_ambient * plus_jacobian;
+    jacobian->resize(n, 6);
+    // d r / d(dt, dtheta) = d r / d(d, dt) * T^-1.
+    *jacobian = J_tangent * CeresToTangent().inverse();
+  }
+  return r;
+}
+
+PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
+                       const HeadCalibration& calibration, const Pose3& initial,
+                       const PosePrior* prior, const PoseSolverOptions& options) {
+  options.Validate();
+  const auto start = std::chrono::steady_clock::now();
+  PoseSolution out;
+  out.world_T_robot = initial;
+  auto finish = [&](PoseSolution& s) -> PoseSolution& {
+    s.compute_time_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return s;
+  };
+  if (measurements.empty() && prior == nullptr) {
+    out.message = "no measurements and no prior";
+    return finish(out);
+  }
+
+  double x[kPoseSize];
+  PoseToParameters(initial, x);
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  problem.AddParameterBlock(x, kPoseSize, new PoseManifold);
+
+  int measurement_dims = 0;
+  int skipped = 0;
+  for (const PoseMeasurement& m : measurements) {
+    ceres::CostFunction* cost = MakeCost(m, calibration);
+    if (!cost) {
+      ++skipped;
+      continue;
+    }
+    ceres::LossFunction* loss = nullptr;
+    switch (options.loss) {
+      case RobustLoss::kNone: break;
+      case RobustLoss::kHuber: loss = new ceres::HuberLoss(options.loss_scale); break;
+      case RobustLoss::kCauchy: loss = new ceres::CauchyLoss(options.loss_scale); break;
+    }
+    problem.AddResidualBlock(cost, loss, x);
+    measurement_dims += m.dimension();
+  }
+  int prior_dims = 0;
+  if (prior != nullptr) {
+    Eigen::MatrixXd L;
+    if (!SqrtInformation(prior->covariance, &L)) {
+      out.message = "prior covariance is not symmetric positive definite";
+      return finish(out);
+    }
+    const Eigen::Quaterniond q0(prior->world_T_robot.linear());
+    auto* functor = new PriorCost{prior->world_T_robot.translation(), q0.normalized().inverse(),
+                                  Mat6(L)};
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 6, kPoseSize>(functor),
+                             nullptr, x);
+    prior_dims = 6;
+  }
+  if (measurement_dims + prior_dims == 0) {
+    out.message = "every measurement has an invalid covariance";
+    return finish(out);
+  }
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.parameter_tolerance = options.parameter_tolerance;
+  solver_options.gradient_tolerance = 1e-14;
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+  solver_options.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  out.iterations = static_cast<int>(summary.iterations.size());
+  out.initial_cost = summary.initial_cost;
+  out.final_cost = summary.final_cost;
+  if (!summary.IsSolutionUsable() || !std::isfinite(summary.final_cost)) {
+    out.message = "ceres: " + summary.message;
+    return finish(out);
+  }
+  out.world_T_robot = PoseFromParameters(x);
+
+  // Residuals without loss.
+  out.residual_chi2.reserve(measurements.size());
+  out.chi2 = 0.0;
+  for (const PoseMeasurement& m : measurements) {
+    const Eigen::VectorXd r = WhitenedResidual(m, calibration, out.world_T_robot);
+    const double c = AllFinite(r) ? r.squaredNorm() : std::numeric_limits<double>::quiet_NaN();
+    out.residual_chi2.push_back(c);
+    if (std::isfinite(c)) out.chi2 += c;
+  }
+  out.dof = measurement_dims + prior_dims - 6;
+
+  // Covariance in the tangent space. DENSE_SVD with a floor on the reciprocal condition
+  // number: a rank-deficient information gives a pseudo-inverse, which we detect with the
+  // rank and replace along the null space by kUnobservableVariance.
+  ceres::Covariance::Options cov_options;
+  cov_options.algorithm_type = ceres::DENSE_SVD;
+  cov_options.min_reciprocal_condition_number = options.min_reciprocal_condition_number;
+  cov_options.null_space_rank = -1;
+  cov_options.num_threads = 1;
+  ceres::Covariance covariance(cov_options);
+  std::vector<std::pair<const double*, const double*>> blocks = {{x, x}};
+  Mat6 cov_tangent = Mat6::Identity() * kUnobservableVariance;
+  bool computed = covariance.Compute(blocks, &problem);
+  if (computed) {
+    Eigen::Matrix<double, 6, 6, Eigen::RowMajor> c;
+    computed = covariance.GetCovarianceMatrixInTangentSpace({x}, c.data());
+    if (computed) {
+      const Mat6 T = CeresToTangent();
+      cov_tangent = T * Mat6(c) * T.transpose();
+    }
+  }
+  // The information itself, for the rank: J^T J from the tangent Jacobian Ceres evaluates.
+  ceres::CRSMatrix crs;
+  problem.Evaluate(ceres::Problem::EvaluateOptions(), nullptr, nullptr, nullptr, &crs);
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(crs.num_rows, crs.num_cols);
+  for (int row = 0; row < crs.num_rows; ++row)
+    for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k) J(row, crs.cols[k]) = crs.values[k];
+  const Mat6 T_inv = CeresToTangent().inverse();
+  const Mat6 information = T_inv.transpose() * Mat6(J.transpose() * J) * T_inv;
+  Eigen::SelfAdjointEigenSolver<Mat6> eig(information);
+  const double largest = std::max(eig.eigenvalues().maxCoeff(), 0.0);
+  int rank = 0;
+  for (int i = 0; i < 6; ++i)
+    if (eig.eigenvalues()[i] > options.min_reciprocal_condition_number * largest && largest > 0)
+      ++rank;
+  out.information_rank = rank;
+  out.covariance_full_rank = computed && rank == 6;
+  if (!out.covariance_full_rank) {
+    // Pseudo-inverse on the observable subspace, kUnobservableVariance on the rest.
+    Mat6 c = Mat6::Zero();
+    for (int i = 0; i < 6; ++i) {
+      const Vec6 v = eig.eigenvectors().col(i);
+      const double l = eig.eigenvalues()[i];
+      const bool observable = largest > 0 && l > options.min_reciprocal_condition_number * largest;
+      c += (observable ? 1.0 / l : kUnobservableVariance) * v * v.transpose();
+    }
+    cov_tangent = c;
+  }
+  out.covariance = 0.5 * (cov_tangent + cov_tangent.transpose());
+
+  const double sigma_t = std::sqrt(out.covariance.topLeftCorner<3, 3>().eigenvalues().real().maxCoeff());
+  const double sigma_r =
+      std::sqrt(out.covariance.bottomRightCorner<3, 3>().eigenvalues().real().maxCoeff());
+  std::ostringstream msg;
+  msg.precision(3);
+  if (!out.covariance_full_rank) {
+    out.status = SolveStatus::kDegraded;
+    msg << "information rank " << rank << " < 6: the junctions do not determine the pose";
+  } else if (sigma_t > options.max_sigma_translation_m ||
+             sigma_r > options.max_sigma_rotation_rad) {
+    out.status = SolveStatus::kDegraded;
+    msg << "poorly determined: largest sigma " << sigma_t * 1e3 << " mm, "
+        << sigma_r * 180.0 / kPi << " deg";
+  } else {
+    out.status = SolveStatus::kOk;
+    msg << "largest sigma " << sigma_t * 1e3 << " mm, " << sigma_r * 180.0 / kPi
+        << " deg";
+  }
+  if (skipped > 0) msg << "; " << skipped << " measurement(s) with invalid covariance skipped";
+  out.message = msg.str();
+  return finish(out);
+}
+
+}  // namespace verge::localization

@@ -1,0 +1,92 @@
+// Junction tracker (paper section III, Fig. 4): in a window around the junction the CAD
+// model predicts, find the lines (SUSAN + normalised Hough, as many as the model predicts
+// in the window), match them to the predicted line directions, and intersect the two best
+// matching, most non-parallel ones (least squares over all matching lines when more match).
+//
+// Pure image API: plain types in, plain types out. Pixels as in susan.hpp (origin at the
+// centre of the top-left pixel, x right, y down). Expected failures are statuses, never
+// exceptions; only invalid options or an invalid image throw verge::Error.
+// Thread safety: DetectJunction is re-entrant (no shared state).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "verge/common/geometry.hpp"
+#include "verge/common/image.hpp"
+#include "verge/measurement/hough.hpp"
+#include "verge/measurement/susan.hpp"
+
+namespace verge::cad {
+struct VisibleJunction;
+}
+
+namespace verge::measurement {
+
+enum class JunctionStatus {
+  kFound,
+  kNoEdges,          // (almost) no SUSAN edges in the window
+  kTooFewLines,      // fewer than two lines in the window, or fewer than two predicted
+  kLinesDoNotMatch,  // lines found, but no two of them match two predicted directions
+  kOutsideWindow,    // the matched lines meet outside the window
+  kOutsideImage,     // the predicted junction (or its whole window) is outside the image
+};
+const char* JunctionStatusName(JunctionStatus status);
+
+struct JunctionTrackerOptions {
+  int window_half_size_px = 48;  // the window is (2 h + 1)^2 around the predicted pixel
+  SusanOptions susan;
+  HoughOptions hough;
+  // A detected line matches a predicted direction when their undirected angle is below
+  // this (covers a small camera rotation and the pose error of the prediction).
+  double match_tolerance_deg = 10.0;
+  // The two intersected lines must make at least this angle.
+  double min_intersection_angle_deg = 20.0;
+  // The junction must lie on (or within this gap of) the inlier extent of each line used.
+  double max_end_gap_px = 6.0;
+  // Lines beyond the pair join the least-squares intersection when they match a predicted
+  // direction and pass within this distance of the pair's intersection.
+  double extra_line_distance_px = 1.5;
+  // Extra Hough peaks looked for beyond the predicted count (clutter, texture).
+  int extra_lines = 2;
+  int min_edges = 10;
+  // Floor of the per-line orthogonal sigma (px): the fits' residuals underestimate the
+  // error of clean synthetic edges (quantisation, model error).
+  double min_line_sigma_px = 0.05;
+  void Validate() const;
+};
+
+struct JunctionDetection {
+  JunctionStatus status = JunctionStatus::kNoEdges;
+  Vec2 pixel = Vec2::Zero();  // detected junction (sub-pixel); valid when kFound
+  // 2x2 covariance of `pixel` (px^2), propagated from the line fits' rho/theta sigmas.
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();
+  // In [0, 1]: min over the intersected lines of their normalised score (clipped to 1),
+  // times the sine of their angle.
+  double confidence = 0.0;
+  std::vector<HoughLine> lines;           // every line found in the window
+  std::vector<HoughLine> matched_lines;   // the lines intersected (the pair first)
+  std::vector<int> matched_prediction;    // per matched line: index of the predicted line
+  PixelRect window;                        // the window searched (clipped to the image)
+  int edges = 0;                           // SUSAN edge pixels in the window
+  std::string reason;                      // why not found, or a one-line description
+  bool found() const { return status == JunctionStatus::kFound; }
+  std::string BriefReport() const;
+};
+
+// Detects the junction predicted at `predicted_px` whose branches leave it along
+// `branch_directions_px` (unit image vectors; two opposite branches of one line count as one
+// line). `lines_in_window` is the number of distinct lines the model predicts in the window
+// (the paper's Hough threshold); 0 means "the number of predicted directions".
+// Throws verge::Error on a colour or empty image or invalid options.
+JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
+                                 const std::vector<Vec2>& branch_directions_px,
+                                 int lines_in_window, const JunctionTrackerOptions& options = {});
+
+// Convenience overload for a junction predicted by cad::Model::View: uses its pixel,
+// branch directions (merged per line id) and lines_in_window.
+JunctionDetection DetectJunction(const Image& image, const cad::VisibleJunction& junction,
+                                 const JunctionTrackerOptions& options = {});
+
+}  // namespace verge::measurement

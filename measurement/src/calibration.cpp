@@ -1,0 +1,365 @@
+#include "verge/measurement/calibration.hpp"
+
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
+
+namespace verge::measurement {
+
+// ---------------------------------------------------------------------------------------
+bool ImageCrossDetector::Detect(const StereoFrame& frame, Side side, std::array<Vec2, 3>* pixels,
+                                std::string* reason) {
+  const Image& image = side == Side::kLeft ? frame.left : frame.right;
+  if (image.empty() || image.channels != 1) {
+    *reason = "no 8-bit grey image";
+    return false;
+  }
+  const cv::Mat img(image.height, image.width, CV_8UC1,
+                    const_cast<std::uint8_t*>(image.pixels.data()));
+  cv::Mat bright;
+  cv::threshold(img, bright, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(bright, labels, stats, centroids, 8, CV_32S);
+  int plate = -1, best = 0;
+  for (int i = 1; i < n; ++i) {
+    const int area = stats.at<int>(i, cv::CC_STAT_AREA);
+    if (area > best) best = area, plate = i;
+  }
+  if (plate < 0) {
+    *reason = "no bright plate";
+    return false;
+  }
+  // The plate with its holes filled; the holes are the crosses.
+  const cv::Mat plate_mask = labels == plate;
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(plate_mask.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::Mat filled = cv::Mat::zeros(img.size(), CV_8UC1);
+  cv::drawContours(filled, contours, -1, cv::Scalar(255), cv::FILLED);
+  const cv::Mat holes = filled & ~plate_mask;
+  cv::Mat hl, hs, hc;
+  const int nh = cv::connectedComponentsWithStats(holes, hl, hs, hc, 8, CV_32S);
+  std::vector<std::pair<int, int>> by_area;  // (area, label)
+  for (int i = 1; i < nh; ++i) by_area.emplace_back(hs.at<int>(i, cv::CC_STAT_AREA), i);
+  std::sort(by_area.rbegin(), by_area.rend());
+  if (by_area.size() < 3 || by_area[2].first < 12) {
+    *reason = "fewer than three crosses on the plate";
+    return false;
+  }
+  if (by_area[0].first > 3 * by_area[2].first) {
+    *reason = "the three largest dark regions differ too much in size";
+    return false;
+  }
+  // Plate level: median grey of the plate.
+  std::vector<std::uint8_t> plate_values;
+  for (int y = 0; y < img.rows; y += 2) {
+    for (int x = 0; x < img.cols; x += 2) {
+      if (plate_mask.at<std::uint8_t>(y, x)) plate_values.push_back(img.at<std::uint8_t>(y, x));
+    }
+  }
+  std::nth_element(plate_values.begin(), plate_values.begin() + plate_values.size() / 2,
+                   plate_values.end());
+  const double white = plate_values[plate_values.size() / 2];
+  std::array<Vec2, 3> found;
+  for (int k = 0; k < 3; ++k) {
+    const int label = by_area[k].second;
+    const int x0 = std::max(0, hs.at<int>(label, cv::CC_STAT_LEFT) - 2);
+    const int y0 = std::max(0, hs.at<int>(label, cv::CC_STAT_TOP) - 2);
+    const int x1 = std::min(img.cols - 1, x0 + hs.at<int>(label, cv::CC_STAT_WIDTH) + 4);
+    const int y1 = std::min(img.rows - 1, y0 + hs.at<int>(label, cv::CC_STAT_HEIGHT) + 4);
+    double sw = 0, sx = 0, sy = 0;
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        if (!filled.at<std::uint8_t>(y, x)) continue;
+        const double w = std::max(0.0, white - img.at<std::uint8_t>(y, x));
+        sw += w, sx += w * x, sy += w * y;
+      }
+    }
+    if (sw <= 0) {
+      *reason = "empty cross";
+      return false;
+    }
+    found[k] = Vec2(sx / sw, sy / sw);
+  }
+  std::sort(found.begin(), found.end(), [](const Vec2& a, const Vec2& b) { return a.x() < b.x(); });
+  // Collinear and roughly equally spaced (perspective changes the spacing a little).
+  const Vec2 ac = found[2] - found[0];
+  const double off_line =
+      std::abs(ac.x() * (found[1] - found[0]).y() - ac.y() * (found[1] - found[0]).x()) /
+      ac.norm();
+  if (off_line > 0.05 * ac.norm()) {
+    *reason = "the three crosses are not aligned";
+    return false;
+  }
+  *pixels = found;
+  return true;
+}
+
+SyntheticCrossDetector::SyntheticCrossDetector(TruthPixels truth, double sigma_px,
+                                               std::uint64_t seed)
+    : truth_(std::move(truth)), sigma_px_(sigma_px), rng_(seed) {}
+
+bool SyntheticCrossDetector::Detect(const StereoFrame&, Side side, std::array<Vec2, 3>* pixels,
+                                    std::string* reason) {
+  const auto px = truth_(side);
+  if (!px) {
+    *reason = "crosses not in view";
+    return false;
+  }
+  for (int k = 0; k < 3; ++k) {
+    const double nx = StandardNormal(rng_), ny = StandardNormal(rng_);
+    (*pixels)[k] = (*px)[k] + sigma_px_ * Vec2(nx, ny);
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------
+std::optional<double> DistanceToCentralCross(const std::array<Vec3, 3>& rays, double spacing_m) {
+  // a rA + c rC - 2 b rB = 0: the null vector of [rA rC -2 rB].
+  Mat3 A;
+  A.col(0) = rays[0];
+  A.col(1) = rays[2];
+  A.col(2) = -2.0 * rays[1];
+  const Eigen::JacobiSVD<Mat3> svd(A, Eigen::ComputeFullV);
+  Vec3 v = svd.matrixV().col(2);
+  if (v.z() < 0) v = -v;
+  if (!(v.x() > 0 && v.y() > 0 && v.z() > 0)) return std::nullopt;
+  const Vec3 pa = v.x() * rays[0], pc = v.y() * rays[2];
+  const double scale = 2.0 * spacing_m / (pc - pa).norm();
+  if (!std::isfinite(scale)) return std::nullopt;
+  return scale * v.z() * rays[1].norm();
+}
+
+// ---------------------------------------------------------------------------------------
+HardStopSummary CalibratePanTiltZeros(HeadDriver& head) {
+  HardStopSummary s;
+  for (int j = 0; j < 2; ++j) {
+    for (int d = 0; d < 2; ++d) {
+      const HeadStatus hs = head.SeekHardStop(j, d == 0 ? -1 : 1, &s.stops[j][d]);
+      if (hs != HeadStatus::kOk) {
+        s.message = std::string(j == 0 ? "pan" : "tilt") + " hard stop: " + HeadStatusName(hs);
+        return s;
+      }
+    }
+    s.joint_zero[j] = 0.5 * (s.stops[j][0] + s.stops[j][1]);
+  }
+  JointVector target = head.ReadEncoders();
+  target[kPan] = s.joint_zero[kPan];
+  target[kTilt] = s.joint_zero[kTilt];
+  for (int j = 2; j < 4; ++j) {
+    target[j] = std::clamp(target[j], head.spec().min_rad[j], head.spec().max_rad[j]);
+  }
+  const HeadStatus hs = head.MoveTo(target);
+  if (hs != HeadStatus::kOk) {
+    s.message = std::string("move to the pan/tilt zero: ") + HeadStatusName(hs);
+    return s;
+  }
+  s.ok = true;
+  return s;
+}
+
+void VergenceCalibrationOptions::Validate() const {
+  VERGE_THROW_IF(!(cross_spacing_m > 0 && cross_spacing_m < 10),
+                 "VergenceCalibrationOptions.cross_spacing_m must be in (0, 10) m");
+  VERGE_THROW_IF(max_centring_iterations < 1,
+                 "VergenceCalibrationOptions.max_centring_iterations must be >= 1");
+  VERGE_THROW_IF(equalise_iterations < 0,
+                 "VergenceCalibrationOptions.equalise_iterations must be >= 0");
+  VERGE_THROW_IF(averaging_frames < 1 || averaging_frames > 1000,
+                 "VergenceCalibrationOptions.averaging_frames must be in [1, 1000]");
+  VERGE_THROW_IF(!(equal_tolerance_m > 0),
+                 "VergenceCalibrationOptions.equal_tolerance_m must be > 0");
+}
+
+namespace {
+
+struct CrossView {
+  std::array<Vec2, 3> left, right;
+  JointVector encoders;
+};
+
+// Grabs and detects the crosses in both images.
+bool ObserveCrosses(HeadDriver& head, CrossDetector& detector, CrossView* view, int* frames,
+                    std::string* message) {
+  StereoFrame frame;
+  const HeadStatus hs = head.Grab(&frame);
+  ++*frames;
+  if (hs != HeadStatus::kOk) {
+    *message = std::string("grab: ") + HeadStatusName(hs);
+    return false;
+  }
+  std::string reason;
+  if (!detector.Detect(frame, Side::kLeft, &view->left, &reason)) {
+    *message = "left camera: " + reason;
+    return false;
+  }
+  if (!detector.Detect(frame, Side::kRight, &view->right, &reason)) {
+    *message = "right camera: " + reason;
+    return false;
+  }
+  view->encoders = frame.encoders;
+  return true;
+}
+
+// Closed loop on each vergence joint until the central cross sits on the principal point's
+// column of its camera (x only: the plate is on the cameras' horizontal plane).
+bool CentreCentralCross(HeadDriver& head, CrossDetector& detector, const HeadCalibration& c,
+                        const VergenceCalibrationOptions& o, CrossView* view, int* frames,
+                        std::string* message) {
+  const HeadKinematics k(c.geometry);
+  const HeadSpec& spec = head.spec();
+  for (int it = 0; it <= o.max_centring_iterations; ++it) {
+    if (!ObserveCrosses(head, detector, view, frames, message)) return false;
+    // d x / d verge from the model at the current angles for a point 1 m ahead; only its
+    // sign and rough size matter, the loop closes on the image.
+    const JointVector q = k.TrueFromEncoder(view->encoders);
+    Eigen::Matrix4d J;
+    const Pose3 head_T_left = k.HeadTCamera(q, Side::kLeft);
+    k.Residual(q, head_T_left * Vec3(0, 0, 1.0), &J, nullptr);
+    const double gl = c.left.fx * J(0, kVergeLeft), gr = c.right.fx * J(2, kVergeRight);
+    const double dl = -(view->left[1].x() - c.left.cx) / gl;
+    const double dr = -(view->right[1].x() - c.right.cx) / gr;
+    const double nl = std::round(dl / spec.resolution_rad[kVergeLeft]);
+    const double nr = std::round(dr / spec.resolution_rad[kVergeRight]);
+    if (nl == 0 && nr == 0) return true;
+    if (it == o.max_centring_iterations) break;
+    JointVector target = view->encoders;
+    target[kVergeLeft] += nl * spec.resolution_rad[kVergeLeft];
+    target[kVergeRight] += nr * spec.resolution_rad[kVergeRight];
+    const HeadStatus hs = head.MoveTo(target);
+    if (hs != HeadStatus::kOk) {
+      *message = std::string("vergence centring move: ") + HeadStatusName(hs);
+      return false;
+    }
+  }
+  *message = "the vergence centring did not converge";
+  return false;
+}
+
+std::array<Vec3, 3> Rays(const CameraIntrinsics& cam, const std::array<Vec2, 3>& px) {
+  return {cam.RayFromPixel(px[0]), cam.RayFromPixel(px[1]), cam.RayFromPixel(px[2])};
+}
+
+}  // namespace
+
+VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetector& detector,
+                                                  const HeadCalibration& calibration,
+                                                  const VergenceCalibrationOptions& options) {
+  options.Validate();
+  VergenceCalibrationSummary s;
+  const HeadKinematics k(calibration.geometry);
+  const HeadSpec& spec = head.spec();
+  const double b = calibration.geometry.baseline_m;
+  // Pan = tilt = 0, vergence at the current belief of parallel.
+  JointVector target = k.EncoderFromTrue(JointVector::Zero());
+  HeadStatus hs = head.MoveTo(target);
+  if (hs != HeadStatus::kOk) {
+    s.message = std::string("move to the start: ") + HeadStatusName(hs);
+    return s;
+  }
+  CrossView view;
+  double dl = 0, dr = 0;
+  for (int round = 0;; ++round) {
+    if (!CentreCentralCross(head, detector, calibration, options, &view, &s.frames, &s.message)) {
+      return s;
+    }
+    dl = dr = 0;
+    for (int f = 0; f < options.averaging_frames; ++f) {
+      if (f > 0 && !ObserveCrosses(head, detector, &view, &s.frames, &s.message)) return s;
+      const auto ol = DistanceToCentralCross(Rays(calibration.left, view.left),
+                                             options.cross_spacing_m);
+      const auto orr = DistanceToCentralCross(Rays(calibration.right, view.right),
+                                              options.cross_spacing_m);
+      if (!ol || !orr) {
+        s.message = "degenerate cross geometry (are the crosses aligned and in front?)";
+        return s;
+      }
+      dl += *ol / options.averaging_frames;
+      dr += *orr / options.averaging_frames;
+    }
+    options.logger.Debug("three crosses: d_left " + std::to_string(dl) + " m, d_right " +
+                         std::to_string(dr) + " m");
+    if (std::abs(dl - dr) < options.equal_tolerance_m || round >= options.equalise_iterations) {
+      break;
+    }
+    // Lateral offset of the cross from the midline: d_r^2 - d_l^2 = 2 b y. Pan towards it.
+    const double y = (dr * dr - dl * dl) / (2.0 * b);
+    const double depth = std::sqrt(std::max(1e-6, 0.5 * (dl * dl + dr * dr) - 0.25 * b * b));
+    const double dpan =
+        std::round(std::atan2(y, depth) / spec.resolution_rad[kPan]) * spec.resolution_rad[kPan];
+    if (dpan == 0) break;
+    target = view.encoders;
+    target[kPan] += dpan;
+    hs = head.MoveTo(target);
+    if (hs != HeadStatus::kOk) {
+      s.message = std::string("pan equalisation move: ") + HeadStatusName(hs);
+      return s;
+    }
+  }
+  // The virtual triangle: angle at each camera between the baseline and the cross.
+  const double cos_l = (b * b + dl * dl - dr * dr) / (2.0 * b * dl);
+  const double cos_r = (b * b + dr * dr - dl * dl) / (2.0 * b * dr);
+  if (!(std::abs(cos_l) < 1 && std::abs(cos_r) < 1)) {
+    s.message = "the distances do not form a triangle with the baseline";
+    return s;
+  }
+  s.vergence_left_rad = 0.5 * kPi - std::acos(cos_l);
+  s.vergence_right_rad = 0.5 * kPi - std::acos(cos_r);
+  s.zero_left_rad = view.encoders[kVergeLeft] - s.vergence_left_rad;
+  s.zero_right_rad = view.encoders[kVergeRight] - s.vergence_right_rad;
+  s.distance_left_m = dl;
+  s.distance_right_m = dr;
+  s.encoders = view.encoders;
+  s.ok = true;
+  return s;
+}
+
+std::string HeadCalibrationSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "head calibration " << (ok ? "OK" : "FAILED") << ": joint zeros (deg) pan "
+     << RadToDeg(calibrated.geometry.joint_zero[kPan]) << ", tilt "
+     << RadToDeg(calibrated.geometry.joint_zero[kTilt]) << ", verge_left "
+     << RadToDeg(calibrated.geometry.joint_zero[kVergeLeft]) << ", verge_right "
+     << RadToDeg(calibrated.geometry.joint_zero[kVergeRight]) << "; cross distances "
+     << vergence.distance_left_m << " / " << vergence.distance_right_m << " m; "
+     << vergence.frames << " frames, " << head_time_s << " s head time";
+  if (!message.empty()) os << "; " << message;
+  return os.str();
+}
+
+HeadCalibrationSummary CalibrateHead(HeadDriver& head, CrossDetector& detector,
+                                     const HeadCalibration& nominal,
+                                     const VergenceCalibrationOptions& options) {
+  options.Validate();
+  HeadCalibrationSummary s;
+  const double t0 = head.HeadTime();
+  s.calibrated = nominal;
+  s.hard_stops = CalibratePanTiltZeros(head);
+  if (!s.hard_stops.ok) {
+    s.message = s.hard_stops.message;
+    s.head_time_s = head.HeadTime() - t0;
+    return s;
+  }
+  HeadCalibration with_pan_tilt = nominal;
+  with_pan_tilt.geometry.joint_zero[kPan] = s.hard_stops.joint_zero[kPan];
+  with_pan_tilt.geometry.joint_zero[kTilt] = s.hard_stops.joint_zero[kTilt];
+  s.vergence = CalibrateVergenceZeros(head, detector, with_pan_tilt, options);
+  s.head_time_s = head.HeadTime() - t0;
+  s.calibrated = with_pan_tilt;
+  if (!s.vergence.ok) {
+    s.message = "vergence calibration: " + s.vergence.message;
+    return s;
+  }
+  s.calibrated.geometry.joint_zero[kVergeLeft] = s.vergence.zero_left_rad;
+  s.calibrated.geometry.joint_zero[kVergeRight] = s.vergence.zero_right_rad;
+  s.calibrated.geometry.left_mount_ypr.x() = 0.0;  // absorbed into the vergence zeros
+  s.calibrated.geometry.right_mount_ypr.x() = 0.0;
+  s.ok = true;
+  return s;
+}
+
+}  // namespace verge::measurement

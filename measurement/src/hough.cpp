@@ -1,0 +1,288 @@
+// Normalised Hough transform over edge pixels. See hough.hpp for the contract.
+#include "verge/measurement/hough.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "verge/common/error.hpp"
+
+namespace verge::measurement {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+
+struct Peak {
+  int rho_bin = 0;
+  int theta_bin = 0;
+  int votes = 0;
+  double score = 0.0;
+  double chord = 0.0;
+};
+
+}  // namespace
+
+void HoughOptions::Validate() const {
+  VERGE_THROW_IF(!(theta_step_deg > 0.0 && theta_step_deg <= 10.0),
+                 "HoughOptions.theta_step_deg must be in (0, 10], got " << theta_step_deg);
+  VERGE_THROW_IF(!(rho_step_px > 0.0 && rho_step_px <= 10.0),
+                 "HoughOptions.rho_step_px must be in (0, 10], got " << rho_step_px);
+  VERGE_THROW_IF(!(vote_half_width_deg >= 0.0 && vote_half_width_deg <= 90.0),
+                 "HoughOptions.vote_half_width_deg must be in [0, 90], got "
+                     << vote_half_width_deg);
+  VERGE_THROW_IF(!(min_chord_px >= 1.0), "HoughOptions.min_chord_px must be >= 1, got "
+                                             << min_chord_px);
+  VERGE_THROW_IF(!(nms_rho_px >= 0.0 && nms_theta_deg >= 0.0),
+                 "HoughOptions.nms_rho_px and nms_theta_deg must be >= 0");
+  VERGE_THROW_IF(min_votes < 2, "HoughOptions.min_votes must be >= 2, got " << min_votes);
+  VERGE_THROW_IF(!(min_score >= 0.0), "HoughOptions.min_score must be >= 0, got " << min_score);
+  VERGE_THROW_IF(!(inlier_distance_px > 0.0),
+                 "HoughOptions.inlier_distance_px must be > 0, got " << inlier_distance_px);
+  VERGE_THROW_IF(!(inlier_angle_deg > 0.0 && inlier_angle_deg <= 90.0),
+                 "HoughOptions.inlier_angle_deg must be in (0, 90], got " << inlier_angle_deg);
+  VERGE_THROW_IF(refine_iterations < 1 || refine_iterations > 20,
+                 "HoughOptions.refine_iterations must be in [1, 20], got " << refine_iterations);
+  VERGE_THROW_IF(!(max_gap_px > 0.0), "HoughOptions.max_gap_px must be > 0, got " << max_gap_px);
+}
+
+std::string HoughSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "Hough: " << edges << " edge pixels, " << peaks_found << " of " << peaks_wanted
+     << " lines";
+  return os.str();
+}
+
+double ChordLength(const PixelRect& roi, double rho, double theta) {
+  // Liang-Barsky clip of the line {c + rho n + t d} against the box [-hw, hw] x [-hh, hh].
+  const double hw = 0.5 * roi.width;
+  const double hh = 0.5 * roi.height;
+  const double nx = std::cos(theta), ny = std::sin(theta);
+  const double px = rho * nx, py = rho * ny;  // foot point, relative to the centre
+  const double dx = -ny, dy = nx;
+  double t0 = -1e18, t1 = 1e18;
+  auto clip = [&](double p, double d, double lo, double hi) {
+    if (std::abs(d) < 1e-12) {
+      if (p < lo || p > hi) t1 = -1e18;
+      return;
+    }
+    double a = (lo - p) / d, b = (hi - p) / d;
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, b);
+  };
+  clip(px, dx, -hw, hw);
+  clip(py, dy, -hh, hh);
+  return t1 > t0 ? t1 - t0 : 0.0;
+}
+
+bool FitLineTls(const std::vector<Vec2>& points, HoughLine* line) {
+  if (points.size() < 2) return false;
+  Vec2 mean = Vec2::Zero();
+  for (const Vec2& p : points) mean += p;
+  mean /= static_cast<double>(points.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const Vec2& p : points) cov += (p - mean) * (p - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  if (!(es.eigenvalues()(1) > 1e-12)) return false;  // all points coincide
+  Vec2 n = es.eigenvectors().col(0);                 // smallest eigenvalue: the normal
+  double theta = std::atan2(n.y(), n.x());
+  if (theta < 0) theta += kPi;
+  if (theta >= kPi) theta -= kPi;
+  n = Vec2(std::cos(theta), std::sin(theta));
+  const Vec2 d(-n.y(), n.x());
+  line->theta = theta;
+  line->rho = n.dot(mean);
+  line->point = mean;
+  line->direction = d;
+  double tmin = 1e18, tmax = -1e18, ss = 0, tt = 0;
+  for (const Vec2& p : points) {
+    const double t = d.dot(p - mean);
+    const double r = n.dot(p - mean);
+    tmin = std::min(tmin, t);
+    tmax = std::max(tmax, t);
+    ss += r * r;
+    tt += t * t;
+  }
+  const double count = static_cast<double>(points.size());
+  line->end_a = mean + tmin * d;
+  line->end_b = mean + tmax * d;
+  line->support = static_cast<int>(points.size());
+  line->rms_px = std::sqrt(ss / count);
+  // Residual sigma with the two fitted parameters removed (when possible).
+  const double sigma = points.size() > 2 ? std::sqrt(ss / (count - 2.0)) : line->rms_px;
+  line->sigma_rho_px = sigma / std::sqrt(count);
+  line->sigma_theta_rad = tt > 0 ? sigma / std::sqrt(tt) : 0.0;
+  return true;
+}
+
+std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const PixelRect& roi,
+                                   int num_lines, const HoughOptions& opt,
+                                   HoughSummary* summary) {
+  opt.Validate();
+  VERGE_THROW_IF(num_lines < 0, "DetectLines: num_lines must be >= 0, got " << num_lines);
+  VERGE_THROW_IF(roi.empty(), "DetectLines: empty region of interest");
+  std::vector<HoughLine> lines;
+  if (summary) *summary = HoughSummary{static_cast<int>(edges.size()), 0, num_lines};
+  if (num_lines == 0 || edges.empty()) return lines;
+
+  const Vec2 c(roi.x + 0.5 * (roi.width - 1), roi.y + 0.5 * (roi.height - 1));
+  const double half_diag = 0.5 * std::hypot(roi.width, roi.height) + 2.0;
+  const int n_theta = std::max(1, static_cast<int>(std::lround(180.0 / opt.theta_step_deg)));
+  const double theta_step = kPi / n_theta;
+  const int rho_half = static_cast<int>(std::ceil(half_diag / opt.rho_step_px));
+  const int n_rho = 2 * rho_half + 1;
+  std::vector<double> cos_t(n_theta), sin_t(n_theta);
+  for (int k = 0; k < n_theta; ++k) {
+    cos_t[k] = std::cos(k * theta_step);
+    sin_t[k] = std::sin(k * theta_step);
+  }
+  std::vector<int> acc(static_cast<size_t>(n_theta) * n_rho, 0);
+  const int vote_half = static_cast<int>(std::lround(opt.vote_half_width_deg * kDeg / theta_step));
+  const double inv_rho_step = 1.0 / opt.rho_step_px;
+  for (const EdgePixel& e : edges) {
+    const Vec2 q = e.position - c;
+    double phi = std::atan2(e.normal.y(), e.normal.x());
+    if (phi < 0) phi += kPi;  // undirected
+    const int k0 = static_cast<int>(std::lround(phi / theta_step));
+    for (int dk = -vote_half; dk <= vote_half; ++dk) {
+      int k = k0 + dk;
+      double sign = 1.0;
+      if (k < 0) {
+        k += n_theta;
+        sign = -1.0;  // theta + pi is the same line with -rho
+      } else if (k >= n_theta) {
+        k -= n_theta;
+        sign = -1.0;
+      }
+      const double rho = sign * (q.x() * cos_t[k] + q.y() * sin_t[k]);
+      const int r = static_cast<int>(std::lround(rho * inv_rho_step)) + rho_half;
+      if (r >= 0 && r < n_rho) ++acc[static_cast<size_t>(k) * n_rho + r];
+    }
+  }
+
+  // Candidate peaks: bins with enough votes that are local maxima of the score.
+  auto votes_at = [&](int k, int r) -> int {
+    if (k < 0) {
+      k += n_theta;
+      r = n_rho - 1 - r;
+    } else if (k >= n_theta) {
+      k -= n_theta;
+      r = n_rho - 1 - r;
+    }
+    if (r < 0 || r >= n_rho) return 0;
+    return acc[static_cast<size_t>(k) * n_rho + r];
+  };
+  auto score_of = [&](int k, int r, int v, double* chord_out) {
+    const double chord = ChordLength(roi, (r - rho_half) * opt.rho_step_px, k * theta_step);
+    if (chord_out) *chord_out = chord;
+    return opt.normalise ? v / std::max(chord, opt.min_chord_px) : static_cast<double>(v);
+  };
+  std::vector<Peak> peaks;
+  for (int k = 0; k < n_theta; ++k) {
+    for (int r = 0; r < n_rho; ++r) {
+      const int v = acc[static_cast<size_t>(k) * n_rho + r];
+      if (v < opt.min_votes) continue;
+      double chord = 0;
+      const double s = score_of(k, r, v, &chord);
+      bool is_max = true;
+      for (int dk = -1; dk <= 1 && is_max; ++dk) {
+        for (int dr = -1; dr <= 1; ++dr) {
+          if (dk == 0 && dr == 0) continue;
+          const int v2 = votes_at(k + dk, r + dr);
+          if (v2 < opt.min_votes) continue;
+          int k2 = k + dk, r2 = r + dr;
+          if (k2 < 0 || k2 >= n_theta) {
+            k2 = (k2 + n_theta) % n_theta;
+            r2 = n_rho - 1 - r2;
+          }
+          const double s2 = score_of(k2, r2, v2, nullptr);
+          // Ties broken by bin order so that a plateau keeps one peak.
+          if (s2 > s || (s2 == s && (dk < 0 || (dk == 0 && dr < 0)))) {
+            is_max = false;
+            break;
+          }
+        }
+      }
+      if (!is_max) continue;
+      if (opt.normalise && s < opt.min_score) continue;
+      peaks.push_back({r, k, v, s, chord});
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) {
+    return a.score > b.score || (a.score == b.score && a.votes > b.votes);
+  });
+
+  const double cos_inlier = std::cos(opt.inlier_angle_deg * kDeg);
+  std::vector<std::pair<double, double>> accepted;  // (rho from centre, theta) of peaks
+  std::vector<Vec2> pts;
+  std::vector<std::pair<double, int>> along;
+  for (const Peak& pk : peaks) {
+    if (static_cast<int>(lines.size()) >= num_lines) break;
+    const double rho_c = (pk.rho_bin - rho_half) * opt.rho_step_px;
+    const double theta = pk.theta_bin * theta_step;
+    bool suppressed = false;
+    for (const auto& [ar, at] : accepted) {
+      double dt = std::abs(theta - at);
+      double dr = std::abs(rho_c - ar);
+      if (dt > kPi / 2) {  // compare with the equivalent (-rho, theta -+ pi)
+        dt = kPi - dt;
+        dr = std::abs(rho_c + ar);
+      }
+      if (dt <= opt.nms_theta_deg * kDeg && dr <= opt.nms_rho_px) {
+        suppressed = true;
+        break;
+      }
+    }
+    if (suppressed) continue;
+    accepted.emplace_back(rho_c, theta);
+
+    // Refinement on the inliers (image frame).
+    HoughLine line;
+    line.theta = theta;
+    line.rho = rho_c + Vec2(std::cos(theta), std::sin(theta)).dot(c);
+    line.votes = pk.votes;
+    line.score = pk.score;
+    line.chord_px = pk.chord;
+    bool ok = false;
+    for (int it = 0; it < opt.refine_iterations; ++it) {
+      const Vec2 n = line.normal();
+      const Vec2 d(-n.y(), n.x());
+      along.clear();
+      for (int i = 0; i < static_cast<int>(edges.size()); ++i) {
+        const EdgePixel& e = edges[i];
+        if (std::abs(n.dot(e.position) - line.rho) > opt.inlier_distance_px) continue;
+        if (std::abs(n.dot(e.normal)) < cos_inlier) continue;
+        along.emplace_back(d.dot(e.position), i);
+      }
+      if (along.size() < 2) break;
+      std::sort(along.begin(), along.end());
+      // Longest run with gaps below max_gap_px.
+      size_t best_begin = 0, best_end = 1, begin = 0;
+      for (size_t j = 1; j <= along.size(); ++j) {
+        if (j == along.size() || along[j].first - along[j - 1].first > opt.max_gap_px) {
+          if (j - begin > best_end - best_begin) {
+            best_begin = begin;
+            best_end = j;
+          }
+          begin = j;
+        }
+      }
+      pts.clear();
+      for (size_t j = best_begin; j < best_end; ++j) pts.push_back(edges[along[j].second].position);
+      HoughLine fit = line;
+      if (!FitLineTls(pts, &fit)) break;
+      // Keep the orientation of theta continuous with the peak (TLS returns [0, pi)).
+      line = fit;
+      ok = true;
+    }
+    if (!ok || line.support < opt.min_votes / 2) continue;
+    lines.push_back(line);
+  }
+  if (summary) summary->peaks_found = static_cast<int>(lines.size());
+  return lines;
+}
+
+}  // namespace verge::measurement

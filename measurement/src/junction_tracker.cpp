@@ -1,0 +1,281 @@
+// Junction tracker (paper section III). See junction_tracker.hpp for the contract.
+#include "verge/measurement/junction_tracker.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "verge/cad/model.hpp"
+#include "verge/common/error.hpp"
+
+namespace verge::measurement {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+// Undirected angle (rad, [0, pi/2]) between two directions.
+double UndirectedAngle(const Vec2& a, const Vec2& b) {
+  const double c = std::abs(a.normalized().dot(b.normalized()));
+  return std::acos(std::min(1.0, c));
+}
+
+// How far (px) p lies beyond the inlier extent of the line (0 when within it).
+double GapBeyondExtent(const HoughLine& line, const Vec2& p) {
+  const double t = line.direction.dot(p - line.point);
+  const double ta = line.direction.dot(line.end_a - line.point);
+  const double tb = line.direction.dot(line.end_b - line.point);
+  return std::max({0.0, std::min(ta, tb) - t, t - std::max(ta, tb)});
+}
+
+// Intersection of two lines n . p = rho; false when (nearly) parallel.
+bool Intersect(const HoughLine& a, const HoughLine& b, Vec2* p) {
+  Eigen::Matrix2d A;
+  A.row(0) = a.normal().transpose();
+  A.row(1) = b.normal().transpose();
+  const double det = A.determinant();
+  if (std::abs(det) < 1e-9) return false;
+  *p = A.inverse() * Vec2(a.rho, b.rho);
+  return true;
+}
+
+// Weighted least-squares intersection: each line weighted by its orthogonal variance at
+// the current estimate (rho sigma at the inlier centroid plus the theta sigma times the
+// distance along the line). Returns the covariance of the point.
+Eigen::Matrix2d LeastSquaresIntersection(const std::vector<HoughLine>& lines, double sigma_floor,
+                                         Vec2* p) {
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (int it = 0; it < 3; ++it) {
+    Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+    Vec2 b = Vec2::Zero();
+    for (const HoughLine& l : lines) {
+      const double t = l.direction.dot(*p - l.point);
+      const double sr = std::max(l.sigma_rho_px, sigma_floor);
+      const double var = sr * sr + t * t * l.sigma_theta_rad * l.sigma_theta_rad;
+      const Vec2 n = l.normal();
+      A += n * n.transpose() / var;
+      b += n * l.rho / var;
+    }
+    cov = A.inverse();
+    *p = cov * b;
+  }
+  return cov;
+}
+
+}  // namespace
+
+const char* JunctionStatusName(JunctionStatus status) {
+  switch (status) {
+    case JunctionStatus::kFound: return "found";
+    case JunctionStatus::kNoEdges: return "no_edges";
+    case JunctionStatus::kTooFewLines: return "too_few_lines";
+    case JunctionStatus::kLinesDoNotMatch: return "lines_do_not_match";
+    case JunctionStatus::kOutsideWindow: return "outside_window";
+    case JunctionStatus::kOutsideImage: return "outside_image";
+  }
+  return "unknown";
+}
+
+void JunctionTrackerOptions::Validate() const {
+  VERGE_THROW_IF(window_half_size_px < 4 || window_half_size_px > 1000,
+                 "JunctionTrackerOptions.window_half_size_px must be in [4, 1000], got "
+                     << window_half_size_px);
+  susan.Validate();
+  hough.Validate();
+  VERGE_THROW_IF(!(match_tolerance_deg > 0 && match_tolerance_deg < 45),
+                 "JunctionTrackerOptions.match_tolerance_deg must be in (0, 45), got "
+                     << match_tolerance_deg);
+  VERGE_THROW_IF(!(min_intersection_angle_deg > 0 && min_intersection_angle_deg <= 90),
+                 "JunctionTrackerOptions.min_intersection_angle_deg must be in (0, 90], got "
+                     << min_intersection_angle_deg);
+  VERGE_THROW_IF(!(max_end_gap_px >= 0), "JunctionTrackerOptions.max_end_gap_px must be >= 0");
+  VERGE_THROW_IF(!(extra_line_distance_px >= 0),
+                 "JunctionTrackerOptions.extra_line_distance_px must be >= 0");
+  VERGE_THROW_IF(extra_lines < 0 || extra_lines > 50,
+                 "JunctionTrackerOptions.extra_lines must be in [0, 50], got " << extra_lines);
+  VERGE_THROW_IF(min_edges < 2, "JunctionTrackerOptions.min_edges must be >= 2");
+  VERGE_THROW_IF(!(min_line_sigma_px > 0), "JunctionTrackerOptions.min_line_sigma_px must be > 0");
+}
+
+std::string JunctionDetection::BriefReport() const {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(2);
+  os << JunctionStatusName(status);
+  if (found()) {
+    os << " at (" << pixel.x() << ", " << pixel.y() << ") px, sigma "
+       << std::sqrt(std::max(0.0, covariance.trace())) << " px, confidence " << confidence
+       << ", " << matched_lines.size() << " lines";
+  } else if (!reason.empty()) {
+    os << ": " << reason;
+  }
+  return os.str();
+}
+
+JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
+                                 const std::vector<Vec2>& branch_directions_px,
+                                 int lines_in_window, const JunctionTrackerOptions& options) {
+  options.Validate();
+  VERGE_THROW_IF(image.empty(), "DetectJunction: empty image");
+  VERGE_THROW_IF(image.channels != 1, "DetectJunction: needs a grey image, got "
+                                          << image.channels << " channels");
+  JunctionDetection det;
+  const PixelRect full = PixelRect::Full(image);
+  if (!AllFinite(predicted_px) || !full.Contains(predicted_px)) {
+    det.status = JunctionStatus::kOutsideImage;
+    det.reason = "predicted pixel is outside the image";
+    return det;
+  }
+  det.window = PixelRect::Around(predicted_px, options.window_half_size_px).Intersect(full);
+
+  // Distinct predicted line directions (opposite branches of a line are one line).
+  std::vector<Vec2> predicted;
+  for (const Vec2& d : branch_directions_px) {
+    if (!AllFinite(d) || d.norm() < 1e-9) continue;
+    bool seen = false;
+    for (const Vec2& p : predicted) seen = seen || UndirectedAngle(p, d) < 2.0 * kDeg;
+    if (!seen) predicted.push_back(d.normalized());
+  }
+  if (predicted.size() < 2) {
+    det.status = JunctionStatus::kTooFewLines;
+    det.reason = "fewer than two predicted line directions";
+    return det;
+  }
+
+  SusanDetector susan(options.susan);
+  const std::vector<EdgePixel> edges = susan.Detect(image, det.window);
+  det.edges = static_cast<int>(edges.size());
+  if (det.edges < options.min_edges) {
+    det.status = JunctionStatus::kNoEdges;
+    det.reason = std::to_string(det.edges) + " edge pixels in the window";
+    return det;
+  }
+  const int wanted = std::max(lines_in_window, static_cast<int>(predicted.size())) +
+                     options.extra_lines;
+  det.lines = DetectLines(edges, det.window, wanted, options.hough);
+  if (det.lines.size() < 2) {
+    det.status = JunctionStatus::kTooFewLines;
+    det.reason = std::to_string(det.lines.size()) + " line(s) found in the window";
+    return det;
+  }
+
+  // Candidate matches: (line, predicted direction, angle error).
+  const double tol = options.match_tolerance_deg * kDeg;
+  const int nl = static_cast<int>(det.lines.size());
+  const int np = static_cast<int>(predicted.size());
+  std::vector<std::vector<double>> err(nl, std::vector<double>(np, -1.0));
+  for (int i = 0; i < nl; ++i) {
+    for (int j = 0; j < np; ++j) {
+      const double e = UndirectedAngle(det.lines[i].direction, predicted[j]);
+      if (e <= tol) err[i][j] = e;
+    }
+  }
+  // Best pair.
+  const double half = options.window_half_size_px;
+  double best_cost = std::numeric_limits<double>::infinity();
+  int best_a = -1, best_b = -1, best_ja = -1, best_jb = -1;
+  Vec2 best_x = Vec2::Zero();
+  bool any_match = false, any_outside = false;
+  for (int a = 0; a < nl; ++a) {
+    for (int b = a + 1; b < nl; ++b) {
+      const double angle = UndirectedAngle(det.lines[a].direction, det.lines[b].direction);
+      if (angle < options.min_intersection_angle_deg * kDeg) continue;
+      for (int ja = 0; ja < np; ++ja) {
+        if (err[a][ja] < 0) continue;
+        for (int jb = 0; jb < np; ++jb) {
+          if (jb == ja || err[b][jb] < 0) continue;
+          any_match = true;
+          Vec2 x;
+          if (!Intersect(det.lines[a], det.lines[b], &x)) continue;
+          if (!det.window.Contains(x)) {
+            any_outside = true;
+            continue;
+          }
+          if (GapBeyondExtent(det.lines[a], x) > options.max_end_gap_px ||
+              GapBeyondExtent(det.lines[b], x) > options.max_end_gap_px) {
+            continue;
+          }
+          // Near the prediction, small angle errors, strong lines (heuristic, unitless).
+          const double strength = std::min({1.0, det.lines[a].score, det.lines[b].score});
+          const double cost = (x - predicted_px).norm() / half +
+                              0.5 * (err[a][ja] + err[b][jb]) / tol - 0.5 * strength;
+          if (cost < best_cost) {
+            best_cost = cost;
+            best_a = a;
+            best_b = b;
+            best_ja = ja;
+            best_jb = jb;
+            best_x = x;
+          }
+        }
+      }
+    }
+  }
+  if (best_a < 0) {
+    if (any_outside) {
+      det.status = JunctionStatus::kOutsideWindow;
+      det.reason = "the matching lines meet outside the window";
+    } else {
+      det.status = JunctionStatus::kLinesDoNotMatch;
+      det.reason = any_match ? "the lines matching the predicted directions do not meet at "
+                               "their ends"
+                             : "no two detected lines match two predicted directions";
+    }
+    return det;
+  }
+  det.matched_lines = {det.lines[best_a], det.lines[best_b]};
+  det.matched_prediction = {best_ja, best_jb};
+  // Further lines along other predicted directions through the same point.
+  for (int j = 0; j < np; ++j) {
+    if (j == best_ja || j == best_jb) continue;
+    int pick = -1;
+    double pick_d = options.extra_line_distance_px;
+    for (int i = 0; i < nl; ++i) {
+      if (i == best_a || i == best_b || err[i][j] < 0) continue;
+      const double d = std::abs(det.lines[i].Distance(best_x));
+      if (d <= pick_d && GapBeyondExtent(det.lines[i], best_x) <= options.max_end_gap_px) {
+        pick = i;
+        pick_d = d;
+      }
+    }
+    if (pick >= 0) {
+      det.matched_lines.push_back(det.lines[pick]);
+      det.matched_prediction.push_back(j);
+    }
+  }
+  Vec2 x = best_x;
+  det.covariance = LeastSquaresIntersection(det.matched_lines, options.min_line_sigma_px, &x);
+  if (!det.window.Contains(x)) {
+    det.status = JunctionStatus::kOutsideWindow;
+    det.reason = "the least-squares junction is outside the window";
+    return det;
+  }
+  det.pixel = x;
+  det.status = JunctionStatus::kFound;
+  const double angle =
+      UndirectedAngle(det.matched_lines[0].direction, det.matched_lines[1].direction);
+  det.confidence =
+      std::min({1.0, det.matched_lines[0].score, det.matched_lines[1].score}) * std::sin(angle);
+  std::ostringstream os;
+  os << det.matched_lines.size() << " lines of " << det.lines.size() << " intersected";
+  det.reason = os.str();
+  return det;
+}
+
+JunctionDetection DetectJunction(const Image& image, const cad::VisibleJunction& junction,
+                                 const JunctionTrackerOptions& options) {
+  // Branches of the same line merge by their line id (falls back to the direction test).
+  std::vector<Vec2> directions;
+  std::vector<int> ids;
+  for (size_t i = 0; i < junction.branch_directions_px.size(); ++i) {
+    const int id = i < junction.branch_line_ids.size() ? junction.branch_line_ids[i] : -1;
+    if (id >= 0 && std::find(ids.begin(), ids.end(), id) != ids.end()) continue;
+    ids.push_back(id);
+    directions.push_back(junction.branch_directions_px[i]);
+  }
+  return DetectJunction(image, junction.pixel, directions, junction.lines_in_window, options);
+}
+
+}  // namespace verge::measurement

@@ -1,0 +1,394 @@
+#include "verge/measurement/scene.hpp"
+
+#include <cmath>
+#include <filesystem>
+
+#include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
+#include "verge/common/units.hpp"
+
+namespace verge::measurement {
+
+void CameraImperfection::Validate(const std::string& what) const {
+  VERGE_THROW_IF(!AllFinite(mount_ypr_deg) || mount_ypr_deg.cwiseAbs().maxCoeff() > 20.0,
+                 what << ": mount_ypr_deg must be finite and within +-20 deg");
+  VERGE_THROW_IF(!AllFinite(mount_offset_m) || mount_offset_m.cwiseAbs().maxCoeff() > 0.1,
+                 what << ": mount_offset_m must be finite and within +-0.1 m");
+  VERGE_THROW_IF(!(focal_scale > 0.5 && focal_scale < 2.0),
+                 what << ": focal_scale " << focal_scale << " is not in (0.5, 2)");
+  VERGE_THROW_IF(!AllFinite(principal_offset_px), what << ": principal_offset_px is not finite");
+  for (double d : distortion) {
+    VERGE_THROW_IF(!std::isfinite(d) || std::abs(d) > 10.0,
+                   what << ": distortion coefficient " << d << " is not in [-10, 10]");
+  }
+}
+
+void HeadMechanics::Validate(const std::string& what) const {
+  VERGE_THROW_IF(!(settle_time_s >= 0 && settle_time_s < 10),
+                 what << ": settle_time_s must be in [0, 10)");
+  VERGE_THROW_IF(!(hard_stop_margin_rad > 0 && hard_stop_margin_rad < 1.0),
+                 what << ": hard_stop_margin_deg must be in (0, 57)");
+  VERGE_THROW_IF(!(seek_velocity_fraction > 0 && seek_velocity_fraction <= 1.0),
+                 what << ": seek_velocity_fraction must be in (0, 1]");
+}
+
+CameraIntrinsics TrueIntrinsics(const CameraIntrinsics& nominal, const CameraImperfection& imp) {
+  CameraIntrinsics c = nominal;
+  c.fx *= imp.focal_scale;
+  c.fy *= imp.focal_scale;
+  c.cx += imp.principal_offset_px.x();
+  c.cy += imp.principal_offset_px.y();
+  c.distortion = imp.distortion;
+  return c;
+}
+
+HeadCalibration TrueCalibration(const HeadCalibration& nominal, const CameraImperfection& left,
+                                const CameraImperfection& right, const JointVector& joint_zero) {
+  HeadCalibration t = nominal;
+  const auto rad = [](const Vec3& deg) {
+    return Vec3(DegToRad(deg.x()), DegToRad(deg.y()), DegToRad(deg.z()));
+  };
+  t.geometry.left_mount_ypr = nominal.geometry.left_mount_ypr + rad(left.mount_ypr_deg);
+  t.geometry.right_mount_ypr = nominal.geometry.right_mount_ypr + rad(right.mount_ypr_deg);
+  t.geometry.left_mount_offset_m = nominal.geometry.left_mount_offset_m + left.mount_offset_m;
+  t.geometry.right_mount_offset_m = nominal.geometry.right_mount_offset_m + right.mount_offset_m;
+  t.geometry.joint_zero = nominal.geometry.joint_zero + joint_zero;
+  t.left = TrueIntrinsics(nominal.left, left);
+  t.right = TrueIntrinsics(nominal.right, right);
+  return t;
+}
+
+void Scene::UpdateTruth() { truth = TrueCalibration(nominal, left, right, joint_zero); }
+
+Scene Scene::WithImperfections(const CameraImperfection& l, const CameraImperfection& r,
+                               const JointVector& zero) const {
+  Scene s = *this;
+  s.left = l;
+  s.right = r;
+  s.joint_zero = zero;
+  s.UpdateTruth();
+  s.Validate();
+  return s;
+}
+
+void Scene::Validate() const {
+  const std::string what = source.empty() ? std::string("scene") : source;
+  left.Validate(what + ": left camera imperfection");
+  right.Validate(what + ": right camera imperfection");
+  mechanics.Validate(what + ": head mechanics");
+  render.Validate();
+  nominal.left.Validate(what + ": nominal left camera");
+  nominal.right.Validate(what + ": nominal right camera");
+  truth.left.Validate(what + ": true left camera");
+  truth.right.Validate(what + ": true right camera");
+  VERGE_THROW_IF(!(nominal.geometry.baseline_m > 0.01 && nominal.geometry.baseline_m < 2.0),
+                 what << ": head baseline_m must be in (0.01, 2)");
+  VERGE_THROW_IF(!AllFinite(joint_zero) || joint_zero.cwiseAbs().maxCoeff() > DegToRad(10),
+                 what << ": joint_zero_deg must be finite and within +-10 deg");
+  for (int j = 0; j < 4; ++j) {
+    VERGE_THROW_IF(!(spec.resolution_rad[j] > 0 && spec.max_velocity[j] > 0 &&
+                     spec.max_acceleration[j] > 0 && spec.min_rad[j] < spec.max_rad[j]),
+                   what << ": head spec of joint " << j
+                        << " needs positive resolution, velocity, acceleration and min < max");
+  }
+  VERGE_THROW_IF(!(spec.frame_time_s >= 0), what << ": frame_time_s must be >= 0");
+  VERGE_THROW_IF(!(centring_noise_px >= 0 && centring_noise_px < 100),
+                 what << ": centring_noise_px must be in [0, 100)");
+  VERGE_THROW_IF(!AllFinite(world_T_robot.matrix()) || !AllFinite(nominal.robot_T_head.matrix()),
+                 what << ": poses must be finite");
+}
+
+namespace {
+
+JointVector Joints(const JsonReader& r, const std::string& key, double scale) {
+  const auto v = r.Numbers(key, 4);
+  return JointVector(v[0], v[1], v[2], v[3]) * scale;
+}
+
+CameraIntrinsics ReadCamera(const JsonReader& r, const std::string& key) {
+  if (!r.Has(key)) r.Fail(key, "missing field");
+  const Json& v = r.json().at(key);
+  if (v.is_string()) {
+    const std::string path = ResolveRelativePath(v.get<std::string>(), r.source());
+    try {
+      return ReadCameraYaml(path);
+    } catch (const Error& e) {
+      r.Fail(key, std::string("cannot read camera file: ") + e.what());
+    }
+  }
+  if (!v.is_object()) r.Fail(key, "must be a camera YAML file name or an inline camera object");
+  const JsonReader c = r.Object(key);
+  c.RejectUnknownKeys({"width", "height", "fx", "fy", "cx", "cy", "distortion"});
+  CameraIntrinsics cam;
+  cam.width = c.Integer("width");
+  cam.height = c.Integer("height");
+  cam.fx = c.Number("fx");
+  cam.fy = c.Number("fy", cam.fx);
+  cam.cx = c.Number("cx", 0.5 * (cam.width - 1));
+  cam.cy = c.Number("cy", 0.5 * (cam.height - 1));
+  if (c.Has("distortion")) {
+    const auto d = c.Numbers("distortion", 5);
+    for (int i = 0; i < 5; ++i) cam.distortion[i] = d[i];
+  }
+  try {
+    cam.Validate("camera");
+  } catch (const Error& e) {
+    r.Fail(key, e.what());
+  }
+  return cam;
+}
+
+CameraImperfection ReadImperfection(const JsonReader& r) {
+  r.RejectUnknownKeys(
+      {"mount_ypr_deg", "mount_offset_m", "focal_scale", "principal_offset_px", "distortion"});
+  CameraImperfection imp;
+  imp.mount_ypr_deg = r.Vector3("mount_ypr_deg", Vec3::Zero());
+  imp.mount_offset_m = r.Vector3("mount_offset_m", Vec3::Zero());
+  imp.focal_scale = r.Number("focal_scale", 1.0);
+  if (!(imp.focal_scale > 0.5 && imp.focal_scale < 2.0)) r.Fail("focal_scale", "must be in (0.5, 2)");
+  if (r.Has("principal_offset_px")) {
+    const auto p = r.Numbers("principal_offset_px", 2);
+    imp.principal_offset_px = Vec2(p[0], p[1]);
+  }
+  if (r.Has("distortion")) {
+    const auto d = r.Numbers("distortion", 5);
+    for (int i = 0; i < 5; ++i) imp.distortion[i] = d[i];
+    for (int i = 0; i < 5; ++i) {
+      if (std::abs(d[i]) > 10.0) r.Fail("distortion", "coefficients must be within +-10");
+    }
+  }
+  if (imp.mount_ypr_deg.cwiseAbs().maxCoeff() > 20.0) {
+    r.Fail("mount_ypr_deg", "must be within +-20 deg");
+  }
+  if (imp.mount_offset_m.cwiseAbs().maxCoeff() > 0.1) {
+    r.Fail("mount_offset_m", "must be within +-0.1 m");
+  }
+  return imp;
+}
+
+RenderOptions ReadRender(const JsonReader& r) {
+  r.RejectUnknownKeys({"supersample", "image_noise_sigma", "blur_sigma_px", "background",
+                       "albedo", "ambient", "lamp", "specular", "shininess", "fill",
+                       "fill_direction", "lamp_reference_distance_m", "near_m", "target_white",
+                       "target_black"});
+  RenderOptions o;
+  o.supersample = r.Integer("supersample", o.supersample);
+  o.image_noise_sigma = r.Number("image_noise_sigma", o.image_noise_sigma);
+  o.blur_sigma_px = r.Number("blur_sigma_px", o.blur_sigma_px);
+  o.background = r.Number("background", o.background);
+  o.albedo = r.Number("albedo", o.albedo);
+  o.ambient = r.Number("ambient", o.ambient);
+  o.lamp = r.Number("lamp", o.lamp);
+  o.specular = r.Number("specular", o.specular);
+  o.shininess = r.Number("shininess", o.shininess);
+  o.fill = r.Number("fill", o.fill);
+  o.fill_direction_world = r.Vector3("fill_direction", o.fill_direction_world);
+  o.lamp_reference_distance_m = r.Number("lamp_reference_distance_m", o.lamp_reference_distance_m);
+  o.near_m = r.Number("near_m", o.near_m);
+  o.target_white = r.Number("target_white", o.target_white);
+  o.target_black = r.Number("target_black", o.target_black);
+  try {
+    o.Validate();
+  } catch (const Error& e) {
+    // RenderOptions names "render.<option>"; put it in the file's terms.
+    std::string m = e.what();
+    if (m.rfind("render.", 0) == 0) m = "/render/" + m.substr(7);
+    throw Error(r.source(), m);
+  }
+  return o;
+}
+
+void ReadSpec(const JsonReader& r, HeadSpec* spec, HeadMechanics* mech) {
+  r.RejectUnknownKeys({"resolution_deg", "min_deg", "max_deg", "max_velocity_deg_s",
+                       "max_acceleration_deg_s2", "frame_time_s", "settle_time_s",
+                       "hard_stop_margin_deg", "seek_velocity_fraction"});
+  const double d = DegToRad(1.0);
+  auto positive = [&](const char* key, const JointVector& v) {
+    if (!(v.minCoeff() > 0)) r.Fail(key, "must be positive");
+  };
+  if (r.Has("resolution_deg")) {
+    spec->resolution_rad = Joints(r, "resolution_deg", d);
+    positive("resolution_deg", spec->resolution_rad);
+  }
+  if (r.Has("min_deg")) spec->min_rad = Joints(r, "min_deg", d);
+  if (r.Has("max_deg")) spec->max_rad = Joints(r, "max_deg", d);
+  if (!((spec->max_rad - spec->min_rad).minCoeff() > 0)) r.Fail("max_deg", "must exceed min_deg");
+  if (r.Has("max_velocity_deg_s")) {
+    spec->max_velocity = Joints(r, "max_velocity_deg_s", d);
+    positive("max_velocity_deg_s", spec->max_velocity);
+  }
+  if (r.Has("max_acceleration_deg_s2")) {
+    spec->max_acceleration = Joints(r, "max_acceleration_deg_s2", d);
+    positive("max_acceleration_deg_s2", spec->max_acceleration);
+  }
+  spec->frame_time_s = r.Number("frame_time_s", spec->frame_time_s);
+  if (!(spec->frame_time_s >= 0)) r.Fail("frame_time_s", "must be >= 0");
+  mech->settle_time_s = r.Number("settle_time_s", mech->settle_time_s);
+  if (!(mech->settle_time_s >= 0 && mech->settle_time_s < 10)) r.Fail("settle_time_s", "must be in [0, 10)");
+  mech->hard_stop_margin_rad = DegToRad(r.Number("hard_stop_margin_deg", RadToDeg(mech->hard_stop_margin_rad)));
+  if (!(mech->hard_stop_margin_rad > 0 && mech->hard_stop_margin_rad < 1.0)) {
+    r.Fail("hard_stop_margin_deg", "must be in (0, 57)");
+  }
+  mech->seek_velocity_fraction = r.Number("seek_velocity_fraction", mech->seek_velocity_fraction);
+  if (!(mech->seek_velocity_fraction > 0 && mech->seek_velocity_fraction <= 1)) {
+    r.Fail("seek_velocity_fraction", "must be in (0, 1]");
+  }
+}
+
+}  // namespace
+
+Scene LoadScene(const std::string& path) {
+  const Json json = ReadJsonFile(path);
+  const JsonReader root(json, path);
+  root.RejectUnknownKeys({"model", "unit", "head", "cameras", "render", "centring_noise_px",
+                          "seed", "robot_pose", "comment"});
+  Scene scene;
+  scene.source = path;
+  scene.model_path = ResolveRelativePath(root.String("model"), path);
+  const std::string unit = root.String("unit", "m");
+  if (unit == "m") {
+    scene.unit = cad::LengthUnit::kMetre;
+  } else if (unit == "cm") {
+    scene.unit = cad::LengthUnit::kCentimetre;
+  } else if (unit == "mm") {
+    scene.unit = cad::LengthUnit::kMillimetre;
+  } else {
+    root.Fail("unit", "must be \"m\", \"cm\" or \"mm\", not \"" + unit + "\"");
+  }
+  // Head geometry and mechanics.
+  const JsonReader head = root.Object("head");
+  head.RejectUnknownKeys({"baseline_m", "tilt_axis_height_m", "camera_forward_m", "camera_up_m",
+                          "robot_T_head", "joint_zero_deg", "spec"});
+  HeadGeometry& g = scene.nominal.geometry;
+  g.baseline_m = head.Number("baseline_m", g.baseline_m);
+  if (!(g.baseline_m > 0.01 && g.baseline_m < 2.0)) head.Fail("baseline_m", "must be in (0.01, 2) m");
+  g.tilt_axis_height_m = head.Number("tilt_axis_height_m", g.tilt_axis_height_m);
+  g.camera_forward_m = head.Number("camera_forward_m", g.camera_forward_m);
+  g.camera_up_m = head.Number("camera_up_m", g.camera_up_m);
+  for (const char* key : {"tilt_axis_height_m", "camera_forward_m", "camera_up_m"}) {
+    if (std::abs(head.Number(key, 0.0)) > 1.0) head.Fail(key, "must be within +-1 m");
+  }
+  scene.nominal.robot_T_head = head.Pose("robot_T_head", Pose3::Identity());
+  if (head.Has("joint_zero_deg")) {
+    scene.joint_zero = Joints(head, "joint_zero_deg", DegToRad(1.0));
+    if (scene.joint_zero.cwiseAbs().maxCoeff() > DegToRad(10)) {
+      head.Fail("joint_zero_deg", "must be within +-10 deg");
+    }
+  }
+  if (head.Has("spec")) ReadSpec(head.Object("spec"), &scene.spec, &scene.mechanics);
+  // Cameras.
+  const JsonReader cams = root.Object("cameras");
+  cams.RejectUnknownKeys({"nominal", "nominal_left", "nominal_right", "left", "right"});
+  if (cams.Has("nominal")) {
+    if (cams.Has("nominal_left") || cams.Has("nominal_right")) {
+      cams.Fail("nominal", "give either nominal or nominal_left and nominal_right");
+    }
+    scene.nominal.left = scene.nominal.right = ReadCamera(cams, "nominal");
+  } else {
+    scene.nominal.left = ReadCamera(cams, "nominal_left");
+    scene.nominal.right = ReadCamera(cams, "nominal_right");
+  }
+  if (cams.Has("left")) scene.left = ReadImperfection(cams.Object("left"));
+  if (cams.Has("right")) scene.right = ReadImperfection(cams.Object("right"));
+  // Rendering, noise, seed, robot.
+  if (root.Has("render")) scene.render = ReadRender(root.Object("render"));
+  scene.centring_noise_px = root.Number("centring_noise_px", scene.centring_noise_px);
+  if (!(scene.centring_noise_px >= 0 && scene.centring_noise_px < 100)) {
+    root.Fail("centring_noise_px", "must be in [0, 100)");
+  }
+  if (root.Has("seed")) {
+    const Json& s = json.at("seed");
+    if (!s.is_number_unsigned()) root.Fail("seed", "must be a non-negative integer");
+    scene.seed = s.get<std::uint64_t>();
+  }
+  scene.world_T_robot = root.Pose("robot_pose", Pose3::Identity());
+  scene.UpdateTruth();
+  scene.Validate();  // cross-field checks (true cameras); messages name the file
+  return scene;
+}
+
+namespace {
+
+Json CameraToJson(const CameraIntrinsics& c) {
+  return Json{{"width", c.width}, {"height", c.height}, {"fx", c.fx},
+              {"fy", c.fy},       {"cx", c.cx},         {"cy", c.cy},
+              {"distortion", std::vector<double>(c.distortion.begin(), c.distortion.end())}};
+}
+
+Json ImperfectionToJson(const CameraImperfection& i) {
+  return Json{{"mount_ypr_deg", {i.mount_ypr_deg.x(), i.mount_ypr_deg.y(), i.mount_ypr_deg.z()}},
+              {"mount_offset_m", {i.mount_offset_m.x(), i.mount_offset_m.y(), i.mount_offset_m.z()}},
+              {"focal_scale", i.focal_scale},
+              {"principal_offset_px", {i.principal_offset_px.x(), i.principal_offset_px.y()}},
+              {"distortion", std::vector<double>(i.distortion.begin(), i.distortion.end())}};
+}
+
+std::vector<double> Degrees(const JointVector& v) {
+  return {RadToDeg(v[0]), RadToDeg(v[1]), RadToDeg(v[2]), RadToDeg(v[3])};
+}
+
+}  // namespace
+
+void SaveScene(const std::string& path, const Scene& scene) {
+  scene.Validate();
+  namespace fs = std::filesystem;
+  std::string model = scene.model_path;
+  if (!model.empty()) {
+    std::error_code ec;
+    const fs::path dir = fs::absolute(fs::path(path), ec).parent_path();
+    const fs::path rel = fs::relative(fs::absolute(model, ec), dir, ec);
+    if (!ec && !rel.empty()) model = rel.string();
+  }
+  const char* unit = scene.unit == cad::LengthUnit::kMillimetre   ? "mm"
+                     : scene.unit == cad::LengthUnit::kCentimetre ? "cm"
+                                                                  : "m";
+  const HeadGeometry& g = scene.nominal.geometry;
+  const RenderOptions& o = scene.render;
+  Json j;
+  j["model"] = model;
+  j["unit"] = unit;
+  j["head"] = Json{
+      {"baseline_m", g.baseline_m},
+      {"tilt_axis_height_m", g.tilt_axis_height_m},
+      {"camera_forward_m", g.camera_forward_m},
+      {"camera_up_m", g.camera_up_m},
+      {"robot_T_head", PoseToJson(scene.nominal.robot_T_head)},
+      {"joint_zero_deg", Degrees(scene.joint_zero)},
+      {"spec",
+       Json{{"resolution_deg", Degrees(scene.spec.resolution_rad)},
+            {"min_deg", Degrees(scene.spec.min_rad)},
+            {"max_deg", Degrees(scene.spec.max_rad)},
+            {"max_velocity_deg_s", Degrees(scene.spec.max_velocity)},
+            {"max_acceleration_deg_s2", Degrees(scene.spec.max_acceleration)},
+            {"frame_time_s", scene.spec.frame_time_s},
+            {"settle_time_s", scene.mechanics.settle_time_s},
+            {"hard_stop_margin_deg", RadToDeg(scene.mechanics.hard_stop_margin_rad)},
+            {"seek_velocity_fraction", scene.mechanics.seek_velocity_fraction}}}};
+  j["cameras"] = Json{{"nominal_left", CameraToJson(scene.nominal.left)},
+                      {"nominal_right", CameraToJson(scene.nominal.right)},
+                      {"left", ImperfectionToJson(scene.left)},
+                      {"right", ImperfectionToJson(scene.right)}};
+  j["render"] = Json{{"supersample", o.supersample},
+                     {"image_noise_sigma", o.image_noise_sigma},
+                     {"blur_sigma_px", o.blur_sigma_px},
+                     {"background", o.background},
+                     {"albedo", o.albedo},
+                     {"ambient", o.ambient},
+                     {"lamp", o.lamp},
+                     {"specular", o.specular},
+                     {"shininess", o.shininess},
+                     {"fill", o.fill},
+                     {"fill_direction",
+                      {o.fill_direction_world.x(), o.fill_direction_world.y(),
+                       o.fill_direction_world.z()}},
+                     {"lamp_reference_distance_m", o.lamp_reference_distance_m},
+                     {"near_m", o.near_m},
+                     {"target_white", o.target_white},
+                     {"target_black", o.target_black}};
+  j["centring_noise_px"] = scene.centring_noise_px;
+  j["seed"] = scene.seed;
+  j["robot_pose"] = PoseToJson(scene.world_T_robot);
+  WriteJsonFile(path, j);
+}
+
+}  // namespace verge::measurement

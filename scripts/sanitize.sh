@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Sanitizer build (docs/reliability.md): the whole project and its test suite built with
+# AddressSanitizer + UndefinedBehaviorSanitizer (VERGE_SANITIZE=ON, the system compiler) in
+# BUILD_DIR (default build-asan), then ctest with leak detection on. Tests labelled "slow"
+# are skipped unless SANITIZE_ALL=1. System libraries (assimp, OpenCV, CGAL's GMP, Ceres)
+# are not instrumented: errors inside them are found only where they touch verge's memory.
+#   scripts/sanitize.sh            configure, build, run the fast suites
+#   scripts/sanitize.sh -R cad     extra arguments go to ctest
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD_DIR="${BUILD_DIR:-build-asan}"
+JOBS="${JOBS:-$(nproc)}"
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+  -DVERGE_SANITIZE=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON
+cmake --build "$BUILD_DIR" -j "$JOBS"
+
+supp="$(pwd)/tests/fuzz/sanitizer"
+# Leaks are errors; the suppressions cover only one-time allocations inside uninstrumented
+# system libraries (see the file). The isolated CAD import forks: its child exits with
+# _exit, so LeakSanitizer runs only in the parent.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=0:check_initialization_order=1}"
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$supp/lsan.supp:print_suppressions=0}"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp}"
+export OPENCV_LOG_LEVEL=ERROR
+label_args=(-LE slow)
+[ "${SANITIZE_ALL:-0}" = 1 ] && label_args=()
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" "${label_args[@]}" "$@"

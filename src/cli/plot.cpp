@@ -1,0 +1,236 @@
+#include "plot.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "verge/common/error.hpp"
+
+namespace verge::cli {
+
+namespace {
+
+const std::array<std::array<int, 3>, 8> kPalette = {{{180, 119, 31},
+                                                     {14, 127, 255},
+                                                     {44, 160, 44},
+                                                     {40, 39, 214},
+                                                     {189, 103, 148},
+                                                     {75, 86, 140},
+                                                     {194, 119, 227},
+                                                     {127, 127, 127}}};
+
+std::string TickLabel(double v, double step) {
+  char buf[32];
+  if (v == 0) return "0";
+  const double a = std::abs(v);
+  if (a >= 1e5 || a < 1e-3) {
+    std::snprintf(buf, sizeof(buf), "%.0e", v);
+  } else {
+    const int decimals = std::max(0, static_cast<int>(std::ceil(-std::log10(step) - 1e-9)));
+    std::snprintf(buf, sizeof(buf), "%.*f", decimals, v);
+  }
+  return buf;
+}
+
+}  // namespace
+
+std::vector<double> NiceTicks(double lo, double hi, int target) {
+  std::vector<double> ticks;
+  if (!(hi > lo) || target < 1) return ticks;
+  const double raw = (hi - lo) / target;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = mag;
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    step = m * mag;
+    if (step >= raw) break;
+  }
+  for (double t = std::ceil(lo / step - 1e-9) * step; t <= hi + 1e-9 * step; t += step) {
+    ticks.push_back(std::abs(t) < 1e-12 * step ? 0.0 : t);
+  }
+  return ticks;
+}
+
+void WritePlotPng(const Plot& plot, const std::string& path) {
+  VERGE_THROW_IF(plot.width < 200 || plot.height < 150 || plot.width > 8000 ||
+                     plot.height > 8000,
+                 path << ": plot size " << plot.width << "x" << plot.height
+                      << " is outside 200x150..8000x8000");
+  auto ty = [&](double y) { return plot.log_y ? std::log10(y) : y; };
+  auto usable = [&](double x, double y) {
+    return std::isfinite(x) && std::isfinite(y) && (!plot.log_y || y > 0);
+  };
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  for (const PlotSeries& s : plot.series) {
+    VERGE_THROW_IF(s.x.size() != s.y.size(),
+                   path << ": series '" << s.name << "' has " << s.x.size() << " x and "
+                        << s.y.size() << " y values");
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!usable(s.x[i], s.y[i])) continue;
+      x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]);
+      const double e = i < s.y_error.size() && std::isfinite(s.y_error[i]) ? s.y_error[i] : 0;
+      const double lo = plot.log_y ? s.y[i] : s.y[i] - e;
+      y0 = std::min(y0, ty(lo)), y1 = std::max(y1, ty(s.y[i] + e));
+    }
+  }
+  VERGE_THROW_IF(!std::isfinite(x0), path << ": the plot '" << plot.title << "' has no finite data");
+  if (plot.x_max > plot.x_min) x0 = plot.x_min, x1 = plot.x_max;
+  if (plot.y_max > plot.y_min) y0 = ty(plot.y_min), y1 = ty(plot.y_max);
+  if (plot.y_from_zero && !plot.log_y) y0 = std::min(y0, 0.0), y1 = std::max(y1, 0.0);
+  if (x1 - x0 < 1e-12) x0 -= 0.5, x1 += 0.5;
+  if (y1 - y0 < 1e-12) y0 -= 0.5, y1 += 0.5;
+  if (!(plot.y_max > plot.y_min)) {
+    const double pad = 0.05 * (y1 - y0);
+    y1 += pad;
+    if (!(plot.y_from_zero && y0 == 0.0)) y0 -= pad;
+  }
+
+  cv::Mat img(plot.height, plot.width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 90, right = 25, top = 45, bottom = 65;
+  const int pw = plot.width - left - right, ph = plot.height - top - bottom;
+  auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * pw; };
+  auto py = [&](double y) { return top + ph - (ty(y) - y0) / (y1 - y0) * ph; };
+  auto pt = [&](double x, double y) {
+    return cv::Point2d(px(x), py(y));
+  };
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  const cv::Scalar black(0, 0, 0), grid(225, 225, 225);
+  // Grid and ticks.
+  const std::vector<double> xt = NiceTicks(x0, x1, 8);
+  for (double t : xt) {
+    const int X = static_cast<int>(std::lround(px(t)));
+    cv::line(img, {X, top}, {X, top + ph}, grid, 1);
+    cv::line(img, {X, top + ph}, {X, top + ph + 5}, black, 1);
+    const std::string label = TickLabel(t, xt.size() > 1 ? xt[1] - xt[0] : 1);
+    int base = 0;
+    const cv::Size sz = cv::getTextSize(label, font, 0.45, 1, &base);
+    cv::putText(img, label, {X - sz.width / 2, top + ph + 22}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  std::vector<double> yt;
+  if (plot.log_y) {
+    for (double e = std::floor(y0); e <= std::ceil(y1); e += 1) {
+      for (double m : {1.0, 2.0, 5.0}) {
+        const double v = std::log10(m) + e;
+        if (v >= y0 && v <= y1) yt.push_back(std::pow(10.0, v));
+      }
+    }
+  } else {
+    yt = NiceTicks(y0, y1, 7);
+  }
+  for (double t : yt) {
+    const int Y = static_cast<int>(std::lround(py(t)));
+    cv::line(img, {left, Y}, {left + pw, Y}, grid, 1);
+    cv::line(img, {left - 5, Y}, {left, Y}, black, 1);
+    const double step = plot.log_y ? t : (yt.size() > 1 ? yt[1] - yt[0] : 1);
+    const std::string label = TickLabel(t, step);
+    int base = 0;
+    const cv::Size sz = cv::getTextSize(label, font, 0.45, 1, &base);
+    cv::putText(img, label, {left - 9 - sz.width, Y + 5}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::rectangle(img, {left, top}, {left + pw, top + ph}, black, 1);
+  // Labels.
+  {
+    int base = 0;
+    cv::Size sz = cv::getTextSize(plot.title, font, 0.6, 1, &base);
+    cv::putText(img, plot.title, {(plot.width - sz.width) / 2, 28}, font, 0.6, black, 1,
+                cv::LINE_AA);
+    sz = cv::getTextSize(plot.xlabel, font, 0.5, 1, &base);
+    cv::putText(img, plot.xlabel, {left + (pw - sz.width) / 2, plot.height - 18}, font, 0.5,
+                black, 1, cv::LINE_AA);
+    // Vertical y label: draw on a strip and rotate.
+    sz = cv::getTextSize(plot.ylabel, font, 0.5, 1, &base);
+    cv::Mat strip(sz.height + base + 6, sz.width + 6, CV_8UC3, cv::Scalar(255, 255, 255));
+    cv::putText(strip, plot.ylabel, {3, sz.height + 2}, font, 0.5, black, 1, cv::LINE_AA);
+    cv::Mat rotated;
+    cv::rotate(strip, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const int ry = std::max(0, top + (ph - rotated.rows) / 2);
+    if (ry + rotated.rows <= img.rows && rotated.cols + 8 <= left) {
+      rotated.copyTo(img(cv::Rect(8, ry, rotated.cols, rotated.rows)));
+    }
+  }
+  // Series, clipped to the plot area.
+  cv::Mat area = img(cv::Rect(left, top, pw + 1, ph + 1));
+  const cv::Point2d shift(-left, -top);
+  int palette = 0;
+  std::vector<std::pair<const PlotSeries*, cv::Scalar>> legend;
+  for (const PlotSeries& s : plot.series) {
+    std::array<int, 3> c = s.color;
+    if (c[0] < 0 && c[1] < 0 && c[2] < 0) c = kPalette[palette++ % kPalette.size()];
+    const cv::Scalar colour(c[0], c[1], c[2]);
+    const bool lines = s.style != PlotSeries::Style::kPoints;
+    const bool points =
+        s.style == PlotSeries::Style::kPoints || s.style == PlotSeries::Style::kLinePoints;
+    cv::Point2d prev;
+    bool have_prev = false;
+    for (size_t i = 0; i < s.x.size(); ++i) {
+      if (!usable(s.x[i], s.y[i])) {
+        have_prev = false;
+        continue;
+      }
+      const cv::Point2d p = pt(s.x[i], s.y[i]) + shift;
+      if (lines && have_prev) {
+        if (s.style == PlotSeries::Style::kDashed) {
+          const double len = cv::norm(p - prev);
+          const int n = std::max(1, static_cast<int>(len / 8));
+          for (int k = 0; k < n; k += 2) {
+            cv::line(area, prev + (p - prev) * (double(k) / n),
+                     prev + (p - prev) * (double(std::min(k + 1, n)) / n), colour, s.thickness,
+                     cv::LINE_AA);
+          }
+        } else {
+          cv::line(area, prev, p, colour, s.thickness, cv::LINE_AA);
+        }
+      }
+      if (points) cv::circle(area, p, 3 + s.thickness / 2, colour, cv::FILLED, cv::LINE_AA);
+      if (i < s.y_error.size() && std::isfinite(s.y_error[i]) && s.y_error[i] > 0) {
+        const double lo = plot.log_y ? std::max(s.y[i] - s.y_error[i], s.y[i] * 0.1)
+                                     : s.y[i] - s.y_error[i];
+        const cv::Point2d a = pt(s.x[i], lo) + shift, b = pt(s.x[i], s.y[i] + s.y_error[i]) + shift;
+        cv::line(area, a, b, colour, 1, cv::LINE_AA);
+        cv::line(area, a + cv::Point2d(-4, 0), a + cv::Point2d(4, 0), colour, 1, cv::LINE_AA);
+        cv::line(area, b + cv::Point2d(-4, 0), b + cv::Point2d(4, 0), colour, 1, cv::LINE_AA);
+      }
+      prev = p;
+      have_prev = true;
+    }
+    if (!s.name.empty()) legend.emplace_back(&s, colour);
+  }
+  // Legend, top-left inside the axes.
+  if (!legend.empty()) {
+    int wmax = 0, base = 0;
+    for (const auto& [s, colour] : legend) {
+      wmax = std::max(wmax, cv::getTextSize(s->name, font, 0.45, 1, &base).width);
+    }
+    const int lx = left + 10, ly = top + 10, row = 20;
+    cv::rectangle(img, {lx, ly}, {lx + wmax + 50, ly + row * static_cast<int>(legend.size()) + 6},
+                  cv::Scalar(255, 255, 255), cv::FILLED);
+    cv::rectangle(img, {lx, ly}, {lx + wmax + 50, ly + row * static_cast<int>(legend.size()) + 6},
+                  cv::Scalar(160, 160, 160), 1);
+    for (size_t i = 0; i < legend.size(); ++i) {
+      const int y = ly + 14 + row * static_cast<int>(i);
+      const PlotSeries& s = *legend[i].first;
+      if (s.style == PlotSeries::Style::kDashed) {
+        cv::line(img, {lx + 6, y - 4}, {lx + 14, y - 4}, legend[i].second, s.thickness);
+        cv::line(img, {lx + 22, y - 4}, {lx + 30, y - 4}, legend[i].second, s.thickness);
+      } else if (s.style != PlotSeries::Style::kPoints) {
+        cv::line(img, {lx + 6, y - 4}, {lx + 32, y - 4}, legend[i].second, s.thickness,
+                 cv::LINE_AA);
+      }
+      if (s.style == PlotSeries::Style::kPoints || s.style == PlotSeries::Style::kLinePoints) {
+        cv::circle(img, {lx + 19, y - 4}, 4, legend[i].second, cv::FILLED, cv::LINE_AA);
+      }
+      cv::putText(img, s.name, {lx + 40, y}, font, 0.45, black, 1, cv::LINE_AA);
+    }
+  }
+  bool ok = false;
+  try {
+    ok = cv::imwrite(path, img);
+  } catch (const cv::Exception& e) {
+    throw Error(path, std::string("cannot write the plot: ") + e.what());
+  }
+  VERGE_THROW_IF(!ok, path << ": cannot write the plot");
+}
+
+}  // namespace verge::cli

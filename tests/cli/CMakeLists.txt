@@ -1,0 +1,4 @@
+# Tests of the CLI's helpers (the plot writer).
+verge_add_test(cli_plot_tests
+  SOURCES plot_test.cpp
+  LINK verge_cli opencv_imgcodecs)

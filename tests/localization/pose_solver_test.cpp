@@ -1,0 +1,179 @@
+// The pose solver: exact recovery without noise, Jacobians against finite differences,
+// honest covariance (NEES over Monte Carlo), rank deficiency reported, not crashed on.
+#include "verge/localization/pose_solver.hpp"
+
+#include <gtest/gtest.h>
+
+#include "synthetic_room.hpp"
+#include "support/test_support.hpp"
+#include "verge/common/error.hpp"
+#include "verge/common/random.hpp"
+#include "verge/localization/geometric_measurer.hpp"
+#include "verge/localization/selection.hpp"
+
+namespace verge::localization {
+namespace {
+
+using test::MakeRoom;
+using test::NominalHead;
+using test::RobotPose;
+
+// Measures the `count` most informative junctions from the true pose with the geometric
+// measurer (noise exactly as its covariance claims).
+std::vector<PoseMeasurement> Measure(const Pose3& truth, int count, std::uint64_t seed,
+                                     const std::string& method = "verging") {
+  auto map = MakeRoom();
+  const auto cal = NominalHead();
+  const auto spec = measurement::HeadSpec::EuroHead();
+  GeometricMeasurerOptions mo;
+  mo.seed = seed;
+  mo.method = method;
+  GeometricMeasurer measurer(map, cal, cal, spec, mo);
+  measurer.SetRobotPose(truth);
+  const auto cands = PredictCandidates(*map, cal, spec, truth, SelectionOptions{});
+  std::vector<PoseMeasurement> out;
+  for (int i : SelectDOptimal(cands, Mat6::Zero(), count)) {
+    const auto m = measurer.Measure(cands[i].junction_id, cands[i].p_in_world,
+                                    truth * cal.robot_T_head);
+    if (m.status == MeasureStatus::kOk) out.push_back(PoseMeasurement::Bearing(cands[i].p_in_world, m.bearing));
+  }
+  return out;
+}
+
+TEST(PoseSolver, JacobianMatchesFiniteDifferences) {
+  const Pose3 truth = RobotPose(0.2, -0.3, 30.0);
+  auto ms = Measure(truth, 4, 7);
+  ASSERT_GE(ms.size(), 3u);
+  // A point observation too (a photogrammetry-style 3D measurement).
+  measurement::PointObservation po;
+  po.p_in_head = Vec3(1.0, 0.2, 0.1);
+  po.covariance = Vec3(1e-4, 2e-5, 3e-5).asDiagonal();
+  ms.push_back(PoseMeasurement::Point(Vec3(1.5, 0.1, 0.9), po));
+  const auto cal = NominalHead();
+  const Pose3 at = PoseFromTangent(truth, (Vec6() << 0.01, -0.02, 0.03, 0.01, 0.02, -0.01).finished());
+  for (const auto& m : ms) {
+    Eigen::Matrix<double, Eigen::Dynamic, 6> J;
+    WhitenedResidual(m, cal, at, &J);
+    const double h = 1e-7;
+    for (int k = 0; k < 6; ++k) {
+      Vec6 d = Vec6::Zero();
+      d[k] = h;
+      const Eigen::VectorXd fd = (WhitenedResidual(m, cal, PoseFromTangent(at, d)) -
+                                  WhitenedResidual(m, cal, PoseFromTangent(at, -d))) /
+                                 (2 * h);
+      // Relative to the column's size: central differences are good to ~1e-6 here.
+      EXPECT_LT((fd - J.col(k)).norm(), 1e-5 * std::max(1.0, fd.norm()))
+          << "measurement kind " << static_cast<int>(m.kind) << " column " << k;
+    }
+  }
+}
+
+TEST(PoseSolver, RecoversTruePoseExactlyWithoutNoise) {
+  const Pose3 truth = RobotPose(-0.3, 0.4, -20.0);
+  auto ms = Measure(truth, 8, 3);
+  ASSERT_GE(ms.size(), 6u);
+  const auto cal = NominalHead();
+  // Replace the measured coordinates by the exact predictions at the truth.
+  for (auto& m : ms) {
+    const measurement::HeadKinematics kin(cal.geometry);
+    const Vec3 p = (truth * cal.robot_T_head).inverse() * m.p_in_world;
+    m.bearing.xn = kin.Residual(kin.TrueFromEncoder(m.bearing.encoders), p);
+  }
+  const Pose3 start = PoseFromTangent(truth, (Vec6() << 0.2, -0.2, 0.1, 0.1, -0.1, 0.15).finished());
+  const PoseSolution s = SolvePose(ms, cal, start, nullptr, PoseSolverOptions{});
+  ASSERT_EQ(s.status, SolveStatus::kOk) << s.message;
+  // Noise-free data: only the solver's tolerance remains (micrometres).
+  EXPECT_THAT(s.world_T_robot, verge::test::IsNearPose(truth, std::make_pair(1e-6, 1e-7)));
+  EXPECT_LT(s.chi2, 1e-6);
+}
+
+// NEES: with noise drawn exactly from the model the covariance claims, e^T P^-1 e is
+// chi-square with 6 dof per trial, so the mean over N trials lies within the two-sided
+// 95 % bounds chi2(0.025, 6N)/N .. chi2(0.975, 6N)/N (fails 5 % of seeds by design; the
+// default seed is fixed). No robust loss: the test is about the Gaussian covariance.
+void CheckNees(const std::string& method, std::uint64_t seed) {
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const int trials = 150;
+  Rng rng(seed);
+  PoseSolverOptions options;
+  options.loss = RobustLoss::kNone;
+  double nees_sum = 0.0;
+  int n = 0;
+  for (int t = 0; t < trials; ++t) {
+    const Pose3 truth = RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8),
+                                  Uniform(rng, -180.0, 180.0));
+    const auto ms = Measure(truth, 10, DeriveSeed(seed, t), method);
+    if (ms.size() < 6) continue;
+    const Pose3 start = PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const PoseSolution s = SolvePose(ms, NominalHead(), start, nullptr, options);
+    ASSERT_EQ(s.status, SolveStatus::kOk) << s.message;
+    const Vec6 e = TangentBetween(truth, s.world_T_robot);
+    nees_sum += e.dot(s.covariance.ldlt().solve(e));
+    ++n;
+  }
+  ASSERT_GE(n, trials * 9 / 10);
+  const double mean = nees_sum / n;
+  EXPECT_GT(mean, ChiSquareQuantile(0.025, 6 * n) / n);
+  EXPECT_LT(mean, ChiSquareQuantile(0.975, 6 * n) / n);
+  ::testing::Test::RecordProperty("mean_nees_" + method, std::to_string(mean));
+}
+
+TEST(PoseSolver, NeesOfVergingFixesIsConsistent) { CheckNees("verging", verge::test::TestSeed(11)); }
+TEST(PoseSolver, NeesOfPhotogrammetryFixesIsConsistent) {
+  CheckNees("photogrammetry", verge::test::TestSeed(12));
+}
+
+TEST(PoseSolver, OneJunctionIsRankDeficientNotACrash) {
+  const Pose3 truth = RobotPose(0.0, 0.0, 0.0);
+  auto ms = Measure(truth, 1, 5);
+  ASSERT_EQ(ms.size(), 1u);
+  const PoseSolution s = SolvePose(ms, NominalHead(), truth, nullptr, PoseSolverOptions{});
+  EXPECT_EQ(s.status, SolveStatus::kDegraded) << s.message;
+  EXPECT_FALSE(s.covariance_full_rank);
+  EXPECT_LE(s.information_rank, 4);  // four numbers cannot fix six
+  EXPECT_TRUE(AllFinite(s.covariance));
+}
+
+TEST(PoseSolver, EmptyProblemIsNoSolution) {
+  const PoseSolution s = SolvePose({}, NominalHead(), Pose3::Identity(), nullptr, PoseSolverOptions{});
+  EXPECT_EQ(s.status, SolveStatus::kNoSolution);
+}
+
+TEST(PoseSolver, PriorAloneReturnsThePrior) {
+  PosePrior prior;
+  prior.world_T_robot = RobotPose(0.1, 0.2, 10);
+  prior.covariance = Mat6::Identity() * 1e-4;
+  const PoseSolution s = SolvePose({}, NominalHead(), Pose3::Identity(), &prior, PoseSolverOptions{});
+  ASSERT_NE(s.status, SolveStatus::kNoSolution) << s.message;
+  EXPECT_THAT(s.world_T_robot, verge::test::IsNearPose(prior.world_T_robot, std::make_pair(1e-8, 1e-8)));
+  EXPECT_NEAR(s.covariance(0, 0), 1e-4, 1e-8);
+}
+
+TEST(PoseSolver, InvalidCovarianceIsSkipped) {
+  const Pose3 truth = RobotPose(0.0, 0.0, 45.0);
+  auto ms = Measure(truth, 8, 9);
+  ASSERT_GE(ms.size(), 6u);
+  ms[0].bearing.covariance = -Eigen::Matrix4d::Identity();
+  const PoseSolution s = SolvePose(ms, NominalHead(), truth, nullptr, PoseSolverOptions{});
+  EXPECT_NE(s.status, SolveStatus::kNoSolution);
+  EXPECT_NE(s.message.find("skipped"), std::string::npos) << s.message;
+}
+
+TEST(PoseSolver, OptionsValidate) {
+  PoseSolverOptions o;
+  o.loss_scale = -1;
+  EXPECT_THROW(o.Validate(), verge::Error);
+  EXPECT_THROW(ParseRobustLoss("tukey"), verge::Error);
+  EXPECT_EQ(ParseRobustLoss("cauchy"), RobustLoss::kCauchy);
+}
+
+TEST(PoseSolver, CovarianceXyzRpyMatchesTangentForSmallAnglesAtIdentity) {
+  Mat6 c = Mat6::Identity() * 1e-6;
+  c(3, 4) = c(4, 3) = 2e-7;
+  const Mat6 r = CovarianceXyzRpy(Pose3::Identity(), c);
+  // At identity rpy and the world rotation vector agree to first order.
+  EXPECT_LT((r - c).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+}  // namespace
+}  // namespace verge::localization

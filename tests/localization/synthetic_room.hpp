@@ -1,0 +1,52 @@
+// A synthetic room for the localisation tests: junctions on a grid on the four walls,
+// floor and ceiling of a box (the size of the mockup cell), each with four branches along
+// its wall, in free space (everything visible). With the nominal Euro-Head.
+#pragma once
+
+#include <memory>
+
+#include "verge/common/units.hpp"
+#include "verge/localization/junction_map.hpp"
+#include "verge/measurement/head_driver.hpp"
+
+namespace verge::localization::test {
+
+inline std::shared_ptr<FreeSpaceJunctionMap> MakeRoom(double spacing_m = 0.5,
+                                                     Vec3 lo = Vec3(-1.5, -2.0, 0.0),
+                                                     Vec3 hi = Vec3(1.5, 2.0, 2.5)) {
+  std::vector<MapJunction> js;
+  int id = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      for (double a = lo[u] + spacing_m; a < hi[u] - 1e-9; a += spacing_m)
+        for (double b = lo[v] + spacing_m; b < hi[v] - 1e-9; b += spacing_m) {
+          MapJunction j;
+          j.id = id++;
+          j.p_in_world[axis] = side == 0 ? lo[axis] : hi[axis];
+          j.p_in_world[u] = a;
+          j.p_in_world[v] = b;
+          for (int k : {u, v})
+            for (double sgn : {-1.0, 1.0}) {
+              Vec3 d = Vec3::Zero();
+              d[k] = sgn;
+              j.branch_directions.push_back(d);
+            }
+          js.push_back(j);
+        }
+    }
+  return std::make_shared<FreeSpaceJunctionMap>(std::move(js));
+}
+
+inline measurement::HeadCalibration NominalHead() {
+  measurement::HeadCalibration c;
+  c.robot_T_head = PoseFromXyzRpy(Vec3(0.2, 0.0, 0.6), Vec3::Zero());
+  return c;
+}
+
+// A robot pose inside the room, pitched and rolled a little as a legged robot stands.
+inline Pose3 RobotPose(double x, double y, double yaw_deg) {
+  return PoseFromXyzRpy(Vec3(x, y, 0.3), Vec3(DegToRad(1.0), DegToRad(-2.0), DegToRad(yaw_deg)));
+}
+
+}  // namespace verge::localization::test
