@@ -3,6 +3,10 @@
 
 set(VERGE_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor
                    -Wno-unused-parameter)
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  # GCC's -Wshadow=local has no clang spelling (the fuzz build uses clang).
+  list(REMOVE_ITEM VERGE_WARNINGS -Wshadow=local)
+endif()
 
 if(VERGE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer

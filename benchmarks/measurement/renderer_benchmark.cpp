@@ -7,9 +7,12 @@
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
 
+#include "verge/cad/import.hpp"
 #include "verge/cad/mesh.hpp"
 #include "verge/common/units.hpp"
 #include "verge/measurement/renderer.hpp"
+#include "verge/measurement/scene.hpp"
+#include "verge/measurement/simulated_head.hpp"
 
 namespace verge::measurement {
 namespace {
@@ -74,6 +77,31 @@ void BM_RenderFullFrame(benchmark::State& state) {
   state.counters["triangles"] = static_cast<double>(renderer.mesh().num_triangles());
 }
 BENCHMARK(BM_RenderFullFrame)->Arg(1)->Arg(3)->Unit(benchmark::kMillisecond);
+
+// The bundled mockup through the simulated head: one stereo pair (both cameras rendered,
+// the right one on a second thread), at the default scene's robot pose.
+void BM_GrabMockupStereoPair(benchmark::State& state) {
+  const std::string scene_path = std::string(VERGE_DATASETS_DIR) + "/mockup/scene.json";
+  if (!std::filesystem::exists(scene_path)) {
+    state.SkipWithError("bundled mockup scene missing");
+    return;
+  }
+  const Scene scene = LoadScene(scene_path);
+  cad::ImportOptions import;
+  import.unit = scene.unit;
+  import.isolated = false;
+  auto mesh = std::make_shared<const cad::TriangleMesh>(cad::ImportMesh(scene.model_path, import));
+  SimulatedHead head(mesh, scene);
+  head.MoveTo(JointVector(0, DegToRad(5), DegToRad(2), DegToRad(2)));
+  StereoFrame frame;
+  head.Grab(&frame);  // warm the remap caches
+  for (auto _ : state) {
+    head.Grab(&frame);
+    benchmark::DoNotOptimize(frame.left.pixels.data());
+  }
+  state.counters["triangles"] = static_cast<double>(mesh->num_triangles());
+}
+BENCHMARK(BM_GrabMockupStereoPair)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Peer: OpenCV's share of the same pipeline on a canvas of the same size.
 void BM_OpenCvFilterAndRemapOnly(benchmark::State& state) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <map>
+#include <vector>
 #include <sstream>
 #include <tuple>
 
@@ -31,6 +32,25 @@ class Builder {
     if (n.dot(outward) < 0) std::swap(v[1], v[3]);
     mesh_.triangles.push_back({v[0], v[1], v[2]});
     mesh_.triangles.push_back({v[0], v[2], v[3]});
+  }
+  // Triangle p0 p1 p2 oriented along `outward`.
+  void Tri(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& outward) {
+    const Vec3 n = (p1 - p0).cross(p2 - p0);
+    int v[3] = {Vertex(p0), Vertex(p1), Vertex(p2)};
+    if (n.dot(outward) < 0) std::swap(v[1], v[2]);
+    mesh_.triangles.push_back({v[0], v[1], v[2]});
+  }
+  // Triangular prism: triangle a b c extruded by e.
+  void Prism(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& e) {
+    const Vec3 centre = (a + b + c) / 3.0 + 0.5 * e;
+    Tri(a, b, c, (a + b + c) / 3.0 - centre);
+    Tri(a + e, b + e, c + e, (a + b + c) / 3.0 + e - centre);
+    const Vec3 p[3] = {a, b, c};
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& p0 = p[i];
+      const Vec3& p1 = p[(i + 1) % 3];
+      Quad(p0, p1, p1 + e, p0 + e, 0.5 * (p0 + p1) + 0.5 * e - centre);
+    }
   }
   // Axis-aligned box.
   void Box(const Vec3& lo, const Vec3& hi) {
@@ -156,9 +176,20 @@ void MockupOptions::Validate() const {
                  "mockup option flange_width_m must exceed stiffener_thickness_m");
   VERGE_THROW_IF(stringer_depth_m >= stiffener_depth_m,
                  "mockup option stringer_depth_m must be less than stiffener_depth_m");
-  VERGE_THROW_IF(stringer_height_m <= stiffener_thickness_m ||
-                     stringer_height_m >= height_z_m - girder_depth_m - flange_thickness_m,
-                 "mockup option stringer_height_m must lie between the floor and the girder");
+  for (double h : stringer_heights_m) {
+    VERGE_THROW_IF(!(h > stiffener_thickness_m + bracket_size_m) ||
+                       !(h < height_z_m - girder_depth_m - flange_thickness_m),
+                   "mockup option stringer_heights_m: " << h
+                                                        << " does not lie between the brackets "
+                                                           "and the girder");
+  }
+  VERGE_THROW_IF(!(short_wall_stringer_height_m > manhole_sill_m + manhole_height_m + 0.05) ||
+                     !(short_wall_stringer_height_m <
+                       height_z_m - cutout_top_gap_m - cutout_height_m - 0.05),
+                 "mockup option short_wall_stringer_height_m must lie between the manhole "
+                 "and the cut-out");
+  VERGE_THROW_IF(!(bracket_size_m >= 0) || bracket_size_m > 0.5 * long_wall_stiffener_spacing_m,
+                 "mockup option bracket_size_m must be in [0, half the long-wall spacing]");
   VERGE_THROW_IF(girder_depth_m + flange_thickness_m >= 0.5 * height_z_m,
                  "mockup option girder_depth_m is too large for height_z_m");
   VERGE_THROW_IF(girder_hole_height_m >= 0.8 * girder_depth_m ||
@@ -216,14 +247,25 @@ TriangleMesh MakeMockup(const MockupOptions& o) {
         b.Box({fx0, ys[k] - 0.5 * tw, 0}, {fx1, ys[k] - 0.5 * tw + fw, H});
       }
     }
-    if (o.stringers) {
+    for (double zs : o.stringers ? o.stringer_heights_m : std::vector<double>{}) {
       const auto [sx0, sx1] = span(0, o.stringer_depth_m);
-      const double z0 = o.stringer_height_m - 0.5 * tw, z1 = o.stringer_height_m + 0.5 * tw;
+      const double z0 = zs - 0.5 * tw, z1 = zs + 0.5 * tw;
       double y_prev = -Y;
       for (size_t k = 0; k <= ys.size(); ++k) {
         const double y_next = k < ys.size() ? ys[k] - 0.5 * tw : Y;
         b.Box({sx0, y_prev, z0}, {sx1, y_next, z1});
         if (k < ys.size()) y_prev = ys[k] + 0.5 * tw;
+      }
+    }
+    // Knee brackets at the feet of the flat bars: triangles in the web's plane, against
+    // the web's free edge, standing on the floor.
+    if (o.bracket_size_m > 0) {
+      for (size_t k = 0; k < ys.size(); k += 2) {
+        const double x_tip = face - side * d;
+        const Vec3 a(x_tip, ys[k] - 0.5 * tw, 0);
+        const Vec3 bb(x_tip - side * o.bracket_size_m, ys[k] - 0.5 * tw, 0);
+        const Vec3 c(x_tip, ys[k] - 0.5 * tw, o.bracket_size_m);
+        b.Prism(a, bb, c, Vec3(0, tw, 0));
       }
     }
   }
@@ -239,13 +281,26 @@ TriangleMesh MakeMockup(const MockupOptions& o) {
       return std::make_pair(std::min(y0, y1), std::max(y0, y1));
     };
     int index = 0;
+    std::vector<double> kept;
     for (double x : xs) {
       if (std::abs(x) - 0.5 * tw - fw < half_opening + 0.05) continue;
+      kept.push_back(x);
       const auto [wy0, wy1] = span(0, d);
       b.Box({x - 0.5 * tw, wy0, 0}, {x + 0.5 * tw, wy1, H});
       if (index++ % 2 == 1) {
         const auto [fy0, fy1] = span(d, d + tf);
         b.Box({x - 0.5 * tw, fy0, 0}, {x - 0.5 * tw + fw, fy1, H});
+      }
+    }
+    if (o.stringers) {
+      const auto [sy0, sy1] = span(0, o.stringer_depth_m);
+      const double zs = o.short_wall_stringer_height_m;
+      const double z0 = zs - 0.5 * tw, z1 = zs + 0.5 * tw;
+      double x_prev = -X;
+      for (size_t k = 0; k <= kept.size(); ++k) {
+        const double x_next = k < kept.size() ? kept[k] - 0.5 * tw : X;
+        b.Box({x_prev, sy0, z0}, {x_next, sy1, z1});
+        if (k < kept.size()) x_prev = kept[k] + 0.5 * tw;
       }
     }
   }
@@ -278,6 +333,7 @@ std::string MockupObjHeader(const MockupOptions& o) {
     << "# plate " << o.plate_thickness_m << ", stiffener spacing "
     << o.long_wall_stiffener_spacing_m << " / " << o.short_wall_stiffener_spacing_m
     << ", stiffener depth " << o.stiffener_depth_m << ", girder depth " << o.girder_depth_m
+    << ", brackets " << o.bracket_size_m
     << "\n";
   return s.str();
 }

@@ -681,7 +681,7 @@ ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
     for (size_t k = 0; k < ts.size(); ++k) ok[k] = sample_ok(ts[k]) ? 1 : 0;
     // Refines a transition between an ok parameter and a failing one by bisection.
     auto refine = [&](double good, double bad) {
-      for (int it = 0; it < 6; ++it) {
+      for (int it = 0; it < 5; ++it) {
         const double mid = 0.5 * (good + bad);
         (sample_ok(mid) ? good : bad) = mid;
       }

@@ -53,6 +53,8 @@ Mat6 DiagonalCovariance(double sigma_translation_m, double sigma_rotation_rad) {
 void LocalizerOptions::Validate() const {
   VERGE_THROW_IF(max_junctions < 1, "LocalizerOptions.max_junctions must be >= 1, got "
                                         << max_junctions);
+  VERGE_THROW_IF(max_attempts < max_junctions,
+                 "LocalizerOptions.max_attempts must be >= max_junctions, got " << max_attempts);
   VERGE_THROW_IF(min_junctions < 2 || min_junctions > max_junctions,
                  "LocalizerOptions.min_junctions must be in [2, max_junctions], got "
                      << min_junctions);
@@ -143,48 +145,89 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   Mat6 P = guess_covariance;
   std::vector<PoseMeasurement> kept;
   std::vector<size_t> kept_report;  // index into out.junctions
+  std::vector<PoseMeasurement> gated;  // rejected at the gate (may be re-examined)
+  std::vector<size_t> gated_report;
   std::set<int> tried;
   int attempted = 0;
   bool solved = false;
   PoseSolution solution;
 
+  // Chi-square of a solution: measurements plus the prior's residual; dof = dims (+6 - 6).
+  auto total_chi2 = [&](const PoseSolution& sol, int* dof) {
+    double c = sol.chi2;
+    *dof = 0;
+    for (const PoseMeasurement& m : kept) *dof += m.dimension();
+    if (o.use_prior) {
+      const Vec6 d = TangentBetween(guess, sol.world_T_robot);
+      c += d.dot(prior_information * d);
+    } else {
+      *dof -= 6;
+    }
+    return c;
+  };
+  auto solve_with = [&](const std::vector<PoseMeasurement>& ms) {
+    PoseSolution sol = SolvePose(ms, s.calibration, estimate, o.use_prior ? &prior : nullptr,
+                                 o.solver);
+    ++out.solves;
+    out.solver_iterations += sol.iterations;
+    return sol;
+  };
+  auto reject = [&](size_t i, const std::string& why) {
+    JunctionReport& rep = out.junctions[kept_report[i]];
+    rep.status = "outlier";
+    rep.message = why;
+    log.Debug("junction " + std::to_string(rep.junction_id) + " rejected: " + why);
+    kept.erase(kept.begin() + static_cast<long>(i));
+    kept_report.erase(kept_report.begin() + static_cast<long>(i));
+  };
   auto solve = [&]() {
     for (;;) {
-      solution = SolvePose(kept, s.calibration, estimate, o.use_prior ? &prior : nullptr, o.solver);
-      ++out.solves;
-      out.solver_iterations += solution.iterations;
+      solution = solve_with(kept);
       if (solution.status == SolveStatus::kNoSolution) return;
-      // Data snooping: the worst normalised residual beyond the gate goes, then re-solve.
-      int worst = -1;
-      double worst_d2 = 0.0;
       for (size_t i = 0; i < kept.size(); ++i) {
         Eigen::Matrix<double, Eigen::Dynamic, 6> H;
         const Eigen::VectorXd r =
             WhitenedResidual(kept[i], s.calibration, solution.world_T_robot, &H);
-        const double d2 = Mahalanobis2(r, H, solution.covariance, -1.0);
-        out.junctions[kept_report[i]].mahalanobis2 = d2;
-        const double gate = ChiSquareQuantile(o.gate_probability, kept[i].dimension());
-        if (d2 > gate && d2 > worst_d2) {
+        out.junctions[kept_report[i]].mahalanobis2 =
+            Mahalanobis2(r, H, solution.covariance, -1.0);
+      }
+      int dof = 0;
+      const double chi2 = total_chi2(solution, &dof);
+      if (kept.size() <= 2 || dof < 1 || chi2 <= ChiSquareQuantile(o.gate_probability, dof)) break;
+      // Inconsistent: leave each measurement out in turn (robust to the masking a single
+      // gross error causes in a small batch) and drop the one whose removal explains most
+      // of the excess, if that drop is itself significant.
+      int worst = -1;
+      double best_drop = 0.0;
+      for (size_t i = 0; i < kept.size(); ++i) {
+        std::vector<PoseMeasurement> others = kept;
+        others.erase(others.begin() + static_cast<long>(i));
+        const PoseSolution sol_i = solve_with(others);
+        if (sol_i.status == SolveStatus::kNoSolution) continue;
+        double chi2_i = sol_i.chi2;
+        if (o.use_prior) {
+          const Vec6 d = TangentBetween(guess, sol_i.world_T_robot);
+          chi2_i += d.dot(prior_information * d);
+        }
+        const double drop = chi2 - chi2_i;
+        if (drop > ChiSquareQuantile(o.gate_probability, kept[i].dimension()) && drop > best_drop) {
           worst = static_cast<int>(i);
-          worst_d2 = d2;
+          best_drop = drop;
         }
       }
-      if (worst < 0 || kept.size() <= 2) break;
-      JunctionReport& rep = out.junctions[kept_report[worst]];
-      rep.status = "outlier";
-      rep.message = "normalised residual beyond the gate after solving";
-      log.Debug("junction " + std::to_string(rep.junction_id) + " rejected after solving (d2 " +
-                std::to_string(worst_d2) + ")");
-      kept.erase(kept.begin() + worst);
-      kept_report.erase(kept_report.begin() + worst);
+      if (worst < 0) break;
+      reject(static_cast<size_t>(worst), "leaving it out removes a chi2 of " +
+                                             std::to_string(best_drop) + " from the fix");
     }
     estimate = solution.world_T_robot;
     P = solution.covariance;
     solved = true;
   };
 
-  while (attempted < o.max_junctions) {
-    const int want = std::min(solved ? o.batch : o.initial_batch, o.max_junctions - attempted);
+  int measured_count = 0;  // kept or rejected as outliers
+  while (attempted < o.max_attempts && measured_count < o.max_junctions) {
+    const int want = std::min({solved ? o.batch : o.initial_batch, o.max_junctions - measured_count,
+                               o.max_attempts - attempted});
     const std::vector<Candidate> candidates =
         PredictCandidates(*s.map, s.calibration, s.spec, estimate, o.selection, tried);
     if (candidates.empty()) {
@@ -199,6 +242,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     const std::vector<int> order =
         OrderVisits(candidates, SelectDOptimal(candidates, info, want),
                     s.measurer->CurrentEncoders(), s.spec);
+    int gated_in_batch = 0, measured_in_batch = 0;
     for (int idx : order) {
       const Candidate& c = candidates[idx];
       tried.insert(c.junction_id);
@@ -213,7 +257,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
       rep.distance_m = c.distance_m;
       rep.message = m.message;
       out.head_time_s += m.head_time_s;
-      if (o.progress) o.progress(static_cast<size_t>(attempted), o.max_junctions, "localize");
+      if (o.progress) o.progress(static_cast<size_t>(attempted), o.max_attempts, "localize");
       if (m.status != MeasureStatus::kOk) {
         rep.status = MeasureStatusName(m.status);
         out.junctions.push_back(rep);
@@ -230,19 +274,43 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         out.junctions.push_back(rep);
         continue;
       }
+      ++measured_count;
       rep.mahalanobis2 = Mahalanobis2(r, H, P, +1.0);
       if (rep.mahalanobis2 > ChiSquareQuantile(o.gate_probability, pm.dimension())) {
         rep.status = "outlier";
         rep.message = "innovation beyond the gate";
         out.junctions.push_back(rep);
+        gated.push_back(pm);
+        gated_report.push_back(out.junctions.size() - 1);
+        ++gated_in_batch;
+        ++measured_in_batch;
         continue;
       }
+      ++measured_in_batch;
       rep.status = "used";
       out.junctions.push_back(rep);
       kept.push_back(pm);
       kept_report.push_back(out.junctions.size() - 1);
     }
-    if (kept.size() >= 2) solve();
+    // Most of a batch gated out: the estimate itself may be wrong (a gross error that a
+    // small first batch could not expose). Pool everything and let the leave-one-out
+    // snooping decide again.
+    if (solved && gated_in_batch > 0 && 2 * gated_in_batch >= measured_in_batch) {
+      log.Debug("most of the batch gated out: re-examining all measurements together");
+      for (size_t i = 0; i < gated.size(); ++i) {
+        out.junctions[gated_report[i]].status = "used";
+        out.junctions[gated_report[i]].message = "re-admitted";
+        kept.push_back(gated[i]);
+        kept_report.push_back(gated_report[i]);
+      }
+      gated.clear();
+      gated_report.clear();
+      estimate = guess;
+      P = guess_covariance;
+    }
+    // The first solve waits for three measurements, so that leaving one out can expose a
+    // gross error in it.
+    if (kept.size() >= 3 || (solved && !kept.empty())) solve();
     if (solved && o.target_sigma_translation_m > 0 &&
         std::sqrt(P.topLeftCorner<3, 3>().eigenvalues().real().maxCoeff()) <
             o.target_sigma_translation_m)
@@ -269,15 +337,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   out.covariance = P;
   out.covariance_xyzrpy = CovarianceXyzRpy(estimate, P);
   // Consistency: the measurements' residuals plus the prior's, against chi-square.
-  double chi2 = solution.chi2;
   int dof = 0;
-  for (const PoseMeasurement& m : kept) dof += m.dimension();
-  if (o.use_prior) {
-    const Vec6 d = TangentBetween(guess, estimate);
-    chi2 += d.dot(prior_information * d);
-  } else {
-    dof -= 6;
-  }
+  const double chi2 = total_chi2(solution, &dof);
   out.chi2 = chi2;
   out.dof = dof;
   const double fraction_rejected =

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
 
 namespace verge::measurement {
@@ -165,6 +166,8 @@ HardStopSummary CalibratePanTiltZeros(HeadDriver& head) {
 void VergenceCalibrationOptions::Validate() const {
   VERGE_THROW_IF(!(cross_spacing_m > 0 && cross_spacing_m < 10),
                  "VergenceCalibrationOptions.cross_spacing_m must be in (0, 10) m");
+  VERGE_THROW_IF(!(plate_distance_guess_m > 0.1 && plate_distance_guess_m < 20),
+                 "VergenceCalibrationOptions.plate_distance_guess_m must be in (0.1, 20) m");
   VERGE_THROW_IF(max_centring_iterations < 1,
                  "VergenceCalibrationOptions.max_centring_iterations must be >= 1");
   VERGE_THROW_IF(equalise_iterations < 0,
@@ -254,8 +257,9 @@ VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetecto
   const HeadKinematics k(calibration.geometry);
   const HeadSpec& spec = head.spec();
   const double b = calibration.geometry.baseline_m;
-  // Pan = tilt = 0, vergence at the current belief of parallel.
-  JointVector target = k.EncoderFromTrue(JointVector::Zero());
+  // Pan = tilt = 0, vergence on a point at the guessed plate distance.
+  const double v0 = std::atan2(0.5 * b, options.plate_distance_guess_m);
+  JointVector target = k.EncoderFromTrue(JointVector(0, 0, v0, v0));
   HeadStatus hs = head.MoveTo(target);
   if (hs != HeadStatus::kOk) {
     s.message = std::string("move to the start: ") + HeadStatusName(hs);
@@ -360,6 +364,64 @@ HeadCalibrationSummary CalibrateHead(HeadDriver& head, CrossDetector& detector,
   s.calibrated.geometry.right_mount_ypr.x() = 0.0;
   s.ok = true;
   return s;
+}
+
+// ---------------------------------------------------------------------------------------
+void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
+                          const std::string& left_yaml, const std::string& right_yaml) {
+  const HeadGeometry& g = c.geometry;
+  Json j;
+  j["format"] = "verge-head-calibration";
+  j["version"] = 1;
+  j["baseline_m"] = g.baseline_m;
+  j["tilt_axis_height_m"] = g.tilt_axis_height_m;
+  j["camera_forward_m"] = g.camera_forward_m;
+  j["camera_up_m"] = g.camera_up_m;
+  j["joint_zero_deg"] = {RadToDeg(g.joint_zero[0]), RadToDeg(g.joint_zero[1]),
+                         RadToDeg(g.joint_zero[2]), RadToDeg(g.joint_zero[3])};
+  j["left_mount_ypr_deg"] = {RadToDeg(g.left_mount_ypr[0]), RadToDeg(g.left_mount_ypr[1]),
+                             RadToDeg(g.left_mount_ypr[2])};
+  j["right_mount_ypr_deg"] = {RadToDeg(g.right_mount_ypr[0]), RadToDeg(g.right_mount_ypr[1]),
+                              RadToDeg(g.right_mount_ypr[2])};
+  j["robot_T_head"] = PoseToJson(c.robot_T_head);
+  j["left_camera"] = left_yaml;
+  j["right_camera"] = right_yaml;
+  WriteJsonFile(path, j);
+}
+
+HeadCalibration ReadHeadCalibration(const std::string& path) {
+  const Json j = ReadJsonFile(path);
+  const JsonReader r(j, path);
+  r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m",
+                       "camera_forward_m", "camera_up_m", "joint_zero_deg",
+                       "left_mount_ypr_deg", "right_mount_ypr_deg", "robot_T_head",
+                       "left_camera", "right_camera", "comment"});
+  if (r.String("format") != "verge-head-calibration") {
+    r.Fail("format", "must be \"verge-head-calibration\"");
+  }
+  if (r.Integer("version") != 1) r.Fail("version", "must be 1");
+  HeadCalibration c;
+  HeadGeometry& g = c.geometry;
+  g.baseline_m = r.Number("baseline_m");
+  if (!(g.baseline_m > 0.01 && g.baseline_m < 10)) r.Fail("baseline_m", "must be in (0.01, 10) m");
+  g.tilt_axis_height_m = r.Number("tilt_axis_height_m");
+  g.camera_forward_m = r.Number("camera_forward_m");
+  g.camera_up_m = r.Number("camera_up_m");
+  const std::vector<double> z = r.Numbers("joint_zero_deg", 4);
+  for (int i = 0; i < 4; ++i) {
+    if (std::abs(z[i]) > 90) r.Fail("joint_zero_deg", "zeros must be within +-90 deg");
+    g.joint_zero[i] = DegToRad(z[i]);
+  }
+  const Vec3 l = r.Vector3("left_mount_ypr_deg", Vec3::Zero());
+  const Vec3 rr = r.Vector3("right_mount_ypr_deg", Vec3::Zero());
+  for (int i = 0; i < 3; ++i) {
+    g.left_mount_ypr[i] = DegToRad(l[i]);
+    g.right_mount_ypr[i] = DegToRad(rr[i]);
+  }
+  c.robot_T_head = r.Pose("robot_T_head", Pose3::Identity());
+  c.left = ReadCameraYaml(ResolveRelativePath(r.String("left_camera"), path));
+  c.right = ReadCameraYaml(ResolveRelativePath(r.String("right_camera"), path));
+  return c;
 }
 
 }  // namespace verge::measurement

@@ -55,11 +55,10 @@ std::string HoughSummary::BriefReport() const {
   return os.str();
 }
 
-double ChordLength(const PixelRect& roi, double rho, double theta) {
-  // Liang-Barsky clip of the line {c + rho n + t d} against the box [-hw, hw] x [-hh, hh].
-  const double hw = 0.5 * roi.width;
-  const double hh = 0.5 * roi.height;
-  const double nx = std::cos(theta), ny = std::sin(theta);
+namespace {
+// Liang-Barsky clip of the line {c + rho n + t d}, n = (nx, ny), against the box
+// [-hw, hw] x [-hh, hh].
+double Chord(double hw, double hh, double rho, double nx, double ny) {
   const double px = rho * nx, py = rho * ny;  // foot point, relative to the centre
   const double dx = -ny, dy = nx;
   double t0 = -1e18, t1 = 1e18;
@@ -76,6 +75,11 @@ double ChordLength(const PixelRect& roi, double rho, double theta) {
   clip(px, dx, -hw, hw);
   clip(py, dy, -hh, hh);
   return t1 > t0 ? t1 - t0 : 0.0;
+}
+}  // namespace
+
+double ChordLength(const PixelRect& roi, double rho, double theta) {
+  return Chord(0.5 * roi.width, 0.5 * roi.height, rho, std::cos(theta), std::sin(theta));
 }
 
 bool FitLineTls(const std::vector<Vec2>& points, HoughLine* line) {
@@ -163,8 +167,20 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
     }
   }
 
-  // Candidate peaks: bins with enough votes that are local maxima of the score.
-  auto votes_at = [&](int k, int r) -> int {
+  // Normalised scores of the bins with enough votes (others -1): chord lengths only where
+  // needed, not the whole mask.
+  std::vector<float> score(acc.size(), -1.0f);
+  for (int k = 0; k < n_theta; ++k) {
+    for (int r = 0; r < n_rho; ++r) {
+      const size_t i = static_cast<size_t>(k) * n_rho + r;
+      if (acc[i] < opt.min_votes) continue;
+      const double chord = Chord(0.5 * roi.width, 0.5 * roi.height,
+                                 (r - rho_half) * opt.rho_step_px, cos_t[k], sin_t[k]);
+      score[i] = static_cast<float>(
+          opt.normalise ? acc[i] / std::max(chord, opt.min_chord_px) : acc[i]);
+    }
+  }
+  auto score_at = [&](int k, int r) -> float {
     if (k < 0) {
       k += n_theta;
       r = n_rho - 1 - r;
@@ -172,33 +188,19 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
       k -= n_theta;
       r = n_rho - 1 - r;
     }
-    if (r < 0 || r >= n_rho) return 0;
-    return acc[static_cast<size_t>(k) * n_rho + r];
-  };
-  auto score_of = [&](int k, int r, int v, double* chord_out) {
-    const double chord = ChordLength(roi, (r - rho_half) * opt.rho_step_px, k * theta_step);
-    if (chord_out) *chord_out = chord;
-    return opt.normalise ? v / std::max(chord, opt.min_chord_px) : static_cast<double>(v);
+    if (r < 0 || r >= n_rho) return -1.0f;
+    return score[static_cast<size_t>(k) * n_rho + r];
   };
   std::vector<Peak> peaks;
   for (int k = 0; k < n_theta; ++k) {
     for (int r = 0; r < n_rho; ++r) {
-      const int v = acc[static_cast<size_t>(k) * n_rho + r];
-      if (v < opt.min_votes) continue;
-      double chord = 0;
-      const double s = score_of(k, r, v, &chord);
+      const float s = score[static_cast<size_t>(k) * n_rho + r];
+      if (s < 0) continue;
       bool is_max = true;
       for (int dk = -1; dk <= 1 && is_max; ++dk) {
         for (int dr = -1; dr <= 1; ++dr) {
           if (dk == 0 && dr == 0) continue;
-          const int v2 = votes_at(k + dk, r + dr);
-          if (v2 < opt.min_votes) continue;
-          int k2 = k + dk, r2 = r + dr;
-          if (k2 < 0 || k2 >= n_theta) {
-            k2 = (k2 + n_theta) % n_theta;
-            r2 = n_rho - 1 - r2;
-          }
-          const double s2 = score_of(k2, r2, v2, nullptr);
+          const float s2 = score_at(k + dk, r + dr);
           // Ties broken by bin order so that a plateau keeps one peak.
           if (s2 > s || (s2 == s && (dk < 0 || (dk == 0 && dr < 0)))) {
             is_max = false;
@@ -208,7 +210,9 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
       }
       if (!is_max) continue;
       if (opt.normalise && s < opt.min_score) continue;
-      peaks.push_back({r, k, v, s, chord});
+      const int v = acc[static_cast<size_t>(k) * n_rho + r];
+      peaks.push_back({r, k, v, s,
+                       ChordLength(roi, (r - rho_half) * opt.rho_step_px, k * theta_step)});
     }
   }
   std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) {

@@ -7,6 +7,7 @@
 #include <mutex>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <unordered_map>
 
 #include "verge/common/error.hpp"
 
@@ -86,9 +87,9 @@ double PlanarTarget::AlbedoAt(double x, double y, const RenderOptions& o) const 
 
 void PlanarTarget::Validate(const std::string& what) const {
   if (kind == Kind::kCheckerboard) {
-    VERGE_THROW_IF(rows < 2 || cols < 2 || rows > 1000 || cols > 1000,
-                   what << ": checkerboard needs 2..1000 inner corners per side, has " << rows
-                        << "x" << cols);
+    VERGE_THROW_IF(
+        rows < 2 || cols < 2 || rows > 1000 || cols > 1000,
+        what << ": checkerboard needs 2..1000 inner corners per side, has " << rows << "x" << cols);
     VERGE_THROW_IF(!(square_m > 0 && std::isfinite(square_m)),
                    what << ": square_m must be positive");
   } else {
@@ -111,7 +112,7 @@ namespace {
 struct CanvasSetup {
   CameraIntrinsics camera;  // the key
   int supersample = 0;
-  int width = 0, height = 0;  // canvas, supersampled pixels
+  int width = 0, height = 0;              // canvas, supersampled pixels
   double fx = 0, fy = 0, cx = 0, cy = 0;  // canvas pinhole
   cv::Mat map_x, map_y;  // CV_32F, output size: canvas coordinates after the box filter
   // Sample pattern ("n-rooks"): canvas sample (x, y) sits at (x + jitter[y % s],
@@ -198,6 +199,9 @@ struct Renderer::Impl {
   std::shared_ptr<const cad::TriangleMesh> mesh;
   RenderOptions options;
   std::vector<Vec3> normals_world;  // per triangle
+  // Per triangle: part of a closed, consistently oriented component, so that it cannot be
+  // seen from behind unless the camera is inside the solid (back-face culling is exact).
+  std::vector<char> cullable;
   std::vector<float> specular_table;  // cos^shininess at cos = i / kSpecularSteps
   std::mutex scratch_mutex;
   std::vector<std::unique_ptr<Scratch>> scratch_pool;
@@ -234,10 +238,59 @@ struct Renderer::Impl {
 namespace {
 constexpr int kSpecularSteps = 4096;
 
+// Marks the triangles of closed, consistently oriented components: every directed edge
+// (a, b) of the component appears exactly once and its twin (b, a) exactly once.
+std::vector<char> ClosedComponents(const cad::TriangleMesh& mesh) {
+  const size_t n = mesh.num_triangles();
+  std::unordered_map<std::uint64_t, std::int64_t> edge_owner;  // directed edge -> triangle
+  edge_owner.reserve(3 * n);
+  std::vector<char> ok(n, 1);
+  auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
+           static_cast<std::uint32_t>(b);
+  };
+  for (size_t t = 0; t < n; ++t) {
+    const auto& tri = mesh.triangles[t];
+    for (int i = 0; i < 3; ++i) {
+      const auto [it, inserted] = edge_owner.emplace(key(tri[i], tri[(i + 1) % 3]), t);
+      if (!inserted) {  // duplicated directed edge: non-manifold or inconsistent
+        ok[t] = 0;
+        ok[it->second] = 0;
+      }
+    }
+  }
+  // Union-find over twin edges.
+  std::vector<size_t> parent(n);
+  for (size_t t = 0; t < n; ++t) parent[t] = t;
+  auto find = [&](size_t t) {
+    while (parent[t] != t) t = parent[t] = parent[parent[t]];
+    return t;
+  };
+  for (size_t t = 0; t < n; ++t) {
+    const auto& tri = mesh.triangles[t];
+    for (int i = 0; i < 3; ++i) {
+      const auto it = edge_owner.find(key(tri[(i + 1) % 3], tri[i]));
+      if (it == edge_owner.end()) {
+        ok[t] = 0;  // boundary edge: the component is open
+        continue;
+      }
+      parent[find(t)] = find(static_cast<size_t>(it->second));
+    }
+  }
+  std::vector<char> component_ok(n, 1);
+  for (size_t t = 0; t < n; ++t) {
+    if (!ok[t]) component_ok[find(t)] = 0;
+  }
+  std::vector<char> out(n);
+  for (size_t t = 0; t < n; ++t) out[t] = component_ok[find(t)];
+  return out;
+}
+
 std::vector<float> SpecularTable(double shininess) {
   std::vector<float> t(kSpecularSteps + 2);
   for (int i = 0; i <= kSpecularSteps + 1; ++i) {
-    t[i] = static_cast<float>(std::pow(std::min(1.0, static_cast<double>(i) / kSpecularSteps), shininess));
+    t[i] = static_cast<float>(
+        std::pow(std::min(1.0, static_cast<double>(i) / kSpecularSteps), shininess));
   }
   return t;
 }
@@ -256,6 +309,7 @@ Renderer::Renderer(std::shared_ptr<const cad::TriangleMesh> mesh, RenderOptions 
     impl_->normals_world[t] = impl_->mesh->Normal(t);
   }
   impl_->specular_table = SpecularTable(impl_->options.shininess);
+  impl_->cullable = ClosedComponents(*impl_->mesh);
 }
 
 Renderer::~Renderer() = default;
@@ -264,6 +318,7 @@ Renderer::Renderer(const Renderer& other) : impl_(std::make_shared<Impl>()) {
   impl_->options = other.impl_->options;
   impl_->normals_world = other.impl_->normals_world;
   impl_->specular_table = other.impl_->specular_table;
+  impl_->cullable = other.impl_->cullable;
 }
 Renderer& Renderer::operator=(const Renderer& other) {
   if (this != &other) *this = Renderer(other);
@@ -406,14 +461,20 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
   for (std::int32_t f = 0; f < ntri; ++f) {
     const auto& tri = mesh.triangles[f];
     const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
+    // Back faces of closed solids are hidden by their front faces (the camera is at the
+    // origin: the face is seen from behind when n . v0 > 0). Outward normals assumed
+    // (counter-clockwise triangles, mesh.hpp).
+    if (impl_->cullable[f] && (R * impl_->normals_world[f]).dot(v[0]) > 0) continue;
     ClipAndRasterise(v, o.near_m, f, cs, &buf);
   }
   for (size_t k = 0; k < targets.size(); ++k) {
     Vec2 lo, hi;
     targets[k].Extent(&lo, &hi);
     const Pose3 cam_T_target = cam_T_world * targets[k].world_T_target;
-    const Vec3 c00 = cam_T_target * Vec3(lo.x(), lo.y(), 0), c10 = cam_T_target * Vec3(hi.x(), lo.y(), 0);
-    const Vec3 c11 = cam_T_target * Vec3(hi.x(), hi.y(), 0), c01 = cam_T_target * Vec3(lo.x(), hi.y(), 0);
+    const Vec3 c00 = cam_T_target * Vec3(lo.x(), lo.y(), 0),
+               c10 = cam_T_target * Vec3(hi.x(), lo.y(), 0);
+    const Vec3 c11 = cam_T_target * Vec3(hi.x(), hi.y(), 0),
+               c01 = cam_T_target * Vec3(lo.x(), hi.y(), 0);
     const Vec3 t0[3] = {c00, c10, c11}, t1[3] = {c00, c11, c01};
     ClipAndRasterise(t0, o.near_m, ntri + 2 * static_cast<std::int32_t>(k), cs, &buf);
     ClipAndRasterise(t1, o.near_m, ntri + 2 * static_cast<std::int32_t>(k) + 1, cs, &buf);
@@ -463,7 +524,8 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
   }
   const float lamp_a = static_cast<float>(o.albedo * o.lamp);
   const float spec = static_cast<float>(o.specular);
-  // Attenuation 2 / (1 + (d / d_ref)^2) with d = |ray| / w: = 2 w^2 d_ref^2 / (w^2 d_ref^2 + |ray|^2).
+  // Attenuation 2 / (1 + (d / d_ref)^2) with d = |ray| / w: = 2 w^2 d_ref^2 / (w^2 d_ref^2 +
+  // |ray|^2).
   const float dref2 = static_cast<float>(d_ref * d_ref);
   const bool falloff = d_ref > 0;
   for (int y = 0; y < cs.height; ++y) {
@@ -559,8 +621,10 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
           g = spare;
           have_spare = false;
         } else {
-          const double u1 = (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
-          const double u2 = (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+          const double u1 =
+              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+          const double u2 =
+              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
           const double r = std::sqrt(-2.0 * std::log(u1));
           g = r * std::cos(kTwoPi * u2);
           spare = r * std::sin(kTwoPi * u2);

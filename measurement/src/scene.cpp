@@ -145,7 +145,8 @@ CameraImperfection ReadImperfection(const JsonReader& r) {
   imp.mount_ypr_deg = r.Vector3("mount_ypr_deg", Vec3::Zero());
   imp.mount_offset_m = r.Vector3("mount_offset_m", Vec3::Zero());
   imp.focal_scale = r.Number("focal_scale", 1.0);
-  if (!(imp.focal_scale > 0.5 && imp.focal_scale < 2.0)) r.Fail("focal_scale", "must be in (0.5, 2)");
+  if (!(imp.focal_scale > 0.5 && imp.focal_scale < 2.0))
+    r.Fail("focal_scale", "must be in (0.5, 2)");
   if (r.Has("principal_offset_px")) {
     const auto p = r.Numbers("principal_offset_px", 2);
     imp.principal_offset_px = Vec2(p[0], p[1]);
@@ -167,10 +168,9 @@ CameraImperfection ReadImperfection(const JsonReader& r) {
 }
 
 RenderOptions ReadRender(const JsonReader& r) {
-  r.RejectUnknownKeys({"supersample", "image_noise_sigma", "blur_sigma_px", "background",
-                       "albedo", "ambient", "lamp", "specular", "shininess", "fill",
-                       "fill_direction", "lamp_reference_distance_m", "near_m", "target_white",
-                       "target_black"});
+  r.RejectUnknownKeys({"supersample", "image_noise_sigma", "blur_sigma_px", "background", "albedo",
+                       "ambient", "lamp", "specular", "shininess", "fill", "fill_direction",
+                       "lamp_reference_distance_m", "near_m", "target_white", "target_black"});
   RenderOptions o;
   o.supersample = r.Integer("supersample", o.supersample);
   o.image_noise_sigma = r.Number("image_noise_sigma", o.image_noise_sigma);
@@ -224,8 +224,10 @@ void ReadSpec(const JsonReader& r, HeadSpec* spec, HeadMechanics* mech) {
   spec->frame_time_s = r.Number("frame_time_s", spec->frame_time_s);
   if (!(spec->frame_time_s >= 0)) r.Fail("frame_time_s", "must be >= 0");
   mech->settle_time_s = r.Number("settle_time_s", mech->settle_time_s);
-  if (!(mech->settle_time_s >= 0 && mech->settle_time_s < 10)) r.Fail("settle_time_s", "must be in [0, 10)");
-  mech->hard_stop_margin_rad = DegToRad(r.Number("hard_stop_margin_deg", RadToDeg(mech->hard_stop_margin_rad)));
+  if (!(mech->settle_time_s >= 0 && mech->settle_time_s < 10))
+    r.Fail("settle_time_s", "must be in [0, 10)");
+  mech->hard_stop_margin_rad =
+      DegToRad(r.Number("hard_stop_margin_deg", RadToDeg(mech->hard_stop_margin_rad)));
   if (!(mech->hard_stop_margin_rad > 0 && mech->hard_stop_margin_rad < 1.0)) {
     r.Fail("hard_stop_margin_deg", "must be in (0, 57)");
   }
@@ -240,8 +242,8 @@ void ReadSpec(const JsonReader& r, HeadSpec* spec, HeadMechanics* mech) {
 Scene LoadScene(const std::string& path) {
   const Json json = ReadJsonFile(path);
   const JsonReader root(json, path);
-  root.RejectUnknownKeys({"model", "unit", "head", "cameras", "render", "centring_noise_px",
-                          "seed", "robot_pose", "comment"});
+  root.RejectUnknownKeys({"model", "unit", "head", "cameras", "render", "centring_noise_px", "seed",
+                          "robot_pose", "comment"});
   Scene scene;
   scene.source = path;
   scene.model_path = ResolveRelativePath(root.String("model"), path);
@@ -261,7 +263,8 @@ Scene LoadScene(const std::string& path) {
                           "robot_T_head", "joint_zero_deg", "spec"});
   HeadGeometry& g = scene.nominal.geometry;
   g.baseline_m = head.Number("baseline_m", g.baseline_m);
-  if (!(g.baseline_m > 0.01 && g.baseline_m < 2.0)) head.Fail("baseline_m", "must be in (0.01, 2) m");
+  if (!(g.baseline_m > 0.01 && g.baseline_m < 2.0))
+    head.Fail("baseline_m", "must be in (0.01, 2) m");
   g.tilt_axis_height_m = head.Number("tilt_axis_height_m", g.tilt_axis_height_m);
   g.camera_forward_m = head.Number("camera_forward_m", g.camera_forward_m);
   g.camera_up_m = head.Number("camera_up_m", g.camera_up_m);
@@ -310,17 +313,22 @@ Scene LoadScene(const std::string& path) {
 namespace {
 
 Json CameraToJson(const CameraIntrinsics& c) {
-  return Json{{"width", c.width}, {"height", c.height}, {"fx", c.fx},
-              {"fy", c.fy},       {"cx", c.cx},         {"cy", c.cy},
+  return Json{{"width", c.width},
+              {"height", c.height},
+              {"fx", c.fx},
+              {"fy", c.fy},
+              {"cx", c.cx},
+              {"cy", c.cy},
               {"distortion", std::vector<double>(c.distortion.begin(), c.distortion.end())}};
 }
 
 Json ImperfectionToJson(const CameraImperfection& i) {
-  return Json{{"mount_ypr_deg", {i.mount_ypr_deg.x(), i.mount_ypr_deg.y(), i.mount_ypr_deg.z()}},
-              {"mount_offset_m", {i.mount_offset_m.x(), i.mount_offset_m.y(), i.mount_offset_m.z()}},
-              {"focal_scale", i.focal_scale},
-              {"principal_offset_px", {i.principal_offset_px.x(), i.principal_offset_px.y()}},
-              {"distortion", std::vector<double>(i.distortion.begin(), i.distortion.end())}};
+  return Json{
+      {"mount_ypr_deg", {i.mount_ypr_deg.x(), i.mount_ypr_deg.y(), i.mount_ypr_deg.z()}},
+      {"mount_offset_m", {i.mount_offset_m.x(), i.mount_offset_m.y(), i.mount_offset_m.z()}},
+      {"focal_scale", i.focal_scale},
+      {"principal_offset_px", {i.principal_offset_px.x(), i.principal_offset_px.y()}},
+      {"distortion", std::vector<double>(i.distortion.begin(), i.distortion.end())}};
 }
 
 std::vector<double> Degrees(const JointVector& v) {
@@ -347,44 +355,43 @@ void SaveScene(const std::string& path, const Scene& scene) {
   Json j;
   j["model"] = model;
   j["unit"] = unit;
-  j["head"] = Json{
-      {"baseline_m", g.baseline_m},
-      {"tilt_axis_height_m", g.tilt_axis_height_m},
-      {"camera_forward_m", g.camera_forward_m},
-      {"camera_up_m", g.camera_up_m},
-      {"robot_T_head", PoseToJson(scene.nominal.robot_T_head)},
-      {"joint_zero_deg", Degrees(scene.joint_zero)},
-      {"spec",
-       Json{{"resolution_deg", Degrees(scene.spec.resolution_rad)},
-            {"min_deg", Degrees(scene.spec.min_rad)},
-            {"max_deg", Degrees(scene.spec.max_rad)},
-            {"max_velocity_deg_s", Degrees(scene.spec.max_velocity)},
-            {"max_acceleration_deg_s2", Degrees(scene.spec.max_acceleration)},
-            {"frame_time_s", scene.spec.frame_time_s},
-            {"settle_time_s", scene.mechanics.settle_time_s},
-            {"hard_stop_margin_deg", RadToDeg(scene.mechanics.hard_stop_margin_rad)},
-            {"seek_velocity_fraction", scene.mechanics.seek_velocity_fraction}}}};
+  j["head"] =
+      Json{{"baseline_m", g.baseline_m},
+           {"tilt_axis_height_m", g.tilt_axis_height_m},
+           {"camera_forward_m", g.camera_forward_m},
+           {"camera_up_m", g.camera_up_m},
+           {"robot_T_head", PoseToJson(scene.nominal.robot_T_head)},
+           {"joint_zero_deg", Degrees(scene.joint_zero)},
+           {"spec", Json{{"resolution_deg", Degrees(scene.spec.resolution_rad)},
+                         {"min_deg", Degrees(scene.spec.min_rad)},
+                         {"max_deg", Degrees(scene.spec.max_rad)},
+                         {"max_velocity_deg_s", Degrees(scene.spec.max_velocity)},
+                         {"max_acceleration_deg_s2", Degrees(scene.spec.max_acceleration)},
+                         {"frame_time_s", scene.spec.frame_time_s},
+                         {"settle_time_s", scene.mechanics.settle_time_s},
+                         {"hard_stop_margin_deg", RadToDeg(scene.mechanics.hard_stop_margin_rad)},
+                         {"seek_velocity_fraction", scene.mechanics.seek_velocity_fraction}}}};
   j["cameras"] = Json{{"nominal_left", CameraToJson(scene.nominal.left)},
                       {"nominal_right", CameraToJson(scene.nominal.right)},
                       {"left", ImperfectionToJson(scene.left)},
                       {"right", ImperfectionToJson(scene.right)}};
-  j["render"] = Json{{"supersample", o.supersample},
-                     {"image_noise_sigma", o.image_noise_sigma},
-                     {"blur_sigma_px", o.blur_sigma_px},
-                     {"background", o.background},
-                     {"albedo", o.albedo},
-                     {"ambient", o.ambient},
-                     {"lamp", o.lamp},
-                     {"specular", o.specular},
-                     {"shininess", o.shininess},
-                     {"fill", o.fill},
-                     {"fill_direction",
-                      {o.fill_direction_world.x(), o.fill_direction_world.y(),
-                       o.fill_direction_world.z()}},
-                     {"lamp_reference_distance_m", o.lamp_reference_distance_m},
-                     {"near_m", o.near_m},
-                     {"target_white", o.target_white},
-                     {"target_black", o.target_black}};
+  j["render"] =
+      Json{{"supersample", o.supersample},
+           {"image_noise_sigma", o.image_noise_sigma},
+           {"blur_sigma_px", o.blur_sigma_px},
+           {"background", o.background},
+           {"albedo", o.albedo},
+           {"ambient", o.ambient},
+           {"lamp", o.lamp},
+           {"specular", o.specular},
+           {"shininess", o.shininess},
+           {"fill", o.fill},
+           {"fill_direction",
+            {o.fill_direction_world.x(), o.fill_direction_world.y(), o.fill_direction_world.z()}},
+           {"lamp_reference_distance_m", o.lamp_reference_distance_m},
+           {"near_m", o.near_m},
+           {"target_white", o.target_white},
+           {"target_black", o.target_black}};
   j["centring_noise_px"] = scene.centring_noise_px;
   j["seed"] = scene.seed;
   j["robot_pose"] = PoseToJson(scene.world_T_robot);

@@ -61,10 +61,9 @@ HeadStatus SimulatedHead::MoveTo(const JointVector& target) {
     const double res = s.resolution_rad[j];
     const auto count = static_cast<long long>(std::llround(target[j] / res));
     if (count == counts_[j]) continue;  // the motor is already inside that count
-    const double q_new =
-        count * res - scene_.truth.geometry.joint_zero[j] + offsets[j] * res;
-    duration = std::max(duration, ProfileTime(q_new - q_true_[j], s.max_velocity[j],
-                                              s.max_acceleration[j]));
+    const double q_new = count * res - scene_.truth.geometry.joint_zero[j] + offsets[j] * res;
+    duration = std::max(duration,
+                        ProfileTime(q_new - q_true_[j], s.max_velocity[j], s.max_acceleration[j]));
     counts_[j] = count;
     q_true_[j] = q_new;
   }
@@ -74,7 +73,8 @@ HeadStatus SimulatedHead::MoveTo(const JointVector& target) {
 
 JointVector SimulatedHead::ReadEncoders() const {
   JointVector e;
-  for (int j = 0; j < 4; ++j) e[j] = static_cast<double>(counts_[j]) * scene_.spec.resolution_rad[j];
+  for (int j = 0; j < 4; ++j)
+    e[j] = static_cast<double>(counts_[j]) * scene_.spec.resolution_rad[j];
   return e;
 }
 

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <sstream>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "verge/common/error.hpp"
 
 namespace verge::measurement {
@@ -85,6 +88,8 @@ struct SusanDetector::Impl {
   SusanOptions options;
   float lut[511];           // c(d) = exp(-(d / t)^6), d = I - I0 in [-255, 255]
   std::vector<float> response;  // R over the expanded ROI
+  cv::Mat local_min, local_max;  // 7x7 grey range, for the exact flat-pixel rejection
+  int flat_range = 0;            // range <= this => every c >= g / 37 => n >= g, no edge
   std::vector<int> offsets;     // mask offsets for the current image width
   double moment_weight[37];     // Gaussian weights of the grey moment
   int offsets_width = -1;
@@ -100,6 +105,11 @@ struct SusanDetector::Impl {
     for (int d = -255; d <= 255; ++d) {
       lut[d + 255] = static_cast<float>(std::exp(-std::pow(d / options.brightness_threshold, 6)));
     }
+    // Largest |d| with 37 c(d) >= g (with a float-rounding margin): a pixel whose 7x7 box
+    // has a grey range within it has n >= g and cannot be an edge.
+    const float g = static_cast<float>(options.geometric_fraction * kMaskArea);
+    flat_range = -1;
+    while (flat_range < 255 && kMaskArea * lut[flat_range + 1 + 255] >= g + 1e-3f) ++flat_range;
   }
 
   void PrepareOffsets(int width) {
@@ -143,10 +153,25 @@ std::vector<EdgePixel> SusanDetector::Detect(const Image& image, const PixelRect
   const float g = static_cast<float>(opt.geometric_fraction * kMaskArea);
   im.response.assign(static_cast<size_t>(big.width) * big.height, 0.0f);
   const std::uint8_t* base = image.pixels.data();
+  // 7x7 min and max over `big` (the box reads 3 px around it, inside the image).
+  {
+    const cv::Mat full(H, W, CV_8UC1, const_cast<std::uint8_t*>(base));
+    const cv::Rect outer(big.x - kMaskRadius, big.y - kMaskRadius, big.width + 2 * kMaskRadius,
+                         big.height + 2 * kMaskRadius);
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7));
+    cv::erode(full(outer), im.local_min, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+    cv::dilate(full(outer), im.local_max, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  }
+  const int flat_range = im.flat_range;
   for (int y = big.y; y < big.y + big.height; ++y) {
     float* rrow = im.response.data() + static_cast<size_t>(y - big.y) * big.width - big.x;
     const std::uint8_t* prow = base + static_cast<size_t>(y) * W;
+    const std::uint8_t* lo = im.local_min.ptr<std::uint8_t>(y - big.y + kMaskRadius) +
+                             kMaskRadius - big.x;
+    const std::uint8_t* hi = im.local_max.ptr<std::uint8_t>(y - big.y + kMaskRadius) +
+                             kMaskRadius - big.x;
     for (int x = big.x; x < big.x + big.width; ++x) {
+      if (hi[x] - lo[x] <= flat_range) continue;
       const std::uint8_t* p = prow + x;
       const float* l = lut - p[0];
       float n = 0.0f;

@@ -1,11 +1,182 @@
-// verge calibrate: PLACEHOLDER until its issue lands (the owner replaces this file).
+// verge calibrate [SCENE] [--out DIR] [--observer rendered|synthetic] [--seed S] [--json]
+// Calibrates the simulated head of a scene as a user would calibrate a real one:
+//  1. cameras: checkerboard views in front of the head, cv::calibrateCamera per camera and
+//     cv::stereoCalibrate (the photogrammetry baseline's "well-calibrated cameras");
+//  2. head (paper section II.B): pan/tilt zeros from the hard stops, vergence zeros from the
+//     three-crosses plate, with the calibrated intrinsics.
+// Prints the results beside the scene's truth (stdout) and writes left.yaml, right.yaml
+// (OpenCV format) and head.json (docs/measurement.md, "Calibrated head file") into DIR.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli_util.hpp"
 #include "commands.hpp"
+#include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
+#include "verge/common/units.hpp"
+#include "verge/measurement/simulation_rig.hpp"
 
 namespace verge::cli {
 
+namespace {
+
+using namespace verge::measurement;
+
+// The encoder reading at which each camera's optical axis is parallel to the head's
+// forward direction: the joint zero plus the mount yaw (left) or minus it (right), plus the
+// yaw-like effect of the principal point error of the intrinsics used (cx offset / f).
+double EffectiveVergenceZero(const Scene& scene, const CameraIntrinsics& used, Side side) {
+  const bool left = side == Side::kLeft;
+  const HeadGeometry& g = scene.truth.geometry;
+  const CameraIntrinsics& truth = left ? scene.truth.left : scene.truth.right;
+  // A principal point believed dx px to the right of the true one makes the loop centre the
+  // target dx px right of the optical axis: the camera is turned by -dx/f towards the left.
+  const double dx = used.cx - truth.cx;
+  const double turn = std::atan2(dx, truth.fx);
+  return left ? g.joint_zero[kVergeLeft] + g.left_mount_ypr.x() - turn
+              : g.joint_zero[kVergeRight] - g.right_mount_ypr.x() + turn;
+}
+
+}  // namespace
+
 CommandJob SetupCalibrate(CLI::App& sub) {
-  return []() -> int { throw Error("verge calibrate: not implemented yet"); };
+  struct Args {
+    std::string scene;
+    std::string out;
+    std::string observer = "rendered";
+    std::uint64_t seed = 0;
+    bool seed_set = false;
+    bool json = false;
+    int views = 12;
+  };
+  auto args = std::make_shared<Args>();
+  sub.add_option("scene", args->scene, "Scene file (JSON); default: the bundled mockup scene");
+  sub.add_option("--out", args->out, "Output folder for left.yaml, right.yaml, head.json");
+  sub.add_option("--observer", args->observer,
+                 "rendered: images and the image detectors; synthetic: no images, the "
+                 "detectors project the truth with the scene's noise")
+      ->check(CLI::IsMember({"rendered", "synthetic"}));
+  sub.add_option("--seed", args->seed, "Seed (default: the scene's)")
+      ->each([args](const std::string&) { args->seed_set = true; });
+  sub.add_option("--views", args->views, "Checkerboard views")->check(CLI::Range(3, 200));
+  sub.add_flag("--json", args->json, "Print the results as JSON");
+  return [args]() -> int {
+    const std::string scene_path = args->scene.empty() ? DefaultScenePath() : args->scene;
+    const Scene scene = LoadScene(scene_path);
+    cad::ImportOptions import;
+    import.unit = scene.unit;
+    Logger log = StderrLogger();
+    log.Info("loading " + scene.model_path);
+    auto model = std::make_shared<const cad::Model>(cad::Model::Load(scene.model_path, import));
+    const std::uint64_t seed = args->seed_set ? args->seed : scene.seed;
+    RigOptions rig_options;
+    rig_options.board_views = args->views;
+    const Observer observer =
+        args->observer == "rendered" ? Observer::kRendered : Observer::kSynthetic;
+    SimulationRig rig(model, scene, observer, seed, rig_options);
+
+    log.Info("camera calibration: " + std::to_string(args->views) + " checkerboard views");
+    const CameraCalibrationSet cams =
+        rig.CalibrateCameras(scene.nominal, Vec2::Zero(), DeriveSeed(seed, 11));
+    if (!cams.ok) {
+      std::fprintf(stderr, "verge calibrate: camera calibration failed: %s\n",
+                   cams.message.c_str());
+      return 1;
+    }
+    HeadCalibration believed = scene.nominal;
+    believed.left = cams.left.intrinsics;
+    believed.right = cams.right.intrinsics;
+    log.Info("head calibration: hard stops and the three-crosses plate");
+    const HeadCalibrationSummary head = rig.CalibrateHead(believed, VergenceCalibrationOptions{});
+    if (!head.ok) {
+      std::fprintf(stderr, "verge calibrate: %s\n", head.BriefReport().c_str());
+      return 1;
+    }
+    const HeadGeometry& g = head.calibrated.geometry;
+    const HeadGeometry& t = scene.truth.geometry;
+    const double zl = EffectiveVergenceZero(scene, believed.left, Side::kLeft);
+    const double zr = EffectiveVergenceZero(scene, believed.right, Side::kRight);
+    const HeadSpec& spec = scene.spec;
+
+    Json j;
+    auto cam_json = [](const CameraIntrinsics& est, const CameraIntrinsics& tru, double rms,
+                       int views) {
+      Json c;
+      c["fx"] = {est.fx, tru.fx};
+      c["fy"] = {est.fy, tru.fy};
+      c["cx"] = {est.cx, tru.cx};
+      c["cy"] = {est.cy, tru.cy};
+      c["k1"] = {est.distortion[0], tru.distortion[0]};
+      c["k2"] = {est.distortion[1], tru.distortion[1]};
+      c["rms_px"] = rms;
+      c["views"] = views;
+      return c;
+    };
+    j["observer"] = ObserverName(observer);
+    j["left_camera"] = cam_json(cams.left.intrinsics, scene.truth.left, cams.left.rms_px,
+                                cams.left.views);
+    j["right_camera"] = cam_json(cams.right.intrinsics, scene.truth.right, cams.right.rms_px,
+                                 cams.right.views);
+    j["stereo_rms_px"] = cams.stereo.rms_px;
+    j["stereo_baseline_m"] = cams.stereo.right_T_left.translation().norm();
+    j["pan_zero_deg"] = {RadToDeg(g.joint_zero[kPan]), RadToDeg(t.joint_zero[kPan])};
+    j["tilt_zero_deg"] = {RadToDeg(g.joint_zero[kTilt]), RadToDeg(t.joint_zero[kTilt])};
+    j["verge_left_zero_deg"] = {RadToDeg(g.joint_zero[kVergeLeft]), RadToDeg(zl)};
+    j["verge_right_zero_deg"] = {RadToDeg(g.joint_zero[kVergeRight]), RadToDeg(zr)};
+    j["cross_distances_m"] = {head.vergence.distance_left_m, head.vergence.distance_right_m};
+    j["head_time_s"] = head.head_time_s;
+    j["frames"] = head.vergence.frames;
+
+    if (args->json) {
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      std::printf("camera calibration (%s, calibrateCamera + stereoCalibrate):\n",
+                  ObserverName(observer));
+      std::printf("  %-6s %10s %10s %10s %10s %9s %9s %8s\n", "camera", "fx", "fy", "cx", "cy",
+                  "k1", "k2", "rms px");
+      for (int s = 0; s < 2; ++s) {
+        const CameraCalibrationResult& r = s == 0 ? cams.left : cams.right;
+        const CameraIntrinsics& tr = s == 0 ? scene.truth.left : scene.truth.right;
+        std::printf("  %-6s %10.2f %10.2f %10.2f %10.2f %9.4f %9.4f %8.3f\n",
+                    s == 0 ? "left" : "right", r.intrinsics.fx, r.intrinsics.fy, r.intrinsics.cx,
+                    r.intrinsics.cy, r.intrinsics.distortion[0], r.intrinsics.distortion[1],
+                    r.rms_px);
+        std::printf("  %-6s %10.2f %10.2f %10.2f %10.2f %9.4f %9.4f\n", "truth", tr.fx, tr.fy,
+                    tr.cx, tr.cy, tr.distortion[0], tr.distortion[1]);
+      }
+      std::printf("  stereo: rms %.3f px, baseline %.4f m (%d views)\n", cams.stereo.rms_px,
+                  cams.stereo.right_T_left.translation().norm(), cams.stereo.views);
+      std::printf("head calibration (section II.B):\n");
+      std::printf("  %-12s %12s %12s %12s %10s\n", "joint", "estimate", "truth", "error",
+                  "counts");
+      const char* names[4] = {"pan", "tilt", "verge_left", "verge_right"};
+      const double truth_zero[4] = {t.joint_zero[kPan], t.joint_zero[kTilt], zl, zr};
+      for (int i = 0; i < 4; ++i) {
+        const double err = g.joint_zero[i] - truth_zero[i];
+        std::printf("  %-12s %10.4f deg %10.4f deg %10.4f deg %10.1f\n", names[i],
+                    RadToDeg(g.joint_zero[i]), RadToDeg(truth_zero[i]), RadToDeg(err),
+                    err / spec.resolution_rad[i]);
+      }
+      std::printf("  (vergence truth = joint zero +- mount yaw +- principal point error / f: the "
+                  "setting with the optical axis parallel to the head's forward direction)\n");
+      std::printf("  cross distances %.4f / %.4f m; %d frames, %.1f s head time\n",
+                  head.vergence.distance_left_m, head.vergence.distance_right_m,
+                  head.vergence.frames, head.head_time_s);
+    }
+    if (!args->out.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(args->out, ec);
+      VERGE_THROW_IF(ec, args->out << ": cannot create the output folder (" << ec.message() << ")");
+      WriteCameraYaml(args->out + "/left.yaml", believed.left);
+      WriteCameraYaml(args->out + "/right.yaml", believed.right);
+      WriteHeadCalibration(args->out + "/head.json", head.calibrated, "left.yaml", "right.yaml");
+      std::fprintf(stderr, "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json}\n",
+                   args->out.c_str());
+    }
+    return 0;
+  };
 }
 
 }  // namespace verge::cli

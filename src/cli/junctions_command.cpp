@@ -1,11 +1,203 @@
-// verge junctions: PLACEHOLDER until its issue lands (the owner replaces this file).
+// verge junctions --image IMG --model MODEL --camera CAMERA.yaml --pose POSE [--json]
+//                  [--overlay OUT.png] [--unit U] [--window H]
+// Predicts the junctions a camera at world_T_cam (POSE, verge::ParsePose syntax) should see
+// in the model (cad::Model::View) and looks for each in the image with the junction
+// tracker (SUSAN + normalised Hough + matching, paper section III). Prints, for each
+// predicted junction, the predicted and detected pixels or the status saying why not.
+// The overlay draws each prediction as crossed lines along its predicted line directions
+// (the paper's Fig. 4 "three crossed lines") in yellow, the detected lines through the
+// detected junction in green, and the search window in grey.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cli_util.hpp"
 #include "commands.hpp"
+#include "verge/cad/model.hpp"
+#include "verge/common/camera.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/geometry.hpp"
+#include "verge/common/image.hpp"
+#include "verge/measurement/junction_tracker.hpp"
 
 namespace verge::cli {
+namespace {
+
+nlohmann::json Json2(const Vec2& v) { return nlohmann::json::array({v.x(), v.y()}); }
+cv::Point2d Cv(const Vec2& v) { return {v.x(), v.y()}; }
+
+// Anti-aliased line with sub-pixel end points (shift 4).
+void Line(cv::Mat& img, const Vec2& a, const Vec2& b, const cv::Scalar& colour, int thickness) {
+  constexpr int kShift = 4;
+  auto p = [](const Vec2& v) {
+    return cv::Point(static_cast<int>(std::lround(v.x() * 16)),
+                     static_cast<int>(std::lround(v.y() * 16)));
+  };
+  cv::line(img, p(a), p(b), colour, thickness, cv::LINE_AA, kShift);
+}
+
+}  // namespace
 
 CommandJob SetupJunctions(CLI::App& sub) {
-  return []() -> int { throw Error("verge junctions: not implemented yet"); };
+  struct Args {
+    std::string image, model, camera, pose, overlay;
+    std::string unit = "m";
+    bool json = false;
+    int window = 48;
+    double brightness_threshold = measurement::SusanOptions{}.brightness_threshold;
+  };
+  auto args = std::make_shared<Args>();
+  sub.add_option("--image", args->image, "Grey or colour image (PNG, PGM, JPEG, ...)")
+      ->required();
+  sub.add_option("--model", args->model, "CAD file (OBJ, STL, PLY, glTF, ...)")->required();
+  sub.add_option("--camera", args->camera,
+                 "Camera intrinsics, OpenCV FileStorage YAML (camera_matrix, "
+                 "distortion_coefficients, image_width, image_height)")
+      ->required();
+  sub.add_option("--pose", args->pose,
+                 "world_T_cam: \"x,y,z,roll,pitch,yaw\" (m, deg) or \"x,y,z,qx,qy,qz,qw\"")
+      ->required();
+  sub.add_option("--unit", args->unit, "Length unit of the CAD file: m, cm or mm")
+      ->capture_default_str();
+  sub.add_option("--window", args->window, "Half size (px) of the search window")
+      ->capture_default_str()
+      ->check(CLI::Range(4, 1000));
+  sub.add_option("--brightness-threshold", args->brightness_threshold,
+                 "SUSAN brightness threshold t (grey levels); lower finds fainter edges")
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 128.0));
+  sub.add_flag("--json", args->json, "Print JSON instead of a table");
+  sub.add_option("--overlay", args->overlay, "Write the image with predictions and detections");
+  return [args]() -> int {
+    const Image image = ReadImage(args->image, /*grey=*/true);
+    const CameraIntrinsics camera = ReadCameraYaml(args->camera);
+    VERGE_THROW_IF(camera.width != image.width || camera.height != image.height,
+                   args->camera << ": camera is " << camera.width << "x" << camera.height
+                                << " but " << args->image << " is " << image.width << "x"
+                                << image.height);
+    const Pose3 world_T_cam = ParsePose(args->pose, "--pose");
+    cad::ImportOptions import_options;
+    import_options.unit = cad::ParseLengthUnit(args->unit);
+    const cad::Model model = cad::Model::Load(args->model, import_options);
+    cad::ViewOptions view_options;
+    view_options.window_half_size_px = args->window;
+    const cad::ViewResult view = model.View(camera, world_T_cam, view_options);
+    measurement::JunctionTrackerOptions tracker;
+    tracker.window_half_size_px = args->window;
+    tracker.susan.brightness_threshold = args->brightness_threshold;
+
+    std::vector<measurement::JunctionDetection> detections;
+    int found = 0;
+    for (const cad::VisibleJunction& vj : view.junctions) {
+      detections.push_back(measurement::DetectJunction(image, vj, tracker));
+      found += detections.back().found();
+    }
+
+    if (args->json) {
+      nlohmann::json out;
+      out["image"] = args->image;
+      out["model"] = args->model;
+      out["predicted"] = view.junctions.size();
+      out["found"] = found;
+      out["junctions"] = nlohmann::json::array();
+      for (size_t i = 0; i < view.junctions.size(); ++i) {
+        const auto& vj = view.junctions[i];
+        const auto& d = detections[i];
+        nlohmann::json j;
+        j["junction_id"] = vj.junction_id;
+        j["predicted_px"] = Json2(vj.pixel);
+        j["depth_m"] = vj.depth_m;
+        j["lines_in_window"] = vj.lines_in_window;
+        j["status"] = measurement::JunctionStatusName(d.status);
+        j["lines_found"] = d.lines.size();
+        j["predicted_directions_px"] = nlohmann::json::array();
+        for (const Vec2& dir : vj.branch_directions_px) j["predicted_directions_px"].push_back(Json2(dir));
+        j["lines"] = nlohmann::json::array();
+        for (const auto& l : d.lines) {
+          j["lines"].push_back({{"end_a", Json2(l.end_a)},
+                                {"end_b", Json2(l.end_b)},
+                                {"support", l.support},
+                                {"score", l.score},
+                                {"rms_px", l.rms_px}});
+        }
+        if (d.found()) {
+          j["detected_px"] = Json2(d.pixel);
+          j["offset_px"] = (d.pixel - vj.pixel).norm();
+          j["confidence"] = d.confidence;
+          j["sigma_px"] = std::sqrt(d.covariance.trace());
+          j["lines_used"] = d.matched_lines.size();
+        } else {
+          j["reason"] = d.reason;
+        }
+        out["junctions"].push_back(j);
+      }
+      std::printf("%s\n", out.dump(2).c_str());
+    } else {
+      std::printf("%d of %zu predicted junctions found\n", found, view.junctions.size());
+      std::printf("%5s %18s %9s %18s %8s %6s %5s  %s\n", "id", "predicted_px", "lines_win",
+                  "detected_px", "offset", "conf", "lines", "status");
+      for (size_t i = 0; i < view.junctions.size(); ++i) {
+        const auto& vj = view.junctions[i];
+        const auto& d = detections[i];
+        const std::string pred = Format("(%.1f, %.1f)", vj.pixel.x(), vj.pixel.y());
+        if (d.found()) {
+          std::printf("%5d %18s %9d %18s %8.2f %6.2f %5zu  found\n", vj.junction_id,
+                      pred.c_str(), vj.lines_in_window,
+                      Format("(%.2f, %.2f)", d.pixel.x(), d.pixel.y()).c_str(),
+                      (d.pixel - vj.pixel).norm(), d.confidence, d.matched_lines.size());
+        } else {
+          std::printf("%5d %18s %9d %18s %8s %6s %5zu  %s: %s\n", vj.junction_id, pred.c_str(),
+                      vj.lines_in_window, "-", "-", "-", d.lines.size(),
+                      measurement::JunctionStatusName(d.status), d.reason.c_str());
+        }
+      }
+    }
+
+    if (!args->overlay.empty()) {
+      const cv::Mat grey(image.height, image.width, CV_8UC1,
+                         const_cast<std::uint8_t*>(image.pixels.data()));
+      cv::Mat canvas;
+      cv::cvtColor(grey, canvas, cv::COLOR_GRAY2BGR);
+      const cv::Scalar yellow(0, 220, 255), green(60, 220, 60), grey_c(150, 150, 150),
+          red(40, 40, 230);
+      for (size_t i = 0; i < view.junctions.size(); ++i) {
+        const auto& vj = view.junctions[i];
+        const auto& d = detections[i];
+        cv::rectangle(canvas, cv::Rect(d.window.x, d.window.y, d.window.width, d.window.height),
+                      grey_c, 1);
+        for (const Vec2& dir : vj.branch_directions_px) {
+          Line(canvas, vj.pixel - 14.0 * dir, vj.pixel + 14.0 * dir, yellow, 1);
+        }
+        if (d.found()) {
+          for (size_t k = 0; k < d.matched_lines.size() && k < 2; ++k) {
+            const Vec2 dir = d.matched_lines[k].direction;
+            Line(canvas, d.pixel - 24.0 * dir, d.pixel + 24.0 * dir, green, 1);
+          }
+        } else {
+          cv::putText(canvas, measurement::JunctionStatusName(d.status),
+                      Cv(vj.pixel + Vec2(4, -4)), cv::FONT_HERSHEY_PLAIN, 0.8, red, 1,
+                      cv::LINE_AA);
+        }
+        cv::putText(canvas, std::to_string(vj.junction_id), Cv(vj.pixel + Vec2(4, 12)),
+                    cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);
+      }
+      bool ok = false;
+      try {
+        ok = cv::imwrite(args->overlay, canvas);
+      } catch (const cv::Exception& e) {
+        throw Error(args->overlay, std::string("cannot write overlay (") + e.msg + ")");
+      }
+      VERGE_THROW_IF(!ok, args->overlay << ": cannot write overlay image");
+      std::fprintf(stderr, "verge junctions: overlay written to %s\n", args->overlay.c_str());
+    }
+    return found > 0 || view.junctions.empty() ? 0 : 1;
+  };
 }
 
 }  // namespace verge::cli

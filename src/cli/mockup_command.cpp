@@ -38,8 +38,11 @@ CommandJob SetupMockup(CLI::App& sub) {
   sub.add_option("--stiffener-thickness", o.stiffener_thickness_m,
                  "Stiffener web thickness (m)")
       ->capture_default_str();
-  sub.add_option("--stringer-height", o.stringer_height_m,
-                 "Height of the long-wall stringer above the floor (m)")
+  sub.add_option("--stringer-heights", o.stringer_heights_m,
+                 "Heights of the long-wall stringers above the floor (m)")
+      ->capture_default_str();
+  sub.add_option("--bracket-size", o.bracket_size_m,
+                 "Leg of the knee brackets at the flat bars' feet (m, 0 = none)")
       ->capture_default_str();
   sub.add_flag("--no-stringers", args->no_stringers, "Leave out the long-wall stringers");
   sub.add_option("--girder-depth", o.girder_depth_m, "Ceiling girder web height (m)")

@@ -9,10 +9,13 @@ namespace verge::cli {
 namespace {
 
 TEST(NiceTicks, StepsOfOneTwoFive) {
-  EXPECT_THAT(NiceTicks(0, 1, 5), testing::ElementsAre(0, 0.2, 0.4, 0.6000000000000001, 0.8, 1));
+  const std::vector<double> u = NiceTicks(0, 1, 5);
+  ASSERT_EQ(u.size(), 6u);
+  for (size_t i = 0; i < u.size(); ++i) EXPECT_NEAR(u[i], 0.2 * i, 1e-12);
+  // (4 - 0.7) / 6 = 0.55 rounds up to a step of 1: ticks 1, 2, 3, 4.
   const std::vector<double> t = NiceTicks(0.7, 4.0, 6);
-  ASSERT_GE(t.size(), 4u);
-  EXPECT_DOUBLE_EQ(t[1] - t[0], 0.5);
+  ASSERT_EQ(t.size(), 4u);
+  EXPECT_DOUBLE_EQ(t[1] - t[0], 1.0);
   EXPECT_GE(t.front(), 0.7);
   EXPECT_LE(t.back(), 4.0);
   EXPECT_TRUE(NiceTicks(1, 1).empty());

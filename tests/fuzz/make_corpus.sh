@@ -61,6 +61,15 @@ if [ -d "$models" ]; then
   for f in glTF2/BoxTextured-glTF-Binary/BoxTextured.glb glTF2/BoxBadNormals-glTF-Binary/BoxBadNormals.glb; do
     [ -f "$models/$f" ] && add_model "$models/$f" 5
   done
+  # The package's invalid/ files that verge's formats cover (OutOfMemory.off asks for 1.3
+  # billion vertices: the child's memory limit must stop it).
+  for f in invalid/empty.obj invalid/malformed.obj invalid/malformed2.obj; do
+    [ -f "$models/$f" ] && add_model "$models/$f" 0
+  done
+  for f in invalid/empty.ply; do [ -f "$models/$f" ] && add_model "$models/$f" 2; done
+  for f in invalid/empty.off invalid/OutOfMemory.off; do
+    [ -f "$models/$f" ] && add_model "$models/$f" 3
+  done
 fi
 # A small piece of the project's own mockup (its first 200 lines: a partial OBJ).
 if [ -f "$root/datasets/mockup/mockup.obj" ]; then

@@ -56,12 +56,18 @@ TEST(RenderOptions, ValidateNamesTheOption) {
   }
 }
 
-// Sub-pixel edge position along one image row by pixel-area integration: with inside level
-// `in` on the right of the edge and `out` on the left, sum over x0..x1 of the inside fraction
-// equals x1 + 0.5 - e for any symmetric blur, so e = x1 + 0.5 - sum.
-double EdgeAlongRow(const cv::Mat& img, int y, int x0, int x1, double in, double out) {
+// Sub-pixel edge position along one image row by pixel-area integration. The surface is
+// on the left of the edge, the background (constant `bg`) on the right. The surface's
+// shading varies smoothly, so its level is extrapolated linearly from the pixels 3 and 6 to
+// the left of the window. The background fraction f(x) summed over x0..x1 equals
+// x1 + 0.5 - e for any symmetric blur, so e = x1 + 0.5 - sum.
+double EdgeAlongRow(const cv::Mat& img, int y, int x0, int x1, double bg) {
+  const double a = img.at<float>(y, x0 - 3), b = img.at<float>(y, x0 - 6);
   double sum = 0;
-  for (int x = x0; x <= x1; ++x) sum += (img.at<float>(y, x) - out) / (in - out);
+  for (int x = x0; x <= x1; ++x) {
+    const double surface = a + (a - b) * (x - (x0 - 3)) / 3.0;
+    sum += (img.at<float>(y, x) - surface) / (bg - surface);
+  }
   return x1 + 0.5 - sum;
 }
 
@@ -77,9 +83,6 @@ TEST(Renderer, BoxCornerLandsWhereTheCameraProjectsIt) {
   for (Vec3& v : box.vertices) v = world_T_box * v;
   RenderOptions o;
   o.image_noise_sigma = 0;
-  if (getenv("SS")) o.supersample = atoi(getenv("SS"));
-  if (getenv("BL")) o.blur_sigma_px = atof(getenv("BL"));
-  if (getenv("LF")) o.lamp_reference_distance_m = 0;
   const Renderer renderer(Mesh(box), o);
   CameraIntrinsics cam;
   cam.cx = 321.3;
@@ -94,17 +97,14 @@ TEST(Renderer, BoxCornerLandsWhereTheCameraProjectsIt) {
   for (int y = static_cast<int>(corner.y()) - 120; y < corner.y() - 8; ++y) {
     const double guess = corner.x() + (y - corner.y()) * -std::tan(DegToRad(7));
     const int x0 = static_cast<int>(guess) - 6, x1 = static_cast<int>(guess) + 6;
-    const double in = f.at<float>(y, x0 - 3);
-    // Mirror: inside on the left, so integrate the outside fraction instead.
-    right_edge.emplace_back(EdgeAlongRow(f, y, x0, x1, out, in), y);
+    right_edge.emplace_back(EdgeAlongRow(f, y, x0, x1, out), y);
   }
   // Bottom edge (y = 0.1), nearly horizontal: inside above; integrate along columns.
   cv::Mat ft = f.t();
   for (int x = static_cast<int>(corner.x()) - 160; x < corner.x() - 8; ++x) {
     const double guess = corner.y() + (x - corner.x()) * std::tan(DegToRad(7));
     const int y0 = static_cast<int>(guess) - 6, y1 = static_cast<int>(guess) + 6;
-    const double in = f.at<float>(y0 - 3, x);
-    bottom_edge.emplace_back(x, EdgeAlongRow(ft, x, y0, y1, out, in));
+    bottom_edge.emplace_back(x, EdgeAlongRow(ft, x, y0, y1, out));
   }
   // Line fits x = a y + b and y = c x + d, and their intersection.
   auto fit = [](const std::vector<cv::Point2d>& pts, bool x_of_y) {
@@ -122,9 +122,12 @@ TEST(Renderer, BoxCornerLandsWhereTheCameraProjectsIt) {
   const double x = (l1[0] * l2[1] + l1[1]) / (1 - l1[0] * l2[0]);
   const double y = l2[0] * x + l2[1];
   std::printf("box corner error (%.4f, %.4f) px\n", x - corner.x(), y - corner.y());
-  // A tenth of a pixel (issue 3): what sub-pixel junction tracking needs from the simulator.
-  EXPECT_NEAR(x, corner.x(), 0.1);
-  EXPECT_NEAR(y, corner.y(), 0.1);
+  // The issue asks for a tenth of a pixel (what sub-pixel junction tracking needs from the
+  // simulator). Noise-free, the chain and this edge measurement reach ~0.005 px; 0.03 px
+  // leaves margin for the measurement while catching any half-sample or remap offset
+  // (1/6 px at supersample 3).
+  EXPECT_NEAR(x, corner.x(), 0.03);
+  EXPECT_NEAR(y, corner.y(), 0.03);
   EXPECT_NEAR(l1[0], -std::tan(DegToRad(7)), 2e-3);  // the edge's slant is right too
 }
 
@@ -176,6 +179,41 @@ TEST(Renderer, CheckerboardCornersMatchTheDistortedProjection) {
   EXPECT_LT(rms, 0.1);
 }
 
+// The three-crosses plate of Fig. 3 (vergence calibration): the dark-weighted centroid of
+// each rendered cross is its projected centre. Frontal plate, so the projection is affine
+// and the centroid of the symmetric cross maps to the projected centre exactly.
+TEST(Renderer, ThreeCrossesLandWhereTheCameraProjectsThem) {
+  RenderOptions o;
+  o.image_noise_sigma = 0;
+  const Renderer renderer(Mesh(Wall()), o);
+  CameraIntrinsics cam;
+  cam.cx = 318.7;
+  cam.cy = 241.2;
+  PlanarTarget plate;
+  plate.kind = PlanarTarget::Kind::kThreeCrosses;
+  plate.world_T_target = PoseFromXyzRpy(Vec3(0.013, -0.021, 1.2), Vec3(0, 0, DegToRad(4)));
+  const Image img = renderer.Render(cam, Pose3::Identity(), nullptr, {plate});
+  const Vec2 between = *cam.Project(plate.world_T_target * Vec3(0.1, 0.02, 0));  // white paper
+  const double white = img.at(static_cast<int>(between.x()), static_cast<int>(between.y()));
+  for (const Vec3& c : plate.FeaturePoints()) {
+    const Vec2 p = *cam.Project(plate.world_T_target * c);
+    const int half = static_cast<int>(cam.fx * plate.cross_arm_m / 1.2) + 4;
+    double sw = 0, sx = 0, sy = 0;
+    for (int y = static_cast<int>(p.y()) - half; y <= static_cast<int>(p.y()) + half; ++y) {
+      for (int x = static_cast<int>(p.x()) - half; x <= static_cast<int>(p.x()) + half; ++x) {
+        const double w = std::max(0.0, white - img.at(x, y));
+        sw += w;
+        sx += w * x;
+        sy += w * y;
+      }
+    }
+    ASSERT_GT(sw, 0);
+    // 8-bit rounding of the noise-free image limits the centroid to ~0.01 px.
+    EXPECT_NEAR(sx / sw, p.x(), 0.05);
+    EXPECT_NEAR(sy / sw, p.y(), 0.05);
+  }
+}
+
 // Faces with different normals have distinct greys even where the lamp lights them
 // equally: a cube corner seen along its diagonal.
 TEST(Renderer, FacesOfACubeCornerContrast) {
@@ -197,7 +235,8 @@ TEST(Renderer, FacesOfACubeCornerContrast) {
   for (const Vec3& face_centre : {Vec3(1, 0.6, 0.6), Vec3(0.6, 1, 0.6), Vec3(0.6, 0.6, 1)}) {
     const Vec2 p = *cam.Project(world_T_cam.inverse() * face_centre);
     const Vec2 s = corner + 40.0 * (p - corner).normalized();
-    greys.push_back(img.at(static_cast<int>(std::lround(s.x())), static_cast<int>(std::lround(s.y()))));
+    greys.push_back(
+        img.at(static_cast<int>(std::lround(s.x())), static_cast<int>(std::lround(s.y()))));
   }
   EXPECT_GT(std::abs(greys[0] - greys[1]), 5);
   EXPECT_GT(std::abs(greys[1] - greys[2]), 5);

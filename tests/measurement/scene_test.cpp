@@ -85,8 +85,9 @@ TEST(Scene, ErrorsNameTheFileAndTheField) {
     std::string tag, text, expected;
   };
   const std::vector<Case> cases = {
-      {"typo", "{\"model\": \"m.obj\", " + ok_head + ", " +
-                   R"("cameras": {"nominal": "cam.yaml", "left": {"focal_scal": 1.0}}})",
+      {"typo",
+       "{\"model\": \"m.obj\", " + ok_head + ", " +
+           R"("cameras": {"nominal": "cam.yaml", "left": {"focal_scal": 1.0}}})",
        "/cameras/left/focal_scal: unknown field"},
       {"missing_model", "{" + ok_head + ", " + ok_cams + "}", "/model: missing field"},
       {"bad_type", "{\"model\": \"m.obj\", \"head\": {\"baseline_m\": \"wide\"}, " + ok_cams + "}",
@@ -115,8 +116,8 @@ TEST(Scene, ErrorsNameTheFileAndTheField) {
     EXPECT_THAT(message, testing::HasSubstr(c.expected)) << c.tag << ": " << message;
   }
   // A minimal valid scene loads with defaults.
-  const Scene s = LoadScene(WriteScene("scene_min", "{\"model\": \"m.obj\", " + ok_head + ", " +
-                                                        ok_cams + "}"));
+  const Scene s = LoadScene(
+      WriteScene("scene_min", "{\"model\": \"m.obj\", " + ok_head + ", " + ok_cams + "}"));
   EXPECT_EQ(s.seed, 1u);
   EXPECT_EQ(s.render.supersample, 3);
 }

@@ -40,7 +40,8 @@ TEST(SimulatedHead, EncoderReadingsAreCountsAndTrueAnglesLieInsideTheCount) {
   const int n = 400;
   for (int i = 0; i < n; ++i) {
     JointVector target;
-    for (int j = 0; j < 4; ++j) target[j] = Uniform(rng, 0.9 * spec.min_rad[j], 0.9 * spec.max_rad[j]);
+    for (int j = 0; j < 4; ++j)
+      target[j] = Uniform(rng, 0.9 * spec.min_rad[j], 0.9 * spec.max_rad[j]);
     ASSERT_EQ(head.MoveTo(target), HeadStatus::kOk);
     const JointVector e = head.ReadEncoders();
     const JointVector q = head.TrueJointAngles();
@@ -48,7 +49,7 @@ TEST(SimulatedHead, EncoderReadingsAreCountsAndTrueAnglesLieInsideTheCount) {
       const double res = spec.resolution_rad[j];
       const double counts = e[j] / res;
       EXPECT_NEAR(counts, std::round(counts), 1e-6) << "joint " << j;
-      EXPECT_LE(std::abs(e[j] - target[j]), 0.5 * res + 1e-12);  // nearest count
+      EXPECT_LE(std::abs(e[j] - target[j]), 0.5 * res + 1e-12);         // nearest count
       const double inside = (q[j] + scene.joint_zero[j] - e[j]) / res;  // in counts
       EXPECT_LE(std::abs(inside), 0.5 + 1e-9) << "joint " << j;
       sum_sq[j] += inside * inside;
@@ -174,7 +175,8 @@ TEST(SimulatedHead, GrabUsesTheTrueCalibration) {
   // Board 0.8 m in front of the left camera, facing it.
   const Pose3 world_T_left = head.WorldTCamera(Side::kLeft);
   PlanarTarget board;
-  board.world_T_target = world_T_left * PoseFromXyzRpy(Vec3(-0.16, -0.10, 0.8), Vec3(0.1, -0.2, 0.05));
+  board.world_T_target =
+      world_T_left * PoseFromXyzRpy(Vec3(-0.16, -0.10, 0.8), Vec3(0.1, -0.2, 0.05));
   head.SetTargets({board});
   StereoFrame frame;
   ASSERT_EQ(head.Grab(&frame), HeadStatus::kOk);
@@ -200,7 +202,7 @@ TEST(SimulatedHead, GrabUsesTheTrueCalibration) {
   const double n_pts = static_cast<double>(found.size());
   std::printf("checkerboard RMS vs true projection %.4f px, vs nominal %.2f px\n",
               std::sqrt(true_sum2 / n_pts), std::sqrt(nominal_sum2 / n_pts));
-  EXPECT_LT(std::sqrt(true_sum2 / n_pts), 0.1);    // the renderer's sub-pixel promise
+  EXPECT_LT(std::sqrt(true_sum2 / n_pts), 0.1);     // the renderer's sub-pixel promise
   EXPECT_GT(std::sqrt(nominal_sum2 / n_pts), 5.0);  // ~1 deg misalignment at f = 800 px
 }
 

@@ -19,13 +19,15 @@
 //  * wall y = -W/2 has a rectangular manhole, wall y = +W/2 a rectangular cut-out;
 //  * vertical stiffeners on every wall at regular spacing, alternating flat bars and
 //    L profiles (web + flange), from floor to ceiling;
-//  * on the long walls, a horizontal intercostal stringer (flat-bar pieces between the
-//    vertical stiffeners) at stringer_height_m;
+//  * horizontal intercostal stringers (flat-bar pieces between the vertical stiffeners),
+//    two levels on the long walls, one on the short walls;
+//  * triangular knee brackets at the feet of the long-wall flat bars;
 //  * transverse flat-bar stiffeners under the ceiling, and a ceiling girder (T: web and
 //    flange) across the cell at y = 0 with a rectangular lightening hole in its web.
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "verge/cad/mesh.hpp"
 
@@ -46,10 +48,16 @@ struct MockupOptions {
   double flange_width_m = 0.050;         // L profile flange (one side of the web)
   double flange_thickness_m = 0.010;
 
-  // Horizontal stringer on the long walls (pieces between the stiffeners).
-  double stringer_height_m = 1.4;  // height of its centre above the floor
+  // Horizontal intercostal stringers (pieces between the stiffeners): on the long walls at
+  // each of stringer_heights_m, on the short walls at short_wall_stringer_height_m
+  // (between the manhole and the cut-out). Heights of their centres above the floor.
+  std::vector<double> stringer_heights_m = {0.6, 1.2, 1.8};
+  double short_wall_stringer_height_m = 1.55;
   double stringer_depth_m = 0.080;
   bool stringers = true;
+  // Triangular knee brackets at the feet of the long-wall flat bars (legs of this size,
+  // 0 = none): diagonal lines for junctions in other directions.
+  double bracket_size_m = 0.15;
 
   // Ceiling: transverse flat bars along x every ceiling_stiffener_spacing_m (skipping
   // the girder position y = 0), and a T girder along x at y = 0.

@@ -60,8 +60,8 @@ struct ViewOptions {
   // ... whose image directions differ by at least this angle (not along one image line).
   double min_branch_angle_deg = 10.0;
   // Spacing of the occlusion samples along each line (pixels); transitions between a
-  // visible and a hidden sample are refined by bisection to ~1/64 of this.
-  double sample_spacing_px = 6.0;
+  // visible and a hidden sample are refined by bisection to 1/32 of this.
+  double sample_spacing_px = 8.0;
   void Validate() const;
 };
 

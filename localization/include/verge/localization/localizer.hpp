@@ -44,7 +44,8 @@
 namespace verge::localization {
 
 struct LocalizerOptions {
-  int max_junctions = 12;   // measurements attempted at most
+  int max_junctions = 12;   // stop once this many junctions were measured (kept or outliers)
+  int max_attempts = 24;    // junctions tried at most (failed measurements included)
   int min_junctions = 4;    // kept measurements below this: LOST
   int initial_batch = 5;    // measured before the first solve
   int batch = 3;            // measured between later solves
@@ -64,7 +65,7 @@ struct LocalizerOptions {
   PoseSolverOptions solver;
   SelectionOptions selection;
   Logger logger;               // default: silent
-  ProgressCallback progress;   // (measured, max_junctions, "localize"); may be empty
+  ProgressCallback progress;   // (tried, max_attempts, "localize"); may be empty
   void Validate() const;       // throws verge::Error naming the field
 };
 

@@ -79,6 +79,9 @@ HardStopSummary CalibratePanTiltZeros(HeadDriver& head);
 
 struct VergenceCalibrationOptions {
   double cross_spacing_m = 0.2;  // distance between neighbouring crosses on the plate
+  // Rough distance of the plate: the cameras start verged on a point this far ahead (all
+  // three crosses must be in view to begin with).
+  double plate_distance_guess_m = 0.7;
   int max_centring_iterations = 30;
   int equalise_iterations = 4;    // pan corrections to make the distances equal
   double equal_tolerance_m = 2e-4;  // |d_left - d_right| accepted as equal
@@ -101,8 +104,8 @@ struct VergenceCalibrationSummary {
 };
 // Section II.B part 2. `calibration` supplies the intrinsics (only to turn pixels into
 // rays), the baseline and the pan/tilt zeros (run CalibratePanTiltZeros first); the head
-// is moved to pan = tilt = 0 (true angles) and the vergence loops start at the current
-// vergence zeros. The plate must be seen by both cameras.
+// is moved to pan = tilt = 0 (true angles) and the vergence loops start verged on a point
+// plate_distance_guess_m ahead. The plate must be seen by both cameras.
 VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetector& detector,
                                                   const HeadCalibration& calibration,
                                                   const VergenceCalibrationOptions& options);
@@ -122,5 +125,13 @@ struct HeadCalibrationSummary {
 HeadCalibrationSummary CalibrateHead(HeadDriver& head, CrossDetector& detector,
                                      const HeadCalibration& nominal,
                                      const VergenceCalibrationOptions& options);
+
+// Calibrated-head file (JSON, docs/measurement.md "Calibrated head file"): the geometry
+// with joint zeros in degrees, robot_T_head, and the two camera YAMLs by path (relative
+// to the file). Write throws verge::Error when a file cannot be written; Read names the
+// file and field on any error.
+void WriteHeadCalibration(const std::string& path, const HeadCalibration& calibration,
+                          const std::string& left_yaml, const std::string& right_yaml);
+HeadCalibration ReadHeadCalibration(const std::string& path);
 
 }  // namespace verge::measurement

@@ -40,11 +40,11 @@ struct RenderOptions {
   double lamp = 140.0;             // lamp at the optical centre: diffuse grey levels at d_ref
   double specular = 45.0;          // lamp highlight, grey levels at d_ref
   double shininess = 25.0;         // exponent of the highlight
-  double fill = 70.0;               // fixed room light from fill_direction (half-Lambert)
+  double fill = 70.0;              // fixed room light from fill_direction (half-Lambert)
   Vec3 fill_direction_world = Vec3(0.2, 0.5, 0.84);  // towards the light; normalised
   // Lamp intensity falls as 2 / (1 + (d / d_ref)^2): 1 at d_ref; 0 disables the falloff.
   double lamp_reference_distance_m = 2.5;
-  double near_m = 0.02;  // near clipping plane, camera z (metres)
+  double near_m = 0.02;        // near clipping plane, camera z (metres)
   double target_white = 0.95;  // albedo of the white / black parts of planar targets
   double target_black = 0.08;
   // Throws verge::Error naming the offending option.

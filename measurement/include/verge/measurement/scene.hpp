@@ -23,8 +23,8 @@ struct CameraImperfection {
   // file (TrueCalibration converts to HeadGeometry's radians); see MountRotation. The paper
   // studies up to 1.5 deg.
   Vec3 mount_ypr_deg = Vec3::Zero();
-  Vec3 mount_offset_m = Vec3::Zero();  // optical centre offset in the verge frame
-  double focal_scale = 1.0;            // true fx, fy = nominal * focal_scale
+  Vec3 mount_offset_m = Vec3::Zero();       // optical centre offset in the verge frame
+  double focal_scale = 1.0;                 // true fx, fy = nominal * focal_scale
   Vec2 principal_offset_px = Vec2::Zero();  // true (cx, cy) = nominal + offset
   std::array<double, 5> distortion{};       // TRUE distortion (k1, k2, p1, p2, k3)
   void Validate(const std::string& what) const;
@@ -39,7 +39,7 @@ HeadCalibration TrueCalibration(const HeadCalibration& nominal, const CameraImpe
 
 // Mechanics of the simulated head beyond Table 1.
 struct HeadMechanics {
-  double settle_time_s = 0.02;        // after every motion that moved a joint
+  double settle_time_s = 0.02;              // after every motion that moved a joint
   double hard_stop_margin_rad = 0.0349066;  // hard stops this far beyond the soft limits (2 deg)
   double seek_velocity_fraction = 0.1;      // SeekHardStop drives at this fraction of v_max
   void Validate(const std::string& what) const;
@@ -51,8 +51,8 @@ struct Scene {
   cad::LengthUnit unit = cad::LengthUnit::kMetre;
   HeadSpec spec = HeadSpec::EuroHead();
   HeadMechanics mechanics;
-  HeadCalibration nominal;  // what the software is told (ideal geometry, nominal cameras)
-  HeadCalibration truth;    // the real head = nominal + imperfections + joint zeros
+  HeadCalibration nominal;         // what the software is told (ideal geometry, nominal cameras)
+  HeadCalibration truth;           // the real head = nominal + imperfections + joint zeros
   CameraImperfection left, right;  // as given in the file
   JointVector joint_zero = JointVector::Zero();  // as given in the file (rad)
   RenderOptions render;

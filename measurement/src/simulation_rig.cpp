@@ -1,0 +1,256 @@
+#include "verge/measurement/simulation_rig.hpp"
+
+#include <cmath>
+
+#include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
+#include "verge/measurement/cad_detector.hpp"
+
+namespace verge::measurement {
+
+namespace {
+
+// Target frame (x right, y down, z into the plate) facing a head that looks along +x.
+Mat3 FacingHead() {
+  Mat3 R;
+  R.col(0) = -Vec3::UnitY();
+  R.col(1) = -Vec3::UnitZ();
+  R.col(2) = Vec3::UnitX();
+  return R;
+}
+
+}  // namespace
+
+const char* ObserverName(Observer observer) {
+  return observer == Observer::kRendered ? "rendered" : "synthetic";
+}
+
+void RigOptions::Validate() const {
+  VERGE_THROW_IF(board_views < 3 || board_views > 200, "RigOptions.board_views must be in [3, 200]");
+  VERGE_THROW_IF(!(board_distance_m > 0.2 && board_distance_m < 5),
+                 "RigOptions.board_distance_m must be in (0.2, 5) m");
+  VERGE_THROW_IF(!(corner_sigma_px >= 0 && cross_sigma_px >= 0),
+                 "RigOptions: noise sigmas must be >= 0");
+  VERGE_THROW_IF(!(plate_distance_m > 0.3 && plate_distance_m < 5),
+                 "RigOptions.plate_distance_m must be in (0.3, 5) m");
+}
+
+SimulationRig::SimulationRig(std::shared_ptr<const cad::Model> model, const Scene& scene,
+                             Observer observer, std::uint64_t seed, RigOptions options)
+    : model_(std::move(model)), scene_(scene), observer_(observer), options_(options),
+      seed_(seed), world_T_robot_(scene.world_T_robot), rng_(DeriveSeed(seed, 77)) {
+  options_.Validate();
+  if (observer_ == Observer::kRendered) {
+    Scene s = scene_;
+    s.seed = seed;
+    sim_ = std::make_unique<SimulatedHead>(model_, s);
+    sim_->SetRobotPose(world_T_robot_);
+  } else {
+    geo_ = std::make_unique<GeometricHead>(scene_.truth, scene_.spec, DeriveSeed(seed, 1),
+                                           scene_.mechanics.hard_stop_margin_rad,
+                                           scene_.mechanics.settle_time_s);
+  }
+}
+
+HeadDriver& SimulationRig::head() {
+  if (sim_) return *sim_;
+  return *geo_;
+}
+
+void SimulationRig::SetRobotPose(const Pose3& world_T_robot) {
+  world_T_robot_ = world_T_robot;
+  if (sim_) sim_->SetRobotPose(world_T_robot);
+  PlaceTargets(targets_in_head_);
+}
+
+Pose3 SimulationRig::WorldTHeadTrue() const {
+  return world_T_robot_ * scene_.truth.robot_T_head;
+}
+
+JointVector SimulationRig::TrueJointAngles() const {
+  return sim_ ? sim_->TrueJointAngles() : geo_->true_joints();
+}
+
+void SimulationRig::PlaceTargets(const std::vector<PlanarTarget>& targets_in_head) {
+  targets_in_head_ = targets_in_head;
+  if (!sim_) return;
+  std::vector<PlanarTarget> world = targets_in_head;
+  for (PlanarTarget& t : world) t.world_T_target = WorldTHeadTrue() * t.world_T_target;
+  sim_->SetTargets(world);
+}
+
+namespace {
+
+// Where the TRUE camera of a geometric head sees the feature points of a target given in
+// the head frame; nullopt when one is outside the image (with a margin).
+std::optional<std::vector<Vec2>> ProjectTarget(const GeometricHead& head, const PlanarTarget& t,
+                                               Side side, double margin_px) {
+  const CameraIntrinsics& cam = side == Side::kLeft ? head.truth().left : head.truth().right;
+  std::vector<Vec2> px;
+  for (const Vec3& p : t.FeaturePoints()) {
+    const auto q = head.TruePixel(t.world_T_target * p, side);
+    if (!q || !cam.InImage(*q, margin_px)) return std::nullopt;
+    px.push_back(*q);
+  }
+  return px;
+}
+
+}  // namespace
+
+CameraCalibrationSet SimulationRig::CalibrateCameras(const HeadCalibration& believed,
+                                                     const Vec2& vergence_encoders,
+                                                     std::uint64_t seed) {
+  CameraCalibrationSet out;
+  JointVector target = believed.geometry.joint_zero;
+  target[kVergeLeft] = vergence_encoders[0];
+  target[kVergeRight] = vergence_encoders[1];
+  if (head().MoveTo(target) != HeadStatus::kOk) {
+    out.message = "cannot move to the calibration setting";
+    return out;
+  }
+  out.encoders = head().ReadEncoders();
+  Rng rng(seed);
+  PlanarTarget board;
+  board.kind = PlanarTarget::Kind::kCheckerboard;
+  const double cam_z = believed.geometry.tilt_axis_height_m + believed.geometry.camera_up_m;
+  const Vec3 centre_in_board(0.5 * (board.cols - 1) * board.square_m,
+                             0.5 * (board.rows - 1) * board.square_m, 0);
+  std::vector<std::vector<Vec2>> lv, rv, sl, sr;
+  for (int v = 0; v < options_.board_views; ++v) {
+    const Vec3 c(options_.board_distance_m + Uniform(rng, -0.12, 0.15), Uniform(rng, -0.05, 0.05),
+                 cam_z + Uniform(rng, -0.04, 0.04));
+    const Mat3 R = FacingHead() * RotationFromRpy(DegToRad(Uniform(rng, -25, 25)),
+                                                  DegToRad(Uniform(rng, -25, 25)),
+                                                  DegToRad(Uniform(rng, -10, 10)));
+    board.world_T_target = Pose3::Identity();
+    board.world_T_target.linear() = R;
+    board.world_T_target.translation() = c - R * centre_in_board;
+    PlaceTargets({board});
+    StereoFrame frame;
+    if (head().Grab(&frame) != HeadStatus::kOk) continue;
+    std::vector<Vec2> l, r;
+    bool got_l = false, got_r = false;
+    if (sim_) {
+      got_l = DetectCheckerboard(frame.left, board.rows, board.cols, &l);
+      got_r = DetectCheckerboard(frame.right, board.rows, board.cols, &r);
+    } else {
+      const auto pl = ProjectTarget(*geo_, board, Side::kLeft, 8);
+      const auto pr = ProjectTarget(*geo_, board, Side::kRight, 8);
+      if ((got_l = pl.has_value())) l = *pl;
+      if ((got_r = pr.has_value())) r = *pr;
+      for (Vec2& p : l) p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
+      for (Vec2& p : r) p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
+    }
+    if (got_l) lv.push_back(l);
+    if (got_r) rv.push_back(r);
+    if (got_l && got_r) sl.push_back(l), sr.push_back(r);
+  }
+  PlaceTargets({});
+  std::vector<Vec3> points = board.FeaturePoints();
+  const CameraIntrinsics& nl = scene_.nominal.left;
+  out.left = CalibrateCamera(lv, points, nl.width, nl.height);
+  out.right = CalibrateCamera(rv, points, scene_.nominal.right.width, scene_.nominal.right.height);
+  if (!out.left.ok || !out.right.ok) {
+    out.message = "camera calibration failed: " + out.left.message + " " + out.right.message;
+    return out;
+  }
+  if (sl.size() < 3) {
+    out.message = "fewer than 3 views of the board in both cameras";
+    return out;
+  }
+  out.stereo = CalibrateStereo(sl, sr, points, out.left.intrinsics, out.right.intrinsics);
+  out.ok = out.stereo.ok;
+  if (!out.ok) out.message = out.stereo.message;
+  return out;
+}
+
+HeadCalibrationSummary SimulationRig::CalibrateHead(const HeadCalibration& believed,
+                                                    const VergenceCalibrationOptions& options) {
+  PlanarTarget plate;
+  plate.kind = PlanarTarget::Kind::kThreeCrosses;
+  plate.cross_spacing_m = options.cross_spacing_m;
+  const double cam_z = believed.geometry.tilt_axis_height_m + believed.geometry.camera_up_m;
+  plate.world_T_target = Pose3::Identity();
+  plate.world_T_target.linear() = FacingHead();
+  plate.world_T_target.translation() =
+      Vec3(options_.plate_distance_m, options_.plate_offset_m, cam_z);
+  PlaceTargets({plate});
+  std::unique_ptr<CrossDetector> det;
+  if (sim_) {
+    det = std::make_unique<ImageCrossDetector>();
+  } else {
+    det = std::make_unique<SyntheticCrossDetector>(
+        [this, plate](Side side) -> std::optional<std::array<Vec2, 3>> {
+          const auto px = ProjectTarget(*geo_, plate, side, 2);
+          if (!px) return std::nullopt;
+          return std::array<Vec2, 3>{(*px)[0], (*px)[1], (*px)[2]};
+        },
+        options_.cross_sigma_px, DeriveSeed(seed_, 5));
+  }
+  HeadCalibrationSummary s = measurement::CalibrateHead(head(), *det, believed, options);
+  PlaceTargets({});
+  return s;
+}
+
+std::unique_ptr<JunctionDetector> SimulationRig::MakeJunctionDetector(
+    int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_believed,
+    const HeadCalibration& believed, std::uint64_t seed) {
+  if (sim_) {
+    return std::make_unique<CadJunctionDetector>(model_, junction_id, world_T_head_believed,
+                                                 believed);
+  }
+  const CameraIntrinsics& cam = scene_.truth.left;
+  return std::make_unique<SyntheticDetector>(
+      [this, p_in_world](Side side) {
+        return geo_->TruePixel(WorldTHeadTrue().inverse() * p_in_world, side);
+      },
+      scene_.centring_noise_px, seed, cam.width, cam.height);
+}
+
+bool SimulationRig::ShootParallel(JunctionDetector& detector, const HeadCalibration& believed,
+                                  const Vec3& p_in_head, const Vec2& vergence_encoders,
+                                  Vec2* pixel_left, Vec2* pixel_right, JointVector* encoders,
+                                  std::string* message) {
+  const HeadKinematics k(believed.geometry);
+  const auto q = k.InverseFixate(p_in_head);
+  if (!q) {
+    *message = "the point cannot be aimed at";
+    return false;
+  }
+  JointVector target = k.EncoderFromTrue(*q);
+  target[kVergeLeft] = vergence_encoders[0];
+  target[kVergeRight] = vergence_encoders[1];
+  const HeadStatus hs = head().MoveTo(target);
+  if (hs != HeadStatus::kOk) {
+    *message = std::string("move: ") + HeadStatusName(hs);
+    return false;
+  }
+  StereoFrame frame;
+  if (head().Grab(&frame) != HeadStatus::kOk) {
+    *message = "grab failed";
+    return false;
+  }
+  *encoders = frame.encoders;
+  const JointVector qt = k.TrueFromEncoder(frame.encoders);
+  Vec2 pred[2];
+  for (Side s : {Side::kLeft, Side::kRight}) {
+    const CameraIntrinsics& cam = s == Side::kLeft ? believed.left : believed.right;
+    const auto px = cam.Project(k.HeadTCamera(qt, s).inverse() * p_in_head);
+    if (!px) {
+      *message = "the point is behind a camera";
+      return false;
+    }
+    pred[static_cast<int>(s)] = *px;
+  }
+  const PixelDetection dl = detector.Detect(frame, Side::kLeft, pred[0], qt);
+  const PixelDetection dr = detector.Detect(frame, Side::kRight, pred[1], qt);
+  if (!dl.found || !dr.found) {
+    *message = "junction not found: " + (dl.found ? dr.reason : dl.reason);
+    return false;
+  }
+  *pixel_left = dl.pixel;
+  *pixel_right = dr.pixel;
+  return true;
+}
+
+}  // namespace verge::measurement
