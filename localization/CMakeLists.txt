@@ -10,5 +10,6 @@ verge_add_library(localization
     src/geometric_measurer.cpp
     src/localizer.cpp
     src/model_junction_map.cpp
+    src/sequence.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common
   PRIVATE_LINK Ceres::ceres)

@@ -54,30 +54,36 @@ struct DisjointSets {
   }
 };
 
-// Uniform grid hashing of points for "all points within tol".
+// Uniform grid hashing of points for "all points within radius": cells of twice the
+// radius, so that the neighbours of a point lie in the 2 x 2 x 2 block of cells nearest to
+// it (8 look-ups).
 struct PointGrid {
   double cell;
   std::unordered_map<long long, std::vector<int>> cells;
-  explicit PointGrid(double c) : cell(c) {}
+  explicit PointGrid(double radius, size_t expected = 0) : cell(2.0 * radius) {
+    cells.reserve(expected);
+  }
   static long long Key(long long x, long long y, long long z) {
     return (x * 73856093LL) ^ (y * 19349663LL) ^ (z * 83492791LL);
   }
-  Eigen::Array3i CellOf(const Vec3& p) const {
-    return Eigen::Array3i(static_cast<int>(std::floor(p.x() / cell)),
-                          static_cast<int>(std::floor(p.y() / cell)),
-                          static_cast<int>(std::floor(p.z() / cell)));
-  }
   void Insert(const Vec3& p, int id) {
-    const Eigen::Array3i c = CellOf(p);
-    cells[Key(c.x(), c.y(), c.z())].push_back(id);
+    cells[Key(static_cast<long long>(std::floor(p.x() / cell)),
+              static_cast<long long>(std::floor(p.y() / cell)),
+              static_cast<long long>(std::floor(p.z() / cell)))]
+        .push_back(id);
   }
   template <typename F>
   void ForNear(const Vec3& p, F&& f) const {
-    const Eigen::Array3i c = CellOf(p);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = cells.find(Key(c.x() + dx, c.y() + dy, c.z() + dz));
+    long long c[3], o[3];
+    for (int k = 0; k < 3; ++k) {
+      const double q = p[k] / cell;
+      c[k] = static_cast<long long>(std::floor(q));
+      o[k] = q - std::floor(q) < 0.5 ? -1 : 1;
+    }
+    for (int dx = 0; dx < 2; ++dx)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dz = 0; dz < 2; ++dz) {
+          auto it = cells.find(Key(c[0] + dx * o[0], c[1] + dy * o[1], c[2] + dz * o[2]));
           if (it == cells.end()) continue;
           for (int id : it->second) f(id);
         }
@@ -217,7 +223,7 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
   TriangleMesh& mesh = impl->mesh;
   {
     const double weld = 1e-7 * scale;
-    PointGrid grid(weld);
+    PointGrid grid(weld, input.vertices.size());
     std::vector<int> remap(input.vertices.size());
     for (size_t i = 0; i < input.vertices.size(); ++i) {
       const Vec3& p = input.vertices[i];
@@ -466,7 +472,7 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
         meets.push_back({0.5 * (pi + pj), static_cast<int>(i), static_cast<int>(j)});
       }
     }
-    PointGrid grid(tol);
+    PointGrid grid(tol, meets.size());
     DisjointSets sets(meets.size());
     for (size_t m = 0; m < meets.size(); ++m) {
       grid.ForNear(meets[m].p, [&](int k) {

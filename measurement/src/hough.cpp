@@ -223,8 +223,12 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
   std::vector<std::pair<double, double>> accepted;  // (rho from centre, theta) of peaks
   std::vector<Vec2> pts;
   std::vector<std::pair<double, int>> along;
+  // Peaks refined at most: beyond the real lines the peaks are clutter, each costing a
+  // pass over the edges; this bounds the time when fewer lines exist than were asked for.
+  const int max_attempts = 4 * num_lines + 8;
+  int attempts = 0;
   for (const Peak& pk : peaks) {
-    if (static_cast<int>(lines.size()) >= num_lines) break;
+    if (static_cast<int>(lines.size()) >= num_lines || attempts >= max_attempts) break;
     const double rho_c = (pk.rho_bin - rho_half) * opt.rho_step_px;
     const double theta = pk.theta_bin * theta_step;
     bool suppressed = false;
@@ -242,6 +246,7 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
     }
     if (suppressed) continue;
     accepted.emplace_back(rho_c, theta);
+    ++attempts;
 
     // Refinement on the inliers (image frame).
     HoughLine line;
@@ -278,11 +283,21 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
       for (size_t j = best_begin; j < best_end; ++j) pts.push_back(edges[along[j].second].position);
       HoughLine fit = line;
       if (!FitLineTls(pts, &fit)) break;
-      // Keep the orientation of theta continuous with the peak (TLS returns [0, pi)).
       line = fit;
       ok = true;
     }
     if (!ok || line.support < opt.min_votes / 2) continue;
+    // Two peaks can refine onto the same edge pixels: keep the first (best score).
+    bool duplicate = false;
+    for (const HoughLine& other : lines) {
+      const double angle = std::acos(std::min(1.0, std::abs(other.direction.dot(line.direction))));
+      if (angle <= opt.nms_theta_deg * kDeg && std::abs(other.Distance(line.point)) <= opt.nms_rho_px &&
+          std::abs(line.Distance(other.point)) <= opt.nms_rho_px) {
+        duplicate = true;
+        break;
+      }
+    }
+    if (duplicate) continue;
     lines.push_back(line);
   }
   if (summary) summary->peaks_found = static_cast<int>(lines.size());

@@ -199,9 +199,13 @@ struct Renderer::Impl {
   std::shared_ptr<const cad::TriangleMesh> mesh;
   RenderOptions options;
   std::vector<Vec3> normals_world;  // per triangle
-  // Per triangle: part of a closed, consistently oriented component, so that it cannot be
-  // seen from behind unless the camera is inside the solid (back-face culling is exact).
-  std::vector<char> cullable;
+  // Per triangle: index of its closed, consistently oriented component (-1: open part).
+  // Such a solid cannot be seen from behind unless the camera is inside it, so its back
+  // faces are culled when the camera is outside the component's bounding box.
+  std::vector<std::int32_t> component;
+  std::vector<Eigen::AlignedBox3d> component_box;
+  // +1 when the component's normals point outwards (positive signed volume), -1 inwards.
+  std::vector<double> component_orientation;
   std::vector<float> specular_table;  // cos^shininess at cos = i / kSpecularSteps
   std::mutex scratch_mutex;
   std::vector<std::unique_ptr<Scratch>> scratch_pool;
@@ -238,9 +242,11 @@ struct Renderer::Impl {
 namespace {
 constexpr int kSpecularSteps = 4096;
 
-// Marks the triangles of closed, consistently oriented components: every directed edge
-// (a, b) of the component appears exactly once and its twin (b, a) exactly once.
-std::vector<char> ClosedComponents(const cad::TriangleMesh& mesh) {
+// Finds the closed, consistently oriented components (every directed edge (a, b) appears
+// exactly once and its twin (b, a) exactly once): component index per triangle (-1 for
+// triangles of open or non-manifold parts) and the components' bounding boxes.
+void ClosedComponents(const cad::TriangleMesh& mesh, std::vector<std::int32_t>* component,
+                      std::vector<Eigen::AlignedBox3d>* boxes, std::vector<double>* orientation) {
   const size_t n = mesh.num_triangles();
   std::unordered_map<std::uint64_t, std::int64_t> edge_owner;  // directed edge -> triangle
   edge_owner.reserve(3 * n);
@@ -281,9 +287,27 @@ std::vector<char> ClosedComponents(const cad::TriangleMesh& mesh) {
   for (size_t t = 0; t < n; ++t) {
     if (!ok[t]) component_ok[find(t)] = 0;
   }
-  std::vector<char> out(n);
-  for (size_t t = 0; t < n; ++t) out[t] = component_ok[find(t)];
-  return out;
+  std::unordered_map<size_t, std::int32_t> index;
+  component->assign(n, -1);
+  boxes->clear();
+  std::vector<double> volume;
+  for (size_t t = 0; t < n; ++t) {
+    const size_t root = find(t);
+    if (!component_ok[root]) continue;
+    auto it = index.find(root);
+    if (it == index.end()) {
+      it = index.emplace(root, static_cast<std::int32_t>(boxes->size())).first;
+      boxes->emplace_back();
+      volume.push_back(0.0);
+    }
+    (*component)[t] = it->second;
+    const auto& tri = mesh.triangles[t];
+    for (int i = 0; i < 3; ++i) (*boxes)[it->second].extend(mesh.vertices[tri[i]]);
+    volume[it->second] +=
+        mesh.vertices[tri[0]].dot(mesh.vertices[tri[1]].cross(mesh.vertices[tri[2]]));
+  }
+  orientation->clear();
+  for (double v : volume) orientation->push_back(v >= 0 ? 1.0 : -1.0);
 }
 
 std::vector<float> SpecularTable(double shininess) {
@@ -309,7 +333,8 @@ Renderer::Renderer(std::shared_ptr<const cad::TriangleMesh> mesh, RenderOptions 
     impl_->normals_world[t] = impl_->mesh->Normal(t);
   }
   impl_->specular_table = SpecularTable(impl_->options.shininess);
-  impl_->cullable = ClosedComponents(*impl_->mesh);
+  ClosedComponents(*impl_->mesh, &impl_->component, &impl_->component_box,
+                   &impl_->component_orientation);
 }
 
 Renderer::~Renderer() = default;
@@ -318,7 +343,9 @@ Renderer::Renderer(const Renderer& other) : impl_(std::make_shared<Impl>()) {
   impl_->options = other.impl_->options;
   impl_->normals_world = other.impl_->normals_world;
   impl_->specular_table = other.impl_->specular_table;
-  impl_->cullable = other.impl_->cullable;
+  impl_->component = other.impl_->component;
+  impl_->component_box = other.impl_->component_box;
+  impl_->component_orientation = other.impl_->component_orientation;
 }
 Renderer& Renderer::operator=(const Renderer& other) {
   if (this != &other) *this = Renderer(other);
@@ -458,13 +485,24 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
   std::vector<Vec3>& vcam = scratch->vcam;
   vcam.resize(mesh.num_vertices());
   for (size_t i = 0; i < mesh.num_vertices(); ++i) vcam[i] = R * mesh.vertices[i] + t;
+  // Closed components the camera is outside of (their back faces are hidden).
+  std::vector<char> cull_component(impl_->component_box.size());
+  for (size_t c = 0; c < cull_component.size(); ++c) {
+    Eigen::AlignedBox3d box = impl_->component_box[c];
+    box.min().array() -= o.near_m;
+    box.max().array() += o.near_m;
+    cull_component[c] = !box.contains(world_T_cam.translation());
+  }
   for (std::int32_t f = 0; f < ntri; ++f) {
     const auto& tri = mesh.triangles[f];
     const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
     // Back faces of closed solids are hidden by their front faces (the camera is at the
-    // origin: the face is seen from behind when n . v0 > 0). Outward normals assumed
-    // (counter-clockwise triangles, mesh.hpp).
-    if (impl_->cullable[f] && (R * impl_->normals_world[f]).dot(v[0]) > 0) continue;
+    // origin: the face is seen from behind when n_out . v0 > 0, n_out the outward normal).
+    const std::int32_t comp = impl_->component[f];
+    if (comp >= 0 && cull_component[comp] &&
+        impl_->component_orientation[comp] * (R * impl_->normals_world[f]).dot(v[0]) > 0) {
+      continue;
+    }
     ClipAndRasterise(v, o.near_m, f, cs, &buf);
   }
   for (size_t k = 0; k < targets.size(); ++k) {

@@ -100,6 +100,7 @@ void VergeOptions::Validate() const {
                  "VergeOptions.centring_sigma_px must be in (0, 100) px, got "
                      << centring_sigma_px);
   VERGE_THROW_IF(max_lost < 0, "VergeOptions.max_lost must be >= 0");
+  VERGE_THROW_IF(settle_frames < 0, "VergeOptions.settle_frames must be >= 0");
 }
 
 std::string VergeSummary::BriefReport() const {
@@ -348,7 +349,7 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
   }
 
   // 3. The closed loop.
-  int lost = 0;
+  int lost = 0, settled = 0;
   Vec2 last_l = *pl, last_r = *pr;
   for (int it = 0;; ++it) {
     StereoFrame frame;
@@ -388,7 +389,9 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
     JointVector dq = sum.table.M * sum.final_error;
     Eigen::Matrix<double, 4, 1> counts;
     for (int j = 0; j < 4; ++j) counts[j] = std::round(dq[j] / spec.resolution_rad[j]);
-    if (counts.isZero()) {
+    settled = counts.cwiseAbs().maxCoeff() <= 1.0 ? settled + 1 : 0;
+    const bool settled_enough = options.settle_frames > 0 && settled >= options.settle_frames;
+    if (counts.isZero() || settled_enough) {
       const double sigma = std::max({dl.sigma_px, dr.sigma_px, 1e-6});
       const FixationMeasurement m =
           MeasureFixation(calibration, spec, enc, dl.pixel, dr.pixel,
@@ -403,7 +406,8 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
       sum.point.p_in_head = m.p_in_head;
       sum.point.covariance = m.covariance;
       sum.point.method = "verging";
-      return finish(VergeStatus::kConverged, "");
+      return finish(VergeStatus::kConverged,
+                    counts.isZero() ? "" : "settled within one count (noise-limited)");
     }
     if (it >= options.max_iterations) {
       return finish(VergeStatus::kNotConverged,

@@ -10,6 +10,10 @@ add_library(verge_cli STATIC
   measure_command.cpp
   localize_command.cpp
   bench_command.cpp
+  bench.cpp
+  bench_engine.cpp
+  bench_paper.cpp
+  bench_plots.cpp
   calibrate_command.cpp
   plot.cpp)
 target_include_directories(verge_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -88,6 +88,8 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     HeadCalibration believed = scene.nominal;
     believed.left = cams.left.intrinsics;
     believed.right = cams.right.intrinsics;
+    // The optical centres' distance from the stereo calibration (see docs/measurement.md).
+    believed.geometry.baseline_m = cams.stereo.right_T_left.translation().norm();
     log.Info("head calibration: hard stops and the three-crosses plate");
     const HeadCalibrationSummary head = rig.CalibrateHead(believed, VergenceCalibrationOptions{});
     if (!head.ok) {

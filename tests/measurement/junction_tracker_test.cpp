@@ -166,3 +166,83 @@ TEST(JunctionTracker, VisibleJunctionOverload) {
 
 }  // namespace
 }  // namespace verge::measurement
+
+// Real photograph: frame 0 of ViSP's textured-cube sequence (Debian visp-images-data),
+// with ViSP's own initial pose (mbt/cube.0.pos, converted to world_T_cam in
+// datasets/visp_cube/pose_image0000.txt) and camera (cube.xml -> camera.yaml). The
+// prediction projects the cube's corners and edges directly (no CAD module needed).
+#include <fstream>
+
+#include "verge/common/camera.hpp"
+
+namespace verge::measurement {
+namespace {
+
+const char* kVispFrame = "/usr/share/visp-images-data/ViSP-images/mbt/cube/image0000.pgm";
+
+TEST(JunctionTracker, RealVispCubeFrame) {
+  if (!std::ifstream(kVispFrame)) GTEST_SKIP() << "visp-images-data is not installed";
+  const Image image = ReadImage(kVispFrame);
+  const CameraIntrinsics camera = ReadCameraYaml(test::DatasetPath("visp_cube/camera.yaml"));
+  std::ifstream pose_file(test::DatasetPath("visp_cube/pose_image0000.txt"));
+  std::string pose_text;
+  std::getline(pose_file, pose_text);
+  const Pose3 cam_T_world = ParsePose(pose_text).inverse();
+  const double s = 0.084;
+  const std::vector<Vec3> corners = {{0, 0, 0}, {-s, 0, 0}, {-s, s, 0}, {0, s, 0},
+                                     {0, 0, s}, {-s, 0, s}, {-s, s, s}, {0, s, s}};
+  const std::vector<std::array<int, 2>> edges = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6},
+                                                 {6, 7}, {7, 4}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+  std::vector<Vec2> px;
+  for (const Vec3& c : corners) px.push_back(*camera.Project(cam_T_world * c));
+  const int hidden = 2;  // the far corner (largest depth), seen through no face
+  // Corner positions measured by hand on 16x zooms of the frame (+-0.5 px on the sharp
+  // silhouette corners, +-1 px on the textured front corner 4 and the faint corner 6).
+  struct Truth {
+    int corner;
+    Vec2 px;
+  };
+  const std::vector<Truth> truth = {{0, {361.0, 350.8}}, {1, {315.0, 292.2}}, {4, {366.5, 293.8}},
+                                    {5, {314.7, 233.7}}, {6, {385.5, 203.3}}, {7, {443.4, 254.7}}};
+  const JunctionTrackerOptions options;
+  const PixelRect frame = PixelRect::Full(image);
+  int found = 0;
+  for (const Truth& t : truth) {
+    std::vector<Vec2> dirs;
+    for (const auto& e : edges) {
+      if (e[0] == hidden || e[1] == hidden) continue;
+      if (e[0] == t.corner) dirs.push_back((px[e[1]] - px[e[0]]).normalized());
+      if (e[1] == t.corner) dirs.push_back((px[e[0]] - px[e[1]]).normalized());
+    }
+    // Visible edges with a piece in the window (sampled every px).
+    const PixelRect window =
+        PixelRect::Around(px[t.corner], options.window_half_size_px).Intersect(frame);
+    int in_window = 0;
+    for (const auto& e : edges) {
+      if (e[0] == hidden || e[1] == hidden) continue;
+      const double len = (px[e[1]] - px[e[0]]).norm();
+      bool inside = false;
+      for (double u = 0; u <= len && !inside; u += 1.0) {
+        inside = window.Contains(px[e[0]] + u / len * (px[e[1]] - px[e[0]]));
+      }
+      in_window += inside;
+    }
+    const JunctionDetection d = DetectJunction(image, px[t.corner], dirs, in_window, options);
+    SCOPED_TRACE(testing::Message() << "corner " << t.corner << ": " << d.BriefReport());
+    // The prediction from ViSP's pose is 2-4.5 px off everywhere (checked: the detections
+    // agree with the hand measurements far better than with it).
+    EXPECT_LT((px[t.corner] - t.px).norm(), 5.0);
+    if (!d.found()) continue;
+    ++found;
+    // Hand-measurement uncertainty (<= 1 px) plus the tracker's error on blurred, textured
+    // real corners: 1.5 px.
+    EXPECT_LT((d.pixel - t.px).norm(), 1.5);
+  }
+  // 4 of these 6 are found with the default options (t = 20): 0, 4, 5, 7. Corner 1's lower
+  // edge (cube face against its shadow) and corner 6 (grey top face against the bright
+  // wall) are below the brightness threshold; see docs/vision.md.
+  EXPECT_GE(found, 4);
+}
+
+}  // namespace
+}  // namespace verge::measurement

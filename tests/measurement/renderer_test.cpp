@@ -245,6 +245,41 @@ TEST(Renderer, FacesOfACubeCornerContrast) {
   EXPECT_EQ(img.at(2, 2), static_cast<int>(o.background));
 }
 
+// Back-face culling of closed solids must not change the picture: a box with inward
+// (reversed) triangles, an open (unwelded) copy that is never culled, and a camera inside a
+// closed box all render as the plain two-sided rasteriser would.
+TEST(Renderer, BackFaceCullingIsInvisible) {
+  RenderOptions o;
+  o.image_noise_sigma = 0;
+  const cad::TriangleMesh box = cad::MakeBox(Vec3(-0.3, -0.2, 1.0), Vec3(0.25, 0.3, 1.5));
+  cad::TriangleMesh reversed = box, unwelded;
+  for (auto& t : reversed.triangles) std::swap(t[1], t[2]);
+  for (const auto& t : box.triangles) {
+    const int base = static_cast<int>(unwelded.vertices.size());
+    for (int i = 0; i < 3; ++i) unwelded.vertices.push_back(box.vertices[t[i]]);
+    unwelded.triangles.push_back({base, base + 1, base + 2});
+  }
+  // Look at the box from above and aside so three faces show.
+  const Vec3 eye(0.9, -0.7, 0.2), target(0, 0, 1.25);
+  const Vec3 z = (target - eye).normalized();
+  const Vec3 x = z.cross(Vec3::UnitY()).normalized(), y = z.cross(x);
+  Pose3 world_T_cam = Pose3::Identity();
+  world_T_cam.linear() << x, y, z;
+  world_T_cam.translation() = eye;
+  const CameraIntrinsics cam;
+  const Image a = Renderer(Mesh(box), o).Render(cam, world_T_cam, nullptr);
+  const Image b = Renderer(Mesh(reversed), o).Render(cam, world_T_cam, nullptr);
+  const Image c = Renderer(Mesh(unwelded), o).Render(cam, world_T_cam, nullptr);
+  EXPECT_EQ(a.pixels, b.pixels);
+  EXPECT_EQ(a.pixels, c.pixels);
+  // Inside a closed room every pixel sees a wall.
+  const Image inside = Renderer(Mesh(cad::MakeBox(Vec3(-2, -2, -2), Vec3(2, 2, 2))), o)
+                           .Render(cam, Pose3::Identity(), nullptr);
+  int background = 0;
+  for (std::uint8_t p : inside.pixels) background += p == static_cast<int>(o.background);
+  EXPECT_EQ(background, 0);
+}
+
 TEST(Renderer, SameRngStateGivesIdenticalImages) {
   const Renderer renderer(Mesh(cad::MakeBox(Vec3(-0.3, -0.3, 1), Vec3(0.3, 0.3, 1.4))), {});
   const CameraIntrinsics cam;

@@ -98,6 +98,11 @@ struct VergeOptions {
   TableSource table = TableSource::kModel;
   int max_iterations = 25;
   // Stop when every joint's correction rounds to zero encoder counts (paper: M e == 0).
+  // When the centring noise is about one count (0.1 px at f = 800 px is 1 pan count), the
+  // paper's test can dither for long: also accept `settle_frames` consecutive detections
+  // whose corrections are all within one count (the measurement refines K(q) by the
+  // measured residual, so this costs no accuracy). 0 disables it (the paper's test only).
+  int settle_frames = 3;
   // The model table is rebuilt at every iteration around K(q) once the axes meet.
   bool update_model_table = true;
   // Probing: each controlled DOF is moved by +-probe_px of predicted image motion (at

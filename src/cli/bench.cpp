@@ -1,0 +1,682 @@
+#include "bench.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <fstream>
+#include <iomanip>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "bench_engine.hpp"
+#include "cli_util.hpp"
+#include "verge/cad/model.hpp"
+#include "verge/common/error.hpp"
+#include "verge/common/random.hpp"
+#include "verge/common/units.hpp"
+#include "verge/localization/localizer.hpp"
+#include "verge/localization/pose_solver.hpp"
+#include "verge/measurement/scene.hpp"
+
+namespace verge::cli::bench {
+
+using localization::ChiSquareQuantile;
+using localization::LocalizationStatusName;
+using localization::LocalizationSummary;
+using localization::PoseFromTangent;
+using localization::TangentBetween;
+
+void BenchOptions::Validate() const {
+  VERGE_THROW_IF(methods.empty(), "--methods: at least one method is needed");
+  for (const std::string& m : methods)
+    VERGE_THROW_IF(m != "verging" && m != "photogrammetry",
+                   "--methods: unknown method '" << m << "' (verging, photogrammetry)");
+  const auto engines = EngineNames();
+  VERGE_THROW_IF(std::find(engines.begin(), engines.end(), engine) == engines.end(),
+                 "--engine: unknown engine '" << engine << "'");
+  VERGE_THROW_IF(head_calibration != "rig" && head_calibration != "truth" &&
+                     head_calibration != "nominal",
+                 "--head-calibration must be rig, truth or nominal, got '" << head_calibration
+                                                                            << "'");
+  VERGE_THROW_IF(trials < 1 || trials > 100000, "--trials must be in [1, 100000], got " << trials);
+  VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256], got " << threads);
+  VERGE_THROW_IF(max_stops < 0, "--stops must be >= 0, got " << max_stops);
+  VERGE_THROW_IF(!(guess_translation_m >= 0 && guess_translation_m < 5),
+                 "guess_translation_m must be in [0, 5) m");
+  VERGE_THROW_IF(!(guess_rotation_deg >= 0 && guess_rotation_deg < 90),
+                 "guess_rotation_deg must be in [0, 90) deg");
+  VERGE_THROW_IF(!(max_misalignment_deg >= 0 && max_misalignment_deg <= 10),
+                 "max_misalignment_deg must be in [0, 10] deg");
+  VERGE_THROW_IF(!(max_focal_mismatch >= 0 && max_focal_mismatch < 0.2),
+                 "max_focal_mismatch must be in [0, 0.2)");
+  VERGE_THROW_IF(!(max_principal_offset_px >= 0 && max_principal_offset_px < 50),
+                 "max_principal_offset_px must be in [0, 50)");
+  VERGE_THROW_IF(!(max_k1 >= 0 && max_k1 < 0.5), "max_k1 must be in [0, 0.5)");
+  VERGE_THROW_IF(!(max_joint_zero_deg >= 0 && max_joint_zero_deg < 5),
+                 "max_joint_zero_deg must be in [0, 5) deg");
+  VERGE_THROW_IF(!(gate_translation_m > 0) || !(gate_rotation_deg > 0),
+                 "the false-accept gates must be positive");
+  VERGE_THROW_IF(!(false_accept_probability > 0.5 && false_accept_probability < 1),
+                 "false_accept_probability must be in (0.5, 1)");
+}
+
+double TrialConditions::max_misalignment_deg() const {
+  return std::max(left_ypr_deg.cwiseAbs().maxCoeff(), right_ypr_deg.cwiseAbs().maxCoeff());
+}
+
+// ---------------------------------------------------------------------------------------
+// Statistics.
+
+double Percentile(std::vector<double> values, double p) {
+  VERGE_THROW_IF(!(p >= 0 && p <= 100), "Percentile: p must be in [0, 100], got " << p);
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const double pos = p / 100.0 * static_cast<double>(values.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(pos));
+  const size_t hi = std::min(lo + 1, values.size() - 1);
+  const double f = pos - static_cast<double>(lo);
+  return values[lo] + f * (values[hi] - values[lo]);
+}
+
+double Nees(const Vec6& e, const Mat6& P) {
+  const Eigen::LDLT<Mat6> ldlt(0.5 * (P + P.transpose()));
+  if (ldlt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+  return e.dot(ldlt.solve(e));
+}
+
+double AbsoluteTrajectoryError(const std::vector<const FixRecord*>& walk) {
+  double sum = 0;
+  int n = 0;
+  for (const FixRecord* f : walk) {
+    if (!f->ok()) continue;
+    sum += f->translation_error_m * f->translation_error_m;
+    ++n;
+  }
+  return n ? std::sqrt(sum / n) : 0.0;
+}
+
+RelativeError RelativePoseError(const std::vector<const FixRecord*>& walk) {
+  RelativeError out;
+  double st = 0, sr = 0;
+  for (size_t i = 1; i < walk.size(); ++i) {
+    const FixRecord& a = *walk[i - 1];
+    const FixRecord& b = *walk[i];
+    if (!a.ok() || !b.ok() || b.stop != a.stop + 1) continue;
+    const Pose3 rel_true = a.truth.inverse() * b.truth;
+    const Pose3 rel_est = a.estimate.inverse() * b.estimate;
+    const Pose3 d = rel_true.inverse() * rel_est;
+    st += d.translation().squaredNorm();
+    const double r = RadToDeg(RotationAngleBetween(Mat3::Identity(), d.linear()));
+    sr += r * r;
+    ++out.pairs;
+  }
+  if (out.pairs) {
+    out.translation_m = std::sqrt(st / out.pairs);
+    out.rotation_deg = std::sqrt(sr / out.pairs);
+  }
+  return out;
+}
+
+void ScoreFix(const BenchOptions& options, FixRecord* f) {
+  const PoseError pe = PoseDifference(f->estimate, f->truth);
+  f->translation_error_m = pe.translation_m;
+  f->rotation_error_deg = RadToDeg(pe.rotation_rad);
+  f->error_tangent = TangentBetween(f->estimate, f->truth);
+  f->sigma_translation_m = std::sqrt(std::max(0.0, f->covariance.topLeftCorner<3, 3>().trace()));
+  f->sigma_rotation_deg =
+      RadToDeg(std::sqrt(std::max(0.0, f->covariance.bottomRightCorner<3, 3>().trace())));
+  f->nees = Nees(f->error_tangent, f->covariance);
+  const double gate = ChiSquareQuantile(options.false_accept_probability, 6);
+  f->false_accept_mahalanobis = f->ok() && !(f->nees <= gate);
+  f->false_accept_gate = f->ok() && (f->translation_error_m > options.gate_translation_m ||
+                                     f->rotation_error_deg > options.gate_rotation_deg);
+}
+
+std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,
+                                     const std::vector<std::string>& methods) {
+  std::vector<MethodSummary> out;
+  for (const std::string& method : methods) {
+    MethodSummary s;
+    s.method = method;
+    std::vector<double> te, re, nees;
+    double head = 0, compute = 0, sigma = 0, used = 0;
+    // Walks: fixes of one trial in stop order (the input is ordered by trial, stop).
+    std::vector<std::vector<const FixRecord*>> walks;
+    int last_trial = -1;
+    for (const FixRecord& f : fixes) {
+      if (f.method != method) continue;
+      ++s.fixes;
+      if (f.status == "OK") ++s.ok;
+      if (f.status == "DEGRADED") ++s.degraded;
+      if (f.status == "LOST") ++s.lost;
+      if (f.status == "REJECTED") ++s.rejected;
+      head += f.head_time_s;
+      compute += f.compute_time_s;
+      used += f.junctions_used;
+      if (f.false_accept()) ++s.false_accepts;
+      if (f.false_accept_mahalanobis) ++s.false_accepts_mahalanobis;
+      if (f.false_accept_gate) ++s.false_accepts_gate;
+      if (f.trial != last_trial) walks.emplace_back(), last_trial = f.trial;
+      walks.back().push_back(&f);
+      if (!f.ok()) continue;
+      te.push_back(f.translation_error_m);
+      re.push_back(f.rotation_error_deg);
+      nees.push_back(f.nees);
+      sigma += f.sigma_translation_m;
+    }
+    if (s.fixes) {
+      s.success_rate = static_cast<double>(s.ok) / s.fixes;
+      s.usable_rate = static_cast<double>(s.ok + s.degraded) / s.fixes;
+      s.head_time_mean_s = head / s.fixes;
+      s.compute_time_mean_s = compute / s.fixes;
+      s.junctions_used_mean = used / s.fixes;
+    }
+    if (!te.empty()) {
+      s.translation_p50_m = Percentile(te, 50);
+      s.translation_p95_m = Percentile(te, 95);
+      s.translation_max_m = *std::max_element(te.begin(), te.end());
+      s.rotation_p50_deg = Percentile(re, 50);
+      s.rotation_p95_deg = Percentile(re, 95);
+      s.rotation_max_deg = *std::max_element(re.begin(), re.end());
+      s.sigma_translation_mean_m = sigma / te.size();
+      double sum_t = 0, sum_r = 0;
+      for (size_t i = 0; i < te.size(); ++i) sum_t += te[i] * te[i], sum_r += re[i] * re[i];
+      s.ate_m = std::sqrt(sum_t / te.size());
+      s.ate_rotation_deg = std::sqrt(sum_r / re.size());
+      double n_sum = 0;
+      int inside = 0;
+      const double bound = ChiSquareQuantile(0.95, 6);
+      for (double v : nees) {
+        n_sum += v;
+        inside += v <= bound;
+      }
+      const int n = static_cast<int>(nees.size());
+      s.nees_mean = n_sum / n;
+      s.nees_in_bound_fraction = static_cast<double>(inside) / n;
+      s.nees_mean_lo = ChiSquareQuantile(0.025, 6 * n) / n;
+      s.nees_mean_hi = ChiSquareQuantile(0.975, 6 * n) / n;
+    }
+    double st = 0, sr = 0;
+    for (const auto& w : walks) {
+      const RelativeError r = RelativePoseError(w);
+      st += r.translation_m * r.translation_m * r.pairs;
+      sr += r.rotation_deg * r.rotation_deg * r.pairs;
+      s.rpe_pairs += r.pairs;
+    }
+    if (s.rpe_pairs) {
+      s.rpe_translation_m = std::sqrt(st / s.rpe_pairs);
+      s.rpe_rotation_deg = std::sqrt(sr / s.rpe_pairs);
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// The Monte Carlo.
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Stream numbers of DeriveSeed(trial_seed, stream).
+enum Stream : std::uint64_t {
+  kImperfections = 1,
+  kGuess = 2,
+  kOdometry = 3,
+  kMeasurerBase = 10,  // + method index
+};
+
+measurement::CameraImperfection DrawCamera(const BenchOptions& o, Rng& rng) {
+  measurement::CameraImperfection c;
+  const double m = o.max_misalignment_deg;
+  c.mount_ypr_deg = Vec3(Uniform(rng, -m, m), Uniform(rng, -m, m), Uniform(rng, -m, m));
+  c.focal_scale = 1.0 + Uniform(rng, -o.max_focal_mismatch, o.max_focal_mismatch);
+  c.principal_offset_px = Vec2(Uniform(rng, -o.max_principal_offset_px, o.max_principal_offset_px),
+                               Uniform(rng, -o.max_principal_offset_px, o.max_principal_offset_px));
+  const double k1 = -Uniform(rng, 0.0, o.max_k1);
+  c.distortion = {k1, -0.2 * k1, 0.0, 0.0, 0.0};
+  return c;
+}
+
+Vec6 DrawGuessError(const BenchOptions& o, Rng& rng) {
+  Vec3 dir(StandardNormal(rng), StandardNormal(rng), 0.3 * StandardNormal(rng));
+  if (dir.norm() < 1e-9) dir = Vec3::UnitX();
+  dir.normalize();
+  const double mag = o.guess_translation_m * Uniform(rng, 0.5, 1.0);
+  const double yaw_sign = Uniform(rng, 0, 1) < 0.5 ? -1.0 : 1.0;
+  const double yaw = yaw_sign * DegToRad(o.guess_rotation_deg) * Uniform(rng, 0.5, 1.0);
+  Vec6 e;
+  e << mag * dir, DegToRad(1.0) * StandardNormal(rng), DegToRad(1.0) * StandardNormal(rng), yaw;
+  return e;
+}
+
+struct TrialContext {
+  const BenchOptions* options;
+  const BenchEnvironment* env;
+  const localization::Sequence* walk;
+};
+
+std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
+  const BenchOptions& o = *ctx.options;
+  const BenchEnvironment& env = *ctx.env;
+  const localization::Sequence& walk = *ctx.walk;
+  const std::uint64_t trial_seed = DeriveSeed(o.seed, static_cast<std::uint64_t>(trial));
+
+  // The trial's head: imperfections and joint zeros.
+  Rng imp_rng(DeriveSeed(trial_seed, kImperfections));
+  TrialConditions cond;
+  cond.trial = trial;
+  const measurement::CameraImperfection left = DrawCamera(o, imp_rng);
+  const measurement::CameraImperfection right = DrawCamera(o, imp_rng);
+  measurement::JointVector zero;
+  for (int i = 0; i < 4; ++i)
+    zero[i] = DegToRad(Uniform(imp_rng, -o.max_joint_zero_deg, o.max_joint_zero_deg));
+  const measurement::Scene scene = env.scene.WithImperfections(left, right, zero);
+  cond.left_ypr_deg = left.mount_ypr_deg;
+  cond.right_ypr_deg = right.mount_ypr_deg;
+  cond.left_focal_scale = left.focal_scale;
+  cond.right_focal_scale = right.focal_scale;
+  cond.left_k1 = left.distortion[0];
+  cond.right_k1 = right.distortion[0];
+
+  Rng guess_rng(DeriveSeed(trial_seed, kGuess));
+  cond.guess_error = DrawGuessError(o, guess_rng);
+
+  // The trial's walk: the bundled stops, this trial's first guess and odometry drift (the
+  // same for every method: the legs walked once).
+  localization::Sequence seq = walk;
+  if (o.max_stops > 0 && static_cast<size_t>(o.max_stops) < seq.stops.size())
+    seq.stops.resize(o.max_stops);
+  seq.seed = DeriveSeed(trial_seed, kOdometry);
+  seq.initial_guess_error = cond.guess_error;
+  seq.initial_sigma_translation_m = o.guess_translation_m;
+  seq.initial_sigma_rotation_rad = DegToRad(o.guess_rotation_deg);
+
+  std::vector<FixRecord> out;
+  for (size_t mi = 0; mi < o.methods.size(); ++mi) {
+    const std::string& method = o.methods[mi];
+    // Each method calibrates its own head (same truth) as a user of that method would.
+    std::unique_ptr<TrialMeasurer> measurer =
+        MakeTrialMeasurer(o.engine, method, env, scene, o.head_calibration,
+                          DeriveSeed(trial_seed, kMeasurerBase + mi), o.logger);
+    const measurement::HeadCalibration& belief = measurer->belief();
+    localization::LocalizerOptions lo;
+    localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
+
+    localization::LocalizerOptions lo;
+    lo.max_junctions = seq.max_junctions;
+    lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
+    localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
+    seq.method = method;
+    const localization::WalkSummary walk_summary = localization::RunWalk(
+        seq, localizer, [&](const Pose3& world_T_robot) { measurer->SetRobotPose(world_T_robot); });
+    for (size_t k = 0; k < walk_summary.stops.size(); ++k) {
+      const localization::StopResult& r = walk_summary.stops[k];
+      const LocalizationSummary& s = r.fix;
+      FixRecord f;
+      f.trial = trial;
+      f.method = method;
+      f.stop = static_cast<int>(k);
+      f.timestamp_s = r.truth.timestamp_s;
+      f.status = LocalizationStatusName(s.status);
+      f.reason = s.reason;
+      f.truth = r.truth.world_T_robot;
+      f.estimate = s.world_T_robot;
+      f.covariance = s.covariance;
+      f.junctions_used = static_cast<int>(s.junctions_used.size());
+      f.junctions_rejected = static_cast<int>(s.junctions_rejected.size());
+      f.junctions_tried = static_cast<int>(s.junctions.size());
+      f.head_time_s = s.head_time_s;
+      f.compute_time_s = s.compute_time_s;
+      double sum = 0, lo_d = 1e300, hi_d = 0;
+      int n = 0;
+      for (const auto& j : s.junctions) {
+        if (j.status != "used") continue;
+        sum += j.distance_m;
+        lo_d = std::min(lo_d, j.distance_m);
+        hi_d = std::max(hi_d, j.distance_m);
+        ++n;
+      }
+      if (n) {
+        f.distance_mean_m = sum / n;
+        f.distance_min_m = lo_d;
+        f.distance_max_m = hi_d;
+      }
+      f.conditions = cond;
+      ScoreFix(o, &f);
+      out.push_back(f);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+BenchResult RunBench(const BenchOptions& options) {
+  options.Validate();
+  return RunBenchOnWalk(options, localization::LoadSequence(options.sequence_path));
+}
+
+BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequence& walk) {
+  options.Validate();
+  walk.Validate();
+  const auto t0 = Clock::now();
+  // The scene: --scene, else the walk's own.
+  const BenchEnvironment env =
+      LoadEnvironment(options.scene_path.empty() ? walk.scene_path : options.scene_path);
+
+  BenchResult result;
+  result.options = options;
+  int threads = options.threads > 0 ? options.threads
+                                    : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, options.trials));
+  result.threads_used = threads;
+
+  TrialContext ctx{&options, &env, &walk};
+  std::vector<std::vector<FixRecord>> per_trial(options.trials);
+  std::atomic<int> next{0}, done{0};
+  std::mutex error_mutex;
+  std::exception_ptr error;
+  auto worker = [&]() {
+    for (;;) {
+      const int t = next.fetch_add(1);
+      if (t >= options.trials) return;
+      {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (error) return;
+      }
+      try {
+        per_trial[t] = RunTrial(ctx, t);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        return;
+      }
+      const int d = ++done;
+      if (options.progress) options.progress(d, options.trials, "bench");
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
+  for (std::thread& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+
+  // Ordered by (trial, method, stop) whatever the thread count.
+  for (auto& v : per_trial)
+    for (auto& f : v) result.fixes.push_back(std::move(f));
+  std::stable_sort(result.fixes.begin(), result.fixes.end(),
+                   [&](const FixRecord& a, const FixRecord& b) {
+                     if (a.trial != b.trial) return a.trial < b.trial;
+                     const auto ia = std::find(options.methods.begin(), options.methods.end(),
+                                               a.method) - options.methods.begin();
+                     const auto ib = std::find(options.methods.begin(), options.methods.end(),
+                                               b.method) - options.methods.begin();
+                     if (ia != ib) return ia < ib;
+                     return a.stop < b.stop;
+                   });
+  // Summaries per method: walks must be contiguous per trial within a method, which the
+  // order above gives when fixes are filtered by method.
+  result.summaries = Summarize(result.fixes, options.methods);
+  result.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------
+// Output.
+
+const char* const kCsvColumns[] = {
+    "trial", "method", "stop", "timestamp_s", "status", "reason",
+    "true_x_m", "true_y_m", "true_z_m", "true_yaw_deg",
+    "est_x_m", "est_y_m", "est_z_m", "est_yaw_deg",
+    "translation_error_m", "rotation_error_deg",
+    "e_tx_m", "e_ty_m", "e_tz_m", "e_rx_rad", "e_ry_rad", "e_rz_rad",
+    "sigma_translation_m", "sigma_rotation_deg", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2",
+    "nees", "junctions_used", "junctions_rejected", "junctions_tried",
+    "head_time_s", "compute_time_s", "distance_mean_m", "distance_min_m", "distance_max_m",
+    "left_yaw_deg", "left_pitch_deg", "left_roll_deg",
+    "right_yaw_deg", "right_pitch_deg", "right_roll_deg",
+    "left_focal_scale", "right_focal_scale", "left_k1", "right_k1",
+    "false_accept_mahalanobis", "false_accept_gate"};
+
+int CsvColumnCount() { return static_cast<int>(sizeof(kCsvColumns) / sizeof(kCsvColumns[0])); }
+
+namespace {
+
+std::string CsvQuote(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"') out += '"';
+    out += c == '\n' ? ' ' : c;
+  }
+  return out + "\"";
+}
+
+std::string Num(double v) {
+  if (!std::isfinite(v)) return v > 0 ? "inf" : (v < 0 ? "-inf" : "nan");
+  std::ostringstream os;
+  os << std::setprecision(9) << v;
+  return os.str();
+}
+
+std::ofstream OpenOut(const std::string& path) {
+  std::ofstream out(path);
+  VERGE_THROW_IF(!out, path << ": cannot open for writing");
+  return out;
+}
+
+double YawDeg(const Pose3& p) { return RadToDeg(RpyFromRotation(p.linear()).z()); }
+
+}  // namespace
+
+void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes) {
+  std::ofstream out = OpenOut(path);
+  for (int i = 0; i < CsvColumnCount(); ++i) out << (i ? "," : "") << kCsvColumns[i];
+  out << "\n";
+  for (const FixRecord& f : fixes) {
+    const TrialConditions& c = f.conditions;
+    const std::vector<std::string> row = {
+        std::to_string(f.trial), f.method, std::to_string(f.stop), Num(f.timestamp_s), f.status,
+        CsvQuote(f.reason),
+        Num(f.truth.translation().x()), Num(f.truth.translation().y()),
+        Num(f.truth.translation().z()), Num(YawDeg(f.truth)),
+        Num(f.estimate.translation().x()), Num(f.estimate.translation().y()),
+        Num(f.estimate.translation().z()), Num(YawDeg(f.estimate)),
+        Num(f.translation_error_m), Num(f.rotation_error_deg),
+        Num(f.error_tangent[0]), Num(f.error_tangent[1]), Num(f.error_tangent[2]),
+        Num(f.error_tangent[3]), Num(f.error_tangent[4]), Num(f.error_tangent[5]),
+        Num(f.sigma_translation_m), Num(f.sigma_rotation_deg), Num(f.covariance(0, 0)),
+        Num(f.covariance(0, 1)), Num(f.covariance(1, 1)), Num(f.nees),
+        std::to_string(f.junctions_used), std::to_string(f.junctions_rejected),
+        std::to_string(f.junctions_tried), Num(f.head_time_s), Num(f.compute_time_s),
+        Num(f.distance_mean_m), Num(f.distance_min_m), Num(f.distance_max_m),
+        Num(c.left_ypr_deg.x()), Num(c.left_ypr_deg.y()), Num(c.left_ypr_deg.z()),
+        Num(c.right_ypr_deg.x()), Num(c.right_ypr_deg.y()), Num(c.right_ypr_deg.z()),
+        Num(c.left_focal_scale), Num(c.right_focal_scale), Num(c.left_k1), Num(c.right_k1),
+        f.false_accept_mahalanobis ? "1" : "0", f.false_accept_gate ? "1" : "0"};
+    VERGE_CHECK(static_cast<int>(row.size()) == CsvColumnCount());
+    for (size_t i = 0; i < row.size(); ++i) out << (i ? "," : "") << row[i];
+    out << "\n";
+  }
+  VERGE_THROW_IF(!out, path << ": write failed");
+}
+
+namespace {
+
+Json SummaryJson(const MethodSummary& s) {
+  return Json{{"method", s.method},
+              {"fixes", s.fixes},
+              {"ok", s.ok},
+              {"degraded", s.degraded},
+              {"lost", s.lost},
+              {"rejected", s.rejected},
+              {"success_rate", s.success_rate},
+              {"usable_rate", s.usable_rate},
+              {"translation_p50_m", s.translation_p50_m},
+              {"translation_p95_m", s.translation_p95_m},
+              {"translation_max_m", s.translation_max_m},
+              {"rotation_p50_deg", s.rotation_p50_deg},
+              {"rotation_p95_deg", s.rotation_p95_deg},
+              {"rotation_max_deg", s.rotation_max_deg},
+              {"ate_m", s.ate_m},
+              {"ate_rotation_deg", s.ate_rotation_deg},
+              {"rpe_translation_m", s.rpe_translation_m},
+              {"rpe_rotation_deg", s.rpe_rotation_deg},
+              {"rpe_pairs", s.rpe_pairs},
+              {"nees_mean", s.nees_mean},
+              {"nees_mean_95_lo", s.nees_mean_lo},
+              {"nees_mean_95_hi", s.nees_mean_hi},
+              {"nees_in_chi2_95_fraction", s.nees_in_bound_fraction},
+              {"sigma_translation_mean_m", s.sigma_translation_mean_m},
+              {"head_time_mean_s", s.head_time_mean_s},
+              {"compute_time_mean_s", s.compute_time_mean_s},
+              {"junctions_used_mean", s.junctions_used_mean},
+              {"false_accepts", s.false_accepts},
+              {"false_accepts_mahalanobis", s.false_accepts_mahalanobis},
+              {"false_accepts_gate", s.false_accepts_gate}};
+}
+
+}  // namespace
+
+void WriteSummaryCsv(const std::string& path, const std::vector<MethodSummary>& summaries) {
+  std::ofstream out = OpenOut(path);
+  bool header = true;
+  for (const MethodSummary& s : summaries) {
+    const Json j = SummaryJson(s);
+    if (header) {
+      bool first = true;
+      for (auto it = j.begin(); it != j.end(); ++it) out << (first ? "" : ",") << it.key(), first = false;
+      out << "\n";
+      header = false;
+    }
+    bool first = true;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      out << (first ? "" : ",");
+      if (it->is_string()) out << it->get<std::string>();
+      else out << it->dump();
+      first = false;
+    }
+    out << "\n";
+  }
+  VERGE_THROW_IF(!out, path << ": write failed");
+}
+
+Json ResultToJson(const BenchResult& r) {
+  const BenchOptions& o = r.options;
+  Json j;
+  j["options"] = Json{{"scene", o.scene_path},
+                      {"sequence", o.sequence_path},
+                      {"methods", o.methods},
+                      {"engine", o.engine},
+                      {"trials", o.trials},
+                      {"seed", o.seed},
+                      {"threads", r.threads_used},
+                      {"max_stops", o.max_stops},
+                      {"guess_translation_m", o.guess_translation_m},
+                      {"guess_rotation_deg", o.guess_rotation_deg},
+                      {"max_misalignment_deg", o.max_misalignment_deg},
+                      {"max_focal_mismatch", o.max_focal_mismatch},
+                      {"max_principal_offset_px", o.max_principal_offset_px},
+                      {"max_k1", o.max_k1},
+                      {"max_joint_zero_deg", o.max_joint_zero_deg},
+                      {"head_calibration", o.head_calibration},
+                      {"gate_translation_m", o.gate_translation_m},
+                      {"gate_rotation_deg", o.gate_rotation_deg},
+                      {"false_accept_probability", o.false_accept_probability}};
+  j["wall_time_s"] = r.wall_time_s;
+  j["summaries"] = Json::array();
+  for (const MethodSummary& s : r.summaries) j["summaries"].push_back(SummaryJson(s));
+  j["fixes"] = Json::array();
+  for (const FixRecord& f : r.fixes) {
+    std::vector<double> cov(f.covariance.data(), f.covariance.data() + 36);
+    std::vector<double> e(f.error_tangent.data(), f.error_tangent.data() + 6);
+    const TrialConditions& c = f.conditions;
+    auto finite = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
+    j["fixes"].push_back(Json{
+        {"trial", f.trial},
+        {"method", f.method},
+        {"stop", f.stop},
+        {"timestamp_s", f.timestamp_s},
+        {"status", f.status},
+        {"reason", f.reason},
+        {"truth", PoseToJson(f.truth)},
+        {"estimate", PoseToJson(f.estimate)},
+        {"covariance_tangent", cov},
+        {"translation_error_m", f.translation_error_m},
+        {"rotation_error_deg", f.rotation_error_deg},
+        {"error_tangent", e},
+        {"sigma_translation_m", f.sigma_translation_m},
+        {"sigma_rotation_deg", f.sigma_rotation_deg},
+        {"nees", finite(f.nees)},
+        {"junctions_used", f.junctions_used},
+        {"junctions_rejected", f.junctions_rejected},
+        {"junctions_tried", f.junctions_tried},
+        {"head_time_s", f.head_time_s},
+        {"compute_time_s", f.compute_time_s},
+        {"distance_mean_m", f.distance_mean_m},
+        {"distance_min_m", f.distance_min_m},
+        {"distance_max_m", f.distance_max_m},
+        {"left_ypr_deg", {c.left_ypr_deg.x(), c.left_ypr_deg.y(), c.left_ypr_deg.z()}},
+        {"right_ypr_deg", {c.right_ypr_deg.x(), c.right_ypr_deg.y(), c.right_ypr_deg.z()}},
+        {"focal_scale", {c.left_focal_scale, c.right_focal_scale}},
+        {"k1", {c.left_k1, c.right_k1}},
+        {"false_accept_mahalanobis", f.false_accept_mahalanobis},
+        {"false_accept_gate", f.false_accept_gate}});
+  }
+  return j;
+}
+
+std::string SummaryTable(const BenchResult& r) {
+  std::ostringstream os;
+  const BenchOptions& o = r.options;
+  os << Format("verge bench: %d trials x %zu methods, engine %s, seed %llu, %d threads, %.1f s\n",
+               o.trials, o.methods.size(), o.engine.c_str(),
+               static_cast<unsigned long long>(o.seed), r.threads_used, r.wall_time_s);
+  os << Format("%-15s %6s %6s %9s %9s %9s %9s %9s %9s %9s %9s %9s %9s %7s %6s %8s %8s %6s\n",
+               "method", "fixes", "OK%", "t_p50mm", "t_p95mm", "t_maxmm", "r_p50deg",
+               "r_p95deg", "r_maxdeg", "ATEmm", "RPEt_mm", "RPEr_deg", "sigma_mm", "NEES",
+               "in95%", "head_s", "cpu_s", "FALSE");
+  for (const MethodSummary& s : r.summaries) {
+    os << Format("%-15s %6d %6.1f %9.2f %9.2f %9.2f %9.4f %9.4f %9.4f %9.2f %9.2f %9.4f %9.2f "
+                 "%7.2f %6.1f %8.2f %8.3f %6d\n",
+                 s.method.c_str(), s.fixes, 100 * s.success_rate, 1e3 * s.translation_p50_m,
+                 1e3 * s.translation_p95_m, 1e3 * s.translation_max_m, s.rotation_p50_deg,
+                 s.rotation_p95_deg, s.rotation_max_deg, 1e3 * s.ate_m,
+                 1e3 * s.rpe_translation_m, s.rpe_rotation_deg,
+                 1e3 * s.sigma_translation_mean_m, s.nees_mean, 100 * s.nees_in_bound_fraction,
+                 s.head_time_mean_s, s.compute_time_mean_s, s.false_accepts);
+  }
+  os << "statuses:";
+  for (const MethodSummary& s : r.summaries)
+    os << Format("  %s OK %d / DEGRADED %d / LOST %d / REJECTED %d;", s.method.c_str(), s.ok,
+                 s.degraded, s.lost, s.rejected);
+  os << "\nNEES: mean over OK fixes (6 for an honest covariance); 95 % band of the mean:";
+  for (const MethodSummary& s : r.summaries)
+    os << Format(" %s [%.2f, %.2f]", s.method.c_str(), s.nees_mean_lo, s.nees_mean_hi);
+  os << "\n";
+  int total_false = 0;
+  for (const MethodSummary& s : r.summaries) total_false += s.false_accepts;
+  if (total_false > 0) {
+    os << "!!! FALSE ACCEPTS: " << total_false
+       << " fixes were OK with an error beyond the gates (NEES > chi2_6("
+       << o.false_accept_probability << ") or > " << 1e3 * o.gate_translation_m << " mm / "
+       << o.gate_rotation_deg << " deg):";
+    for (const MethodSummary& s : r.summaries)
+      os << Format(" %s %d (Mahalanobis %d, absolute %d)", s.method.c_str(), s.false_accepts,
+                   s.false_accepts_mahalanobis, s.false_accepts_gate);
+    os << " !!!\n";
+  } else {
+    os << "false accepts: 0 (no OK fix beyond chi2_6(" << o.false_accept_probability
+       << ") nor " << 1e3 * o.gate_translation_m << " mm / " << o.gate_rotation_deg
+       << " deg)\n";
+  }
+  return os.str();
+}
+
+}  // namespace verge::cli::bench

@@ -1,0 +1,458 @@
+#include "bench_paper.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "bench_engine.hpp"
+#include "cli_util.hpp"
+#include "plot.hpp"
+#include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
+#include "verge/common/random.hpp"
+#include "verge/common/units.hpp"
+#include "verge/localization/selection.hpp"
+#include "verge/measurement/photogrammetry.hpp"
+#include "verge/measurement/simulation_rig.hpp"
+#include "verge/measurement/verging.hpp"
+
+namespace verge::cli::bench {
+
+using measurement::HeadCalibration;
+using measurement::HeadKinematics;
+using measurement::JointVector;
+using measurement::Side;
+
+void PaperOptions::Validate() const {
+  VERGE_THROW_IF(misalignments_deg.empty(), "--paper: no misalignments");
+  for (double m : misalignments_deg)
+    VERGE_THROW_IF(!(std::abs(m) <= 10), "--paper: misalignment " << m << " deg out of [-10, 10]");
+  VERGE_THROW_IF(junctions_per_bin < 1 || junctions_per_bin > 100,
+                 "--paper: junctions_per_bin must be in [1, 100]");
+  VERGE_THROW_IF(table_repeats < 1 || table_repeats > 1000,
+                 "--paper: table_repeats must be in [1, 1000]");
+  VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256]");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Target {
+  Pose3 world_T_robot;
+  int junction_id;
+  Vec3 p_in_world;
+  double distance_m;
+};
+
+// The paper's figures (section IV), per bin label.
+struct PaperClaim {
+  double verging_percent, photogrammetry_percent;
+};
+PaperClaim ClaimFor(const std::string& label) {
+  if (label == "~1 m") return {10.0, 20.0};
+  if (label == ">=3 m") return {5.0, 20.0};
+  return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+}
+
+// Detectable junctions from the scene's robot pose turned in steps of 45 deg, `per_bin` of
+// each distance bin spread evenly over the bin.
+std::vector<Target> ChooseTargets(const BenchEnvironment& env, const std::vector<PaperBin>& bins,
+                                  int per_bin) {
+  localization::SelectionOptions sel;
+  sel.min_distance_m = bins.front().lo_m;
+  sel.max_distance_m = bins.back().hi_m;
+  std::vector<std::vector<Target>> in_bin(bins.size());
+  std::map<int, bool> seen;  // one measurement per junction
+  for (int k = 0; k < 8; ++k) {
+    Pose3 pose = env.scene.world_T_robot;
+    pose.linear() = RotationFromRpy(0, 0, DegToRad(45.0 * k)) * pose.linear();
+    const auto cands = localization::PredictCandidates(*env.map, env.scene.truth, env.scene.spec,
+                                                       pose, sel);
+    for (const auto& c : cands) {
+      if (seen[c.junction_id]) continue;
+      for (size_t b = 0; b < bins.size(); ++b) {
+        if (c.distance_m >= bins[b].lo_m && c.distance_m < bins[b].hi_m) {
+          in_bin[b].push_back({pose, c.junction_id, c.p_in_world, c.distance_m});
+          seen[c.junction_id] = true;
+        }
+      }
+    }
+  }
+  std::vector<Target> out;
+  for (auto& v : in_bin) {
+    std::sort(v.begin(), v.end(),
+              [](const Target& a, const Target& b) { return a.distance_m < b.distance_m; });
+    const int n = static_cast<int>(v.size());
+    const int take = std::min(per_bin, n);
+    for (int i = 0; i < take; ++i) out.push_back(v[(2 * i + 1) * n / (2 * take)]);
+  }
+  return out;
+}
+
+// One setting: a rig with its own imperfections, calibrated for each method, measuring every
+// target by verging, formula (1) and triangulation.
+std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const PaperOptions& o,
+                                         const std::vector<Target>& targets,
+                                         const std::string& experiment, int setting,
+                                         double misalignment_deg, const measurement::Scene& scene,
+                                         std::uint64_t seed) {
+  measurement::SimulationRig rig(env.model, scene,
+                                 o.rendered ? measurement::Observer::kRendered
+                                            : measurement::Observer::kSynthetic,
+                                 DeriveSeed(seed, 1));
+  // Verging: section II.B (hard stops, then the three-crosses plate).
+  const measurement::HeadCalibrationSummary hs =
+      rig.CalibrateHead(scene.nominal, measurement::VergenceCalibrationOptions{});
+  HeadCalibration vbelief = hs.ok ? hs.calibrated : scene.nominal;
+  if (!hs.ok) o.logger.Warning(experiment + ": head calibration failed: " + hs.message);
+  // Photogrammetry: pan/tilt zeros from the hard stops, the vergence at its nominal parallel
+  // setting, intrinsics (and the stereo extrinsics for triangulation) from checkerboards.
+  HeadCalibration pbelief = scene.nominal;
+  if (hs.hard_stops.ok) {
+    pbelief.geometry.joint_zero[measurement::kPan] = hs.hard_stops.joint_zero[measurement::kPan];
+    pbelief.geometry.joint_zero[measurement::kTilt] = hs.hard_stops.joint_zero[measurement::kTilt];
+  }
+  const Vec2 parallel(pbelief.geometry.joint_zero[measurement::kVergeLeft],
+                      pbelief.geometry.joint_zero[measurement::kVergeRight]);
+  const measurement::CameraCalibrationSet cs =
+      rig.CalibrateCameras(pbelief, parallel, DeriveSeed(seed, 2));
+  if (cs.left.ok && cs.right.ok) {
+    pbelief.left = cs.left.intrinsics;
+    pbelief.right = cs.right.intrinsics;
+  } else {
+    o.logger.Warning(experiment + ": camera calibration failed: " + cs.message);
+  }
+  const HeadKinematics pkin(pbelief.geometry);
+  const double sigma_px = scene.centring_noise_px;
+
+  std::vector<PaperMeasurement> out;
+  std::uint64_t stream = 10;
+  for (const Target& t : targets) {
+    rig.SetRobotPose(t.world_T_robot);
+    const Pose3 world_T_head = rig.WorldTHeadTrue();
+    const Vec3 p_true = world_T_head.inverse() * t.p_in_world;
+    PaperMeasurement base;
+    base.experiment = experiment;
+    base.setting = setting;
+    base.misalignment_deg = misalignment_deg;
+    base.junction_id = t.junction_id;
+    base.distance_m = p_true.norm();
+    auto finish = [&](PaperMeasurement m, bool ok, const Vec3& p, const std::string& status) {
+      m.ok = ok && AllFinite(p);
+      m.status = m.ok ? "OK" : status;
+      if (m.ok) {
+        m.error_m = (p - p_true).norm();
+        m.range_error_m = p.norm() - p_true.norm();
+      }
+      out.push_back(m);
+    };
+    {  // Verging.
+      auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, vbelief,
+                                          DeriveSeed(seed, stream++));
+      measurement::VergeOptions vo;
+      vo.junction_id = t.junction_id;
+      vo.centring_sigma_px = sigma_px;
+      const measurement::VergeSummary vs = measurement::Verge(rig.head(), *det, vbelief, p_true, vo);
+      PaperMeasurement m = base;
+      m.method = "verging";
+      m.head_time_s = vs.head_time_s;
+      finish(m, vs.usable(), vs.p_in_head, measurement::VergeStatusName(vs.status));
+    }
+    {  // Photogrammetry at the parallel setting.
+      auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, pbelief,
+                                          DeriveSeed(seed, stream++));
+      Vec2 pl, pr;
+      JointVector enc;
+      std::string message;
+      const double t0 = rig.head().HeadTime();
+      const bool shot = rig.ShootParallel(*det, pbelief, p_true, parallel, &pl, &pr, &enc, &message);
+      PaperMeasurement m = base;
+      m.head_time_s = rig.head().HeadTime() - t0;
+      m.method = "photogrammetry";
+      if (!shot) {
+        finish(m, false, Vec3::Zero(), message);
+        m.method = "triangulation";
+        finish(m, false, Vec3::Zero(), message);
+        continue;
+      }
+      const Pose3 head_T_cam_left = pkin.HeadTCamera(pkin.TrueFromEncoder(enc), Side::kLeft);
+      const measurement::PointObservation f1 = measurement::ParallelStereoPoint(
+          pl, pr, pbelief.left, pbelief.right, pbelief.geometry.baseline_m, head_T_cam_left,
+          sigma_px);
+      finish(m, AllFinite(f1.covariance), f1.p_in_head, "no disparity");
+      m.method = "triangulation";
+      if (cs.ok) {
+        const measurement::PointObservation tr =
+            measurement::TriangulateStereoPoint(pl, pr, cs.stereo, head_T_cam_left, sigma_px);
+        finish(m, AllFinite(tr.covariance), tr.p_in_head, "triangulation failed");
+      } else {
+        finish(m, false, Vec3::Zero(), "no stereo calibration");
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+PaperResult RunPaper(const PaperOptions& options) {
+  options.Validate();
+  const auto t0 = Clock::now();
+  PaperResult r;
+  r.options = options;
+  const BenchEnvironment env = LoadEnvironment(options.scene_path);
+  r.bins = {{"~1 m", 0.7, 1.5}, {"~2 m", 1.5, 2.5}, {">=3 m", 2.5, 4.5}};
+  const std::vector<Target> targets = ChooseTargets(env, r.bins, options.junctions_per_bin);
+  VERGE_THROW_IF(targets.empty(), options.scene_path << ": no detectable junction at 0.7-4.5 m "
+                                                        "from the scene's robot pose");
+  r.baseline_m = env.scene.nominal.geometry.baseline_m;
+  r.focal_px = env.scene.nominal.left.fx;
+  r.vergence_resolution_rad = env.scene.spec.resolution_rad[measurement::kVergeLeft];
+  r.centring_px = env.scene.centring_noise_px;
+
+  // Jobs: Fig. 8 settings, then the table's repeats.
+  struct Job {
+    std::string experiment;
+    int setting;
+    double misalignment_deg;
+    measurement::Scene scene;
+  };
+  std::vector<Job> jobs;
+  for (size_t i = 0; i < options.misalignments_deg.size(); ++i) {
+    // The paper's theoretical case: only the left camera's yaw, nothing else imperfect.
+    measurement::CameraImperfection left, right;
+    left.mount_ypr_deg = Vec3(options.misalignments_deg[i], 0, 0);
+    jobs.push_back({"fig8", static_cast<int>(i), options.misalignments_deg[i],
+                    env.scene.WithImperfections(left, right, JointVector::Zero())});
+  }
+  for (int k = 0; k < options.table_repeats; ++k)
+    jobs.push_back({"table", k, env.scene.left.mount_ypr_deg.x(), env.scene});
+
+  std::vector<std::vector<PaperMeasurement>> results(jobs.size());
+  std::atomic<size_t> next{0}, done{0};
+  std::mutex mutex;
+  std::exception_ptr error;
+  auto worker = [&]() {
+    for (;;) {
+      const size_t j = next.fetch_add(1);
+      if (j >= jobs.size()) return;
+      try {
+        const Job& job = jobs[j];
+        results[j] = RunSetting(env, options, targets, job.experiment, job.setting,
+                                job.misalignment_deg, job.scene,
+                                DeriveSeed(options.seed, j));
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!error) error = std::current_exception();
+        return;
+      }
+      const size_t d = ++done;
+      if (options.progress) options.progress(d, jobs.size(), "paper");
+    }
+  };
+  int threads = options.threads > 0 ? options.threads
+                                    : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
+  std::vector<std::thread> pool;
+  for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  for (auto& v : results)
+    for (auto& m : v) r.measurements.push_back(std::move(m));
+  r.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  return r;
+}
+
+double MeanErrorPercent(const PaperResult& r, const std::string& experiment,
+                        const std::string& method, int setting, double lo_m, double hi_m,
+                        int* count) {
+  double sum = 0;
+  int n = 0;
+  for (const PaperMeasurement& m : r.measurements) {
+    if (m.experiment != experiment || m.method != method || !m.ok) continue;
+    if (setting >= 0 && m.setting != setting) continue;
+    if (m.distance_m < lo_m || m.distance_m >= hi_m) continue;
+    sum += m.error_percent();
+    ++n;
+  }
+  if (count) *count = n;
+  return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+namespace {
+
+const char* const kMethods[] = {"verging", "photogrammetry", "triangulation"};
+
+std::string Pct(double v) { return std::isfinite(v) ? Format("%8.3f", v) : std::string("       -"); }
+
+double LimitPercent(const PaperResult& r, double distance_m) {
+  return 100.0 *
+         measurement::DepthSigmaLimit(distance_m, r.baseline_m, r.vergence_resolution_rad,
+                                      r.centring_px, r.focal_px) /
+         distance_m;
+}
+
+}  // namespace
+
+std::string PaperReport(const PaperResult& r) {
+  std::ostringstream os;
+  int failures = 0, total = 0;
+  for (const PaperMeasurement& m : r.measurements) total++, failures += !m.ok;
+  os << Format("verge bench --paper: %zu single-junction measurements (%d failed), %s, %.1f s\n\n",
+               r.measurements.size(), failures,
+               r.options.rendered ? "rendered images + CAD junction tracker"
+                                  : "synthetic detector (truth + centring noise)",
+               r.wall_time_s);
+  os << "Fig. 8: mean error (% of distance) against the yaw misalignment of the LEFT camera\n"
+        "(paper: verging insensitive to it, photogrammetry error grows with it)\n";
+  os << Format("%10s %15s %15s %15s\n", "yaw_deg", "verging%", "photogramm.%", "triangul.%");
+  const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
+  for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
+    os << Format("%10.2f", r.options.misalignments_deg[i]);
+    for (const char* m : kMethods)
+      os << "        " << Pct(MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi));
+    os << "\n";
+  }
+  os << "\nSection IV table: error in % of distance, the scene's imperfections, "
+     << r.options.table_repeats << " calibrated rigs\n";
+  os << Format("%8s %5s %9s %9s %9s %9s %9s %9s\n", "range", "n", "verging", "paper", "photogr.",
+               "paper", "triang.", "limit");
+  for (const PaperBin& b : r.bins) {
+    int n = 0;
+    const double v = MeanErrorPercent(r, "table", "verging", -1, b.lo_m, b.hi_m, &n);
+    const double p = MeanErrorPercent(r, "table", "photogrammetry", -1, b.lo_m, b.hi_m);
+    const double t = MeanErrorPercent(r, "table", "triangulation", -1, b.lo_m, b.hi_m);
+    const PaperClaim c = ClaimFor(b.label);
+    os << Format("%8s %5d %s %s %s %s %s %s\n", b.label.c_str(), n, Pct(v).c_str(),
+                 Pct(c.verging_percent).c_str(), Pct(p).c_str(),
+                 Pct(c.photogrammetry_percent).c_str(), Pct(t).c_str(),
+                 Pct(LimitPercent(r, 0.5 * (b.lo_m + b.hi_m))).c_str());
+  }
+  os << "limit: design.md's 1-sigma depth limit (encoder quantisation + centring noise) at the "
+        "bin centre, % of distance\n";
+  return os.str();
+}
+
+std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::string& dir,
+                                           bool plots) {
+  std::vector<std::string> files;
+  const std::string csv = dir + "/paper_measurements.csv";
+  {
+    std::ofstream out(csv);
+    VERGE_THROW_IF(!out, csv << ": cannot open for writing");
+    out << "experiment,setting,misalignment_deg,method,junction_id,distance_m,status,error_m,"
+           "range_error_m,error_percent,head_time_s\n";
+    for (const PaperMeasurement& m : r.measurements)
+      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method
+          << "," << m.junction_id << "," << m.distance_m << ","
+          << (m.status.find(',') == std::string::npos ? m.status : "\"" + m.status + "\"") << ","
+          << m.error_m << "," << m.range_error_m << "," << (m.ok ? m.error_percent() : 0.0) << ","
+          << m.head_time_s << "\n";
+    VERGE_THROW_IF(!out, csv << ": write failed");
+  }
+  files.push_back(csv);
+  Json j;
+  j["fig8"] = Json::array();
+  const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
+  for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
+    Json row{{"left_yaw_deg", r.options.misalignments_deg[i]}};
+    for (const char* m : kMethods) {
+      const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
+      row[std::string(m) + "_percent"] = std::isfinite(v) ? Json(v) : Json(nullptr);
+    }
+    j["fig8"].push_back(row);
+  }
+  j["table"] = Json::array();
+  for (const PaperBin& b : r.bins) {
+    Json row{{"range", b.label}, {"lo_m", b.lo_m}, {"hi_m", b.hi_m}};
+    for (const char* m : kMethods) {
+      int n = 0;
+      const double v = MeanErrorPercent(r, "table", m, -1, b.lo_m, b.hi_m, &n);
+      row[std::string(m) + "_percent"] = std::isfinite(v) ? Json(v) : Json(nullptr);
+      row[std::string(m) + "_n"] = n;
+    }
+    const PaperClaim c = ClaimFor(b.label);
+    row["paper_verging_percent"] = std::isfinite(c.verging_percent) ? Json(c.verging_percent) : Json(nullptr);
+    row["paper_photogrammetry_percent"] =
+        std::isfinite(c.photogrammetry_percent) ? Json(c.photogrammetry_percent) : Json(nullptr);
+    row["limit_percent"] = LimitPercent(r, 0.5 * (b.lo_m + b.hi_m));
+    j["table"].push_back(row);
+  }
+  j["seed"] = r.options.seed;
+  j["rendered"] = r.options.rendered;
+  j["wall_time_s"] = r.wall_time_s;
+  const std::string json = dir + "/paper.json";
+  WriteJsonFile(json, j);
+  files.push_back(json);
+  if (!plots) return files;
+
+  // Fig. 8 beside ours.
+  Plot fig8;
+  fig8.title = "Fig. 8 (ours): error vs left-camera yaw; paper: verging flat, photogrammetry grows";
+  fig8.xlabel = "initial misalignment of the left camera (deg)";
+  fig8.ylabel = "mean error (% of distance, log)";
+  fig8.log_y = true;
+  for (const char* m : kMethods) {
+    PlotSeries s;
+    s.name = m;
+    for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
+      const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
+      if (!std::isfinite(v) || v <= 0) continue;
+      s.x.push_back(r.options.misalignments_deg[i]);
+      s.y.push_back(v);
+    }
+    if (!s.x.empty()) fig8.series.push_back(s);
+  }
+  if (!fig8.series.empty()) {
+    const std::string png = dir + "/paper_fig8.png";
+    WritePlotPng(fig8, png);
+    files.push_back(png);
+  }
+
+  // Section IV table: error % vs distance, the paper's figures and the physical limit.
+  Plot table;
+  table.title = "Error vs distance (scene imperfections) beside the paper's section IV figures";
+  table.xlabel = "distance (m)";
+  table.ylabel = "error (% of distance, log)";
+  table.log_y = true;
+  for (const char* m : kMethods) {
+    PlotSeries s;
+    s.name = std::string(m) + " (ours)";
+    s.style = PlotSeries::Style::kPoints;
+    for (const PaperMeasurement& pm : r.measurements)
+      if (pm.experiment == "table" && pm.method == m && pm.ok && pm.error_percent() > 0) {
+        s.x.push_back(pm.distance_m);
+        s.y.push_back(pm.error_percent());
+      }
+    if (!s.x.empty()) table.series.push_back(s);
+  }
+  PlotSeries pv{"paper: verging", {1.0, 3.0, 4.0}, {10.0, 5.0, 5.0}};
+  pv.style = PlotSeries::Style::kDashed;
+  PlotSeries pp{"paper: photogrammetry", {1.0, 4.0}, {20.0, 20.0}};
+  pp.style = PlotSeries::Style::kDashed;
+  PlotSeries limit;
+  limit.name = "physical limit (1 sigma depth)";
+  limit.style = PlotSeries::Style::kLine;
+  for (double d = 0.7; d <= 4.5; d += 0.1) {
+    limit.x.push_back(d);
+    limit.y.push_back(LimitPercent(r, d));
+  }
+  table.series.push_back(pv);
+  table.series.push_back(pp);
+  table.series.push_back(limit);
+  const std::string png = dir + "/paper_table.png";
+  WritePlotPng(table, png);
+  files.push_back(png);
+  return files;
+}
+
+}  // namespace verge::cli::bench

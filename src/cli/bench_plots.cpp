@@ -1,0 +1,228 @@
+// The plots of `verge bench` (bench.hpp): error against distance, against misalignment,
+// the error CDFs, and a top view of the mockup with the trajectories and 2-sigma ellipses.
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "bench.hpp"
+#include "cli_util.hpp"
+#include "plot.hpp"
+#include "verge/cad/model.hpp"
+#include "verge/common/units.hpp"
+#include "verge/measurement/scene.hpp"
+
+namespace verge::cli::bench {
+
+namespace {
+
+PlotSeries Points(const std::string& name) {
+  PlotSeries s;
+  s.name = name;
+  s.style = PlotSeries::Style::kPoints;
+  return s;
+}
+
+// Mean of y in equal-width bins of x (bins with no sample skipped).
+PlotSeries BinnedMean(const std::string& name, const std::vector<double>& x,
+                      const std::vector<double>& y, double lo, double hi, int bins) {
+  PlotSeries s;
+  s.name = name;
+  s.style = PlotSeries::Style::kLinePoints;
+  for (int b = 0; b < bins; ++b) {
+    const double a = lo + (hi - lo) * b / bins, c = lo + (hi - lo) * (b + 1) / bins;
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (x[i] >= a && (x[i] < c || (b == bins - 1 && x[i] <= c))) sum += y[i], ++n;
+    if (n) {
+      s.x.push_back(0.5 * (a + c));
+      s.y.push_back(sum / n);
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string& dir,
+                                         const std::string& scene_path) {
+  std::vector<std::string> files;
+  const std::vector<std::string>& methods = r.options.methods;
+
+  // 1. Translation error against the mean distance of the junctions used.
+  {
+    Plot p;
+    p.title = "Pose translation error vs mean junction distance (OK fixes)";
+    p.xlabel = "mean distance of the junctions used (m)";
+    p.ylabel = "translation error (mm, log)";
+    p.log_y = true;
+    for (const std::string& m : methods) {
+      PlotSeries s = Points(m);
+      for (const FixRecord& f : r.fixes)
+        if (f.method == m && f.ok() && f.translation_error_m > 0) {
+          s.x.push_back(f.distance_mean_m);
+          s.y.push_back(1e3 * f.translation_error_m);
+        }
+      if (!s.x.empty()) p.series.push_back(s);
+    }
+    if (!p.series.empty()) {
+      files.push_back(dir + "/error_vs_distance.png");
+      WritePlotPng(p, files.back());
+    }
+  }
+
+  // 2. Error against the trial's largest camera misalignment (Fig. 8's question on whole
+  // fixes: verging should stay flat, photogrammetry grow).
+  {
+    Plot p;
+    p.title = "Pose error vs camera misalignment (paper Fig. 8: verging flat, photogrammetry grows)";
+    p.xlabel = "largest |yaw|, |pitch|, |roll| of the two camera mounts in the trial (deg)";
+    p.ylabel = "translation error (mm, log); lines: binned means";
+    p.log_y = true;
+    const double hi = std::max(0.1, r.options.max_misalignment_deg);
+    for (const std::string& m : methods) {
+      PlotSeries s = Points(m);
+      for (const FixRecord& f : r.fixes)
+        if (f.method == m && f.ok() && f.translation_error_m > 0) {
+          s.x.push_back(f.conditions.max_misalignment_deg());
+          s.y.push_back(1e3 * f.translation_error_m);
+        }
+      if (s.x.empty()) continue;
+      PlotSeries mean = BinnedMean(m + " (mean)", s.x, s.y, 0.0, hi, 6);
+      p.series.push_back(s);
+      p.series.push_back(mean);
+    }
+    if (!p.series.empty()) {
+      files.push_back(dir + "/error_vs_misalignment.png");
+      WritePlotPng(p, files.back());
+    }
+  }
+
+  // 3. CDFs of the translation and rotation errors.
+  for (int which = 0; which < 2; ++which) {
+    Plot p;
+    p.title = which == 0 ? "CDF of the translation error (OK fixes)"
+                         : "CDF of the rotation error (OK fixes)";
+    p.xlabel = which == 0 ? "translation error (mm)" : "rotation error (deg)";
+    p.ylabel = "fraction of fixes";
+    p.y_min = 0;
+    p.y_max = 1;
+    for (const std::string& m : methods) {
+      std::vector<double> v;
+      for (const FixRecord& f : r.fixes)
+        if (f.method == m && f.ok())
+          v.push_back(which == 0 ? 1e3 * f.translation_error_m : f.rotation_error_deg);
+      if (v.empty()) continue;
+      std::sort(v.begin(), v.end());
+      PlotSeries s;
+      s.name = m;
+      s.style = PlotSeries::Style::kLine;
+      for (size_t i = 0; i < v.size(); ++i) {
+        s.x.push_back(v[i]);
+        s.y.push_back(static_cast<double>(i) / v.size());
+        s.x.push_back(v[i]);
+        s.y.push_back(static_cast<double>(i + 1) / v.size());
+      }
+      p.series.push_back(s);
+    }
+    if (!p.series.empty()) {
+      files.push_back(dir + (which == 0 ? "/cdf_translation.png" : "/cdf_rotation.png"));
+      WritePlotPng(p, files.back());
+    }
+  }
+
+  // 4. Top view: the model's feature lines on the floor plane, trial 0's true and estimated
+  // trajectories, 2-sigma ellipses of the x-y covariance (magnified to be visible).
+  {
+    const measurement::Scene scene = measurement::LoadScene(scene_path);
+    cad::ImportOptions import;
+    import.unit = scene.unit;
+    const cad::Model model = cad::Model::Load(scene.model_path, import);
+    Plot p;
+    p.width = 1000;
+    p.height = 800;
+    p.xlabel = "x (m, CAD frame)";
+    p.ylabel = "y (m)";
+    for (const cad::FeatureLine& l : model.lines()) {
+      // Vertical lines project to points; skip them.
+      if ((l.b - l.a).head<2>().norm() < 1e-3) continue;
+      PlotSeries s;
+      s.style = PlotSeries::Style::kLine;
+      s.color = {190, 190, 190};
+      s.thickness = 1;
+      s.x = {l.a.x(), l.b.x()};
+      s.y = {l.a.y(), l.b.y()};
+      p.series.push_back(s);
+    }
+    const int trial = r.fixes.empty() ? 0 : r.fixes.front().trial;
+    PlotSeries truth;
+    truth.name = "truth (trial " + std::to_string(trial) + ")";
+    truth.color = {0, 0, 0};
+    bool truth_done = false;
+    // Largest 2-sigma semi-axis, to choose a magnification that makes the ellipses visible.
+    double max_axis = 0;
+    for (const FixRecord& f : r.fixes)
+      if (f.trial == trial && f.usable()) {
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(f.covariance.topLeftCorner<2, 2>());
+        max_axis = std::max(max_axis, 2 * std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff())));
+      }
+    const Vec3 lo = model.bbox_min(), hi = model.bbox_max();
+    const double span = std::max(hi.x() - lo.x(), hi.y() - lo.y());
+    double magnify = 1;
+    if (max_axis > 0) {
+      const double want = 0.03 * span;  // the largest ellipse about 3 % of the model
+      magnify = std::max(1.0, std::pow(10.0, std::floor(std::log10(want / max_axis))));
+    }
+    const std::array<int, 3> palette[] = {{200, 60, 20}, {30, 120, 220}, {40, 160, 40}};
+    for (size_t mi = 0; mi < methods.size(); ++mi) {
+      PlotSeries est;
+      est.name = methods[mi] + " estimate";
+      est.color = palette[mi % 3];
+      for (const FixRecord& f : r.fixes) {
+        if (f.trial != trial || f.method != methods[mi]) continue;
+        if (!truth_done) {
+          truth.x.push_back(f.truth.translation().x());
+          truth.y.push_back(f.truth.translation().y());
+        }
+        if (!f.usable()) continue;
+        est.x.push_back(f.estimate.translation().x());
+        est.y.push_back(f.estimate.translation().y());
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(f.covariance.topLeftCorner<2, 2>());
+        PlotSeries e;
+        e.style = PlotSeries::Style::kLine;
+        e.color = palette[mi % 3];
+        e.thickness = 1;
+        for (int k = 0; k <= 48; ++k) {
+          const double a = 2 * kPi * k / 48;
+          const Eigen::Vector2d u(std::cos(a), std::sin(a));
+          const Eigen::Vector2d d =
+              eig.eigenvectors() *
+              (2 * magnify * eig.eigenvalues().cwiseMax(0).cwiseSqrt().cwiseProduct(u));
+          e.x.push_back(f.estimate.translation().x() + d.x());
+          e.y.push_back(f.estimate.translation().y() + d.y());
+        }
+        p.series.push_back(e);
+      }
+      if (!truth.x.empty()) truth_done = true;
+      if (!est.x.empty()) p.series.push_back(est);
+    }
+    if (!truth.x.empty()) p.series.push_back(truth);
+    p.title = Format("Top view: CAD feature lines, true and estimated walk, 2-sigma x-y ellipses x%g",
+                     magnify);
+    // Equal scales on both axes: widen the shorter range to the plot's aspect ratio.
+    const double cx = 0.5 * (lo.x() + hi.x()), cy = 0.5 * (lo.y() + hi.y());
+    double wx = 1.05 * (hi.x() - lo.x()), wy = 1.05 * (hi.y() - lo.y());
+    const double aspect = static_cast<double>(p.width) / p.height;
+    if (wx / wy > aspect) wy = wx / aspect;
+    else wx = wy * aspect;
+    p.x_min = cx - 0.5 * wx;
+    p.x_max = cx + 0.5 * wx;
+    p.y_min = cy - 0.5 * wy;
+    p.y_max = cy + 0.5 * wy;
+    files.push_back(dir + "/top_view.png");
+    WritePlotPng(p, files.back());
+  }
+  return files;
+}
+
+}  // namespace verge::cli::bench
