@@ -2,6 +2,7 @@
 // (against assimp's own in-process read of the same file: the library peer), and one
 // per-view query on the mockup (against the same number of bare AABB-tree ray casts).
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
@@ -17,6 +18,13 @@
 namespace {
 
 using namespace verge;
+
+// CPU seconds used by waited-for child processes so far (the isolated import's assimp).
+double ChildCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_CHILDREN, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 using namespace verge::cad;
 
 // A grid of 289 x 289 boxes of varied heights: 83521 boxes, 1,002,252 triangles.
@@ -41,6 +49,7 @@ const std::string& BigModelPath() {
 void BM_ImportAndExtract1M(benchmark::State& state) {
   const std::string& path = BigModelPath();
   size_t junctions = 0, triangles = 0;
+  const double child0 = ChildCpuSeconds();
   for (auto _ : state) {
     const Model model = Model::Load(path);
     junctions = model.junctions().size();
@@ -48,12 +57,15 @@ void BM_ImportAndExtract1M(benchmark::State& state) {
   }
   state.counters["triangles"] = static_cast<double>(triangles);
   state.counters["junctions"] = static_cast<double>(junctions);
+  state.counters["child_cpu_s"] = (ChildCpuSeconds() - child0) / state.iterations();
 }
 BENCHMARK(BM_ImportAndExtract1M)->Unit(benchmark::kMillisecond)->Iterations(2);
 
 void BM_ImportOnly1M(benchmark::State& state) {
   const std::string& path = BigModelPath();
+  const double child0 = ChildCpuSeconds();
   for (auto _ : state) benchmark::DoNotOptimize(ImportMesh(path).num_triangles());
+  state.counters["child_cpu_s"] = (ChildCpuSeconds() - child0) / state.iterations();
 }
 BENCHMARK(BM_ImportOnly1M)->Unit(benchmark::kMillisecond)->Iterations(2);
 

@@ -54,9 +54,9 @@ double MetresPerUnit(LengthUnit unit) {
 }
 
 void ImportOptions::Validate() const {
-  VERGE_THROW_IF(max_memory_bytes < (size_t{64} << 20),
-                 "ImportOptions.max_memory_bytes must be at least 64 MiB, got "
-                     << max_memory_bytes);
+  VERGE_THROW_IF(
+      max_memory_bytes < (size_t{64} << 20),
+      "ImportOptions.max_memory_bytes must be at least 64 MiB, got " << max_memory_bytes);
   VERGE_THROW_IF(!(timeout_s > 0) || !std::isfinite(timeout_s),
                  "ImportOptions.timeout_s must be positive, got " << timeout_s);
   VERGE_THROW_IF(max_triangles == 0 || max_triangles > (size_t{1} << 30),
@@ -132,8 +132,8 @@ struct ReadFailure {
   bool out_of_memory = false;
 };
 
-void AddNode(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent,
-             TriangleMesh* out, int depth) {
+void AddNode(const aiScene& scene, const aiNode& node, const aiMatrix4x4& parent, TriangleMesh* out,
+             int depth) {
   if (depth > 256) throw ReadFailure{"node hierarchy deeper than 256 levels", false};
   const aiMatrix4x4 transform = parent * node.mTransformation;
   for (unsigned m = 0; m < node.mNumMeshes; ++m) {
@@ -190,8 +190,7 @@ TriangleMesh ReadWithAssimp(const std::string& path, const std::string& format) 
                               aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
                                   aiComponent_COLORS | aiComponent_TEXCOORDS |
                                   aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
-                                  aiComponent_TEXTURES | aiComponent_LIGHTS |
-                                  aiComponent_CAMERAS);
+                                  aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS);
   const unsigned read_flags = aiProcess_ValidateDataStructure;
   const aiScene* scene = nullptr;
   std::string data;
@@ -232,9 +231,9 @@ TriangleMesh ReadWithAssimp(const std::string& path, const std::string& format) 
       throw ReadFailure{s.str(), false};
     }
   }
-  scene = importer.ApplyPostProcessing(
-      aiProcess_ValidateDataStructure | aiProcess_FindInvalidData | aiProcess_FindDegenerates |
-      aiProcess_RemoveComponent | aiProcess_JoinIdenticalVertices | aiProcess_Triangulate);
+  scene = importer.ApplyPostProcessing(aiProcess_ValidateDataStructure | aiProcess_FindInvalidData |
+                                       aiProcess_FindDegenerates | aiProcess_RemoveComponent |
+                                       aiProcess_JoinIdenticalVertices | aiProcess_Triangulate);
   if (scene == nullptr) throw failure("assimp post-processing failed");
   if (scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE) {
     throw ReadFailure{"assimp marked the scene incomplete", false};
@@ -247,8 +246,8 @@ TriangleMesh ReadWithAssimp(const std::string& path, const std::string& format) 
   }
   if (scene->mNumMeshes < meshes_before) {
     std::ostringstream s;
-    s << "post-processing removed " << meshes_before - scene->mNumMeshes << " of "
-      << meshes_before << " meshes (invalid or degenerate data)";
+    s << "post-processing removed " << meshes_before - scene->mNumMeshes << " of " << meshes_before
+      << " meshes (invalid or degenerate data)";
     throw ReadFailure{s.str(), false};
   }
   if (scene->mRootNode == nullptr) throw ReadFailure{"the scene has no root node", false};
@@ -412,8 +411,8 @@ TriangleMesh ImportIsolated(const std::string& path, const std::string& format,
         const int sig = WTERMSIG(status);
         // An allocation past RLIMIT_AS that the reader did not check ends in SIGSEGV or
         // SIGABRT; we cannot tell that apart from other crashes, so say both.
-        throw Error(path, "import crashed (signal " + std::to_string(sig) + ", " +
-                              strsignal(sig) + ")");
+        throw Error(path,
+                    "import crashed (signal " + std::to_string(sig) + ", " + strsignal(sig) + ")");
       }
       throw Error(path, "import process ended without a complete reply");
     }
@@ -437,9 +436,9 @@ TriangleMesh ImportIsolated(const std::string& path, const std::string& format,
   uint64_t nv = 0, nt = 0;
   std::memcpy(&nv, reply.data() + 8, 8);
   std::memcpy(&nt, reply.data() + 16, 8);
-  VERGE_THROW_IF(nt > options.max_triangles,
-                 path << ": " << nt << " triangles, more than max_triangles = "
-                      << options.max_triangles);
+  VERGE_THROW_IF(
+      nt > options.max_triangles,
+      path << ": " << nt << " triangles, more than max_triangles = " << options.max_triangles);
   VERGE_THROW_IF(nv > 3 * nt, path << ": " << nv << " vertices for " << nt << " triangles");
   const size_t expected = 24 + nv * 24 + nt * 12;
   VERGE_THROW_IF(reply.size() != expected,

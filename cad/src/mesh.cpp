@@ -32,9 +32,9 @@ void TriangleMesh::Validate(const std::string& what) const {
   const int n = static_cast<int>(vertices.size());
   for (size_t t = 0; t < triangles.size(); ++t) {
     for (int k = 0; k < 3; ++k) {
-      VERGE_THROW_IF(triangles[t][k] < 0 || triangles[t][k] >= n,
-                     what << ": triangle " << t << " refers to vertex " << triangles[t][k]
-                          << " of " << n);
+      VERGE_THROW_IF(
+          triangles[t][k] < 0 || triangles[t][k] >= n,
+          what << ": triangle " << t << " refers to vertex " << triangles[t][k] << " of " << n);
     }
   }
 }

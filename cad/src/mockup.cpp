@@ -2,9 +2,9 @@
 
 #include <cmath>
 #include <map>
-#include <vector>
 #include <sstream>
 #include <tuple>
+#include <vector>
 
 #include "verge/common/error.hpp"
 
@@ -25,8 +25,7 @@ class Builder {
     return id;
   }
   // Convex planar quad p0 p1 p2 p3 (in order around it); `outward` picks the side.
-  void Quad(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3,
-            const Vec3& outward) {
+  void Quad(const Vec3& p0, const Vec3& p1, const Vec3& p2, const Vec3& p3, const Vec3& outward) {
     const Vec3 n = (p1 - p0).cross(p2 - p0);
     int v[4] = {Vertex(p0), Vertex(p1), Vertex(p2), Vertex(p3)};
     if (n.dot(outward) < 0) std::swap(v[1], v[3]);
@@ -69,10 +68,9 @@ class Builder {
       outward[axis] = side ? 1.0 : -1.0;
       const Vec3 o[4] = {At(axis, w, u, lo[u], v, lo[v]), At(axis, w, u, hi[u], v, lo[v]),
                          At(axis, w, u, hi[u], v, hi[v]), At(axis, w, u, lo[u], v, hi[v])};
-      const Vec3 h[4] = {At(axis, w, u, hole_lo[u], v, hole_lo[v]),
-                         At(axis, w, u, hole_hi[u], v, hole_lo[v]),
-                         At(axis, w, u, hole_hi[u], v, hole_hi[v]),
-                         At(axis, w, u, hole_lo[u], v, hole_hi[v])};
+      const Vec3 h[4] = {
+          At(axis, w, u, hole_lo[u], v, hole_lo[v]), At(axis, w, u, hole_hi[u], v, hole_lo[v]),
+          At(axis, w, u, hole_hi[u], v, hole_hi[v]), At(axis, w, u, hole_lo[u], v, hole_hi[v])};
       for (int i = 0; i < 4; ++i) Quad(o[i], o[(i + 1) % 4], h[(i + 1) % 4], h[i], outward);
     }
     HoledBoxSides(lo, hi, axis, hole_lo, hole_hi);
@@ -183,18 +181,18 @@ void MockupOptions::Validate() const {
                                                         << " does not lie between the brackets "
                                                            "and the girder");
   }
-  VERGE_THROW_IF(!(short_wall_stringer_height_m > manhole_sill_m + manhole_height_m + 0.05) ||
-                     !(short_wall_stringer_height_m <
-                       height_z_m - cutout_top_gap_m - cutout_height_m - 0.05),
-                 "mockup option short_wall_stringer_height_m must lie between the manhole "
-                 "and the cut-out");
+  VERGE_THROW_IF(
+      !(short_wall_stringer_height_m > manhole_sill_m + manhole_height_m + 0.05) ||
+          !(short_wall_stringer_height_m < height_z_m - cutout_top_gap_m - cutout_height_m - 0.05),
+      "mockup option short_wall_stringer_height_m must lie between the manhole "
+      "and the cut-out");
   VERGE_THROW_IF(!(bracket_size_m >= 0) || bracket_size_m > 0.5 * long_wall_stiffener_spacing_m,
                  "mockup option bracket_size_m must be in [0, half the long-wall spacing]");
   VERGE_THROW_IF(girder_depth_m + flange_thickness_m >= 0.5 * height_z_m,
                  "mockup option girder_depth_m is too large for height_z_m");
-  VERGE_THROW_IF(girder_hole_height_m >= 0.8 * girder_depth_m ||
-                     girder_hole_width_m >= 0.8 * length_x_m,
-                 "mockup: girder lightening hole does not fit its web");
+  VERGE_THROW_IF(
+      girder_hole_height_m >= 0.8 * girder_depth_m || girder_hole_width_m >= 0.8 * length_x_m,
+      "mockup: girder lightening hole does not fit its web");
   VERGE_THROW_IF(girder_flange_width_m <= girder_thickness_m,
                  "mockup option girder_flange_width_m must exceed girder_thickness_m");
   VERGE_THROW_IF(manhole_width_m >= length_x_m - 2 * short_wall_stiffener_spacing_m ||
@@ -216,8 +214,8 @@ TriangleMesh MakeMockup(const MockupOptions& o) {
 
   // Plates. The long walls (x = +-X) span the full outer size; floor, ceiling and the short
   // walls fit between them.
-  b.Box({-X, -Y, -t}, {X, Y, 0});      // floor
-  b.Box({-X, -Y, H}, {X, Y, H + t});   // ceiling
+  b.Box({-X, -Y, -t}, {X, Y, 0});                   // floor
+  b.Box({-X, -Y, H}, {X, Y, H + t});                // ceiling
   b.Box({X, -Y - t, -t}, {X + t, Y + t, H + t});    // long wall x = +X
   b.Box({-X - t, -Y - t, -t}, {-X, Y + t, H + t});  // long wall x = -X
   // Short wall y = -Y with the manhole, y = +Y with the cut-out (holes along y).
@@ -333,8 +331,7 @@ std::string MockupObjHeader(const MockupOptions& o) {
     << "# plate " << o.plate_thickness_m << ", stiffener spacing "
     << o.long_wall_stiffener_spacing_m << " / " << o.short_wall_stiffener_spacing_m
     << ", stiffener depth " << o.stiffener_depth_m << ", girder depth " << o.girder_depth_m
-    << ", brackets " << o.bracket_size_m
-    << "\n";
+    << ", brackets " << o.bracket_size_m << "\n";
   return s.str();
 }
 

@@ -140,9 +140,9 @@ bool SegmentTouchesBox(const Vec2& a, const Vec2& b, const Vec2& lo, const Vec2&
 void ModelOptions::Validate() const {
   VERGE_THROW_IF(!(feature_angle_deg > 0 && feature_angle_deg < 180),
                  "ModelOptions.feature_angle_deg must be in (0, 180), got " << feature_angle_deg);
-  VERGE_THROW_IF(!(collinear_angle_deg > 0 && collinear_angle_deg < 45),
-                 "ModelOptions.collinear_angle_deg must be in (0, 45), got "
-                     << collinear_angle_deg);
+  VERGE_THROW_IF(
+      !(collinear_angle_deg > 0 && collinear_angle_deg < 45),
+      "ModelOptions.collinear_angle_deg must be in (0, 45), got " << collinear_angle_deg);
   VERGE_THROW_IF(!(min_line_length_m >= 0) || !std::isfinite(min_line_length_m),
                  "ModelOptions.min_line_length_m must be >= 0, got " << min_line_length_m);
   VERGE_THROW_IF(!(merge_tolerance_m >= 0) || !std::isfinite(merge_tolerance_m),
@@ -157,8 +157,7 @@ void ViewOptions::Validate() const {
   VERGE_THROW_IF(!(max_distance_m > 0), "ViewOptions.max_distance_m must be positive");
   VERGE_THROW_IF(!(min_branch_px >= 0), "ViewOptions.min_branch_px must be >= 0");
   VERGE_THROW_IF(!(sample_spacing_px > 0.5 && sample_spacing_px <= 1000),
-                 "ViewOptions.sample_spacing_px must be in (0.5, 1000], got "
-                     << sample_spacing_px);
+                 "ViewOptions.sample_spacing_px must be in (0.5, 1000], got " << sample_spacing_px);
   VERGE_THROW_IF(!(min_branch_angle_deg >= 0 && min_branch_angle_deg < 90),
                  "ViewOptions.min_branch_angle_deg must be in [0, 90)");
 }
@@ -205,8 +204,7 @@ Model Model::Load(const std::string& path, const ImportOptions& import_options,
   return FromMesh(ImportMesh(path, import_options), model_options, path);
 }
 
-Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
-                      const std::string& source) {
+Model Model::FromMesh(TriangleMesh input, const ModelOptions& options, const std::string& source) {
   options.Validate();
   input.Validate(source);
   auto impl = std::make_shared<Impl>();
@@ -347,8 +345,8 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
         double best = cos_collinear;
         for (int e : vertex_edges[v]) {
           if (used[e]) continue;
-          const int w = feature_edges[e].first == v ? feature_edges[e].second
-                                                    : feature_edges[e].first;
+          const int w =
+              feature_edges[e].first == v ? feature_edges[e].second : feature_edges[e].first;
           const double c = (V[w] - V[v]).normalized().dot(out);
           const double off = ((V[w] - p0) - (V[w] - p0).dot(dir) * dir).norm();
           if (c > best && off <= tol) {
@@ -358,8 +356,7 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
         }
         if (next < 0) break;
         used[next] = 1;
-        v = feature_edges[next].first == v ? feature_edges[next].second
-                                           : feature_edges[next].first;
+        v = feature_edges[next].first == v ? feature_edges[next].second : feature_edges[next].first;
         const double t = (V[v] - p0).dot(dir);
         t_min = std::min(t_min, t);
         t_max = std::max(t_max, t);
@@ -384,15 +381,16 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
       const Vec3 lo = raw[i].a.cwiseMin(raw[i].b).array() - tol;
       const Vec3 hi = raw[i].a.cwiseMax(raw[i].b).array() + tol;
       hits.clear();
-      stree.all_intersected_primitives(
-          CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
-          std::back_inserter(hits));
+      stree.all_intersected_primitives(CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
+                                       std::back_inserter(hits));
       for (auto it : hits) {
         const size_t j = static_cast<size_t>(it - segs.cbegin());
         if (j <= i) continue;
         const Vec3 dj = (raw[j].b - raw[j].a).normalized();
         if (std::abs(d.dot(dj)) < cos_collinear) continue;
-        auto off = [&](const Vec3& p) { return ((p - raw[i].a) - (p - raw[i].a).dot(d) * d).norm(); };
+        auto off = [&](const Vec3& p) {
+          return ((p - raw[i].a) - (p - raw[i].a).dot(d) * d).norm();
+        };
         if (off(raw[j].a) > tol || off(raw[j].b) > tol) continue;
         const double len = (raw[i].b - raw[i].a).norm();
         const double ta = (raw[j].a - raw[i].a).dot(d), tb = (raw[j].b - raw[i].a).dot(d);
@@ -456,9 +454,8 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options,
       const Vec3 lo = lines[i].a.cwiseMin(lines[i].b).array() - tol;
       const Vec3 hi = lines[i].a.cwiseMax(lines[i].b).array() + tol;
       hits.clear();
-      stree.all_intersected_primitives(
-          CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
-          std::back_inserter(hits));
+      stree.all_intersected_primitives(CGAL::Bbox_3(lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z()),
+                                       std::back_inserter(hits));
       const Vec3 di = lines[i].direction();
       for (auto it : hits) {
         const size_t j = static_cast<size_t>(it - segs.cbegin());
@@ -666,10 +663,9 @@ ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
       const Vec3 p = ca + t * d;
       return Vec2(camera.fx * p.x() / p.z(), camera.fy * p.y() / p.z());
     };
-    const double len_px = (pinhole(t1) - pinhole(t0)).norm() +
-                          (pinhole(0.5 * (t0 + t1)) - pinhole(t0)).norm() * 0.0;
-    const int n = std::clamp(static_cast<int>(std::ceil(len_px / options.sample_spacing_px)),
-                             1, 4096);
+    const double len_px = (pinhole(t1) - pinhole(t0)).norm();
+    const int n =
+        std::clamp(static_cast<int>(std::ceil(len_px / options.sample_spacing_px)), 1, 4096);
     ts.clear();
     for (int k = 0; k <= n; ++k) ts.push_back(t0 + (t1 - t0) * k / n);
     for (double tj : m.line_junction_params[line.id]) {

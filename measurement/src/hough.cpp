@@ -162,7 +162,8 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
         sign = -1.0;
       }
       const double rho = sign * (q.x() * cos_t[k] + q.y() * sin_t[k]);
-      const int r = static_cast<int>(std::lround(rho * inv_rho_step)) + rho_half;
+      // rho / step + rho_half + 0.5 > 0 here, so truncation rounds (lround is a libm call).
+      const int r = static_cast<int>(rho * inv_rho_step + rho_half + 0.5);
       if (r >= 0 && r < n_rho) ++acc[static_cast<size_t>(k) * n_rho + r];
     }
   }

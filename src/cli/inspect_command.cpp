@@ -25,8 +25,7 @@ CommandJob SetupInspect(CLI::App& sub) {
     double feature_angle_deg = 30.0;
   };
   auto args = std::make_shared<Args>();
-  sub.add_option("MODEL", args->model, "CAD file (OBJ, STL, PLY, OFF, glTF, GLB, ...)")
-      ->required();
+  sub.add_option("MODEL", args->model, "CAD file (OBJ, STL, PLY, OFF, glTF, GLB, ...)")->required();
   sub.add_option("--unit", args->unit, "Unit of the file's coordinates: m, cm or mm")
       ->check(CLI::IsMember({"m", "cm", "mm"}))
       ->capture_default_str();

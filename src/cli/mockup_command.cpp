@@ -35,8 +35,7 @@ CommandJob SetupMockup(CLI::App& sub) {
       ->capture_default_str();
   sub.add_option("--stiffener-depth", o.stiffener_depth_m, "Stiffener web height (m)")
       ->capture_default_str();
-  sub.add_option("--stiffener-thickness", o.stiffener_thickness_m,
-                 "Stiffener web thickness (m)")
+  sub.add_option("--stiffener-thickness", o.stiffener_thickness_m, "Stiffener web thickness (m)")
       ->capture_default_str();
   sub.add_option("--stringer-heights", o.stringer_heights_m,
                  "Heights of the long-wall stringers above the floor (m)")
@@ -47,8 +46,7 @@ CommandJob SetupMockup(CLI::App& sub) {
   sub.add_flag("--no-stringers", args->no_stringers, "Leave out the long-wall stringers");
   sub.add_option("--girder-depth", o.girder_depth_m, "Ceiling girder web height (m)")
       ->capture_default_str();
-  sub.add_option("--manhole-width", o.manhole_width_m, "Manhole width (m)")
-      ->capture_default_str();
+  sub.add_option("--manhole-width", o.manhole_width_m, "Manhole width (m)")->capture_default_str();
   sub.add_option("--manhole-height", o.manhole_height_m, "Manhole height (m)")
       ->capture_default_str();
   return [args]() -> int {

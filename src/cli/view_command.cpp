@@ -144,9 +144,9 @@ CommandJob SetupView(CLI::App& sub) {
                   "branches", "position_m");
       for (const cad::VisibleJunction& j : view.junctions) {
         const Vec3 p = model.junctions()[j.junction_id].position;
-        std::printf("%6d %9.2f %9.2f %8.3f %7d %9zu  %.4f %.4f %.4f\n", j.junction_id,
-                    j.pixel.x(), j.pixel.y(), j.depth_m, j.lines_in_window,
-                    j.branch_line_ids.size(), p.x(), p.y(), p.z());
+        std::printf("%6d %9.2f %9.2f %8.3f %7d %9zu  %.4f %.4f %.4f\n", j.junction_id, j.pixel.x(),
+                    j.pixel.y(), j.depth_m, j.lines_in_window, j.branch_line_ids.size(), p.x(),
+                    p.y(), p.z());
       }
     }
     if (!args->image.empty()) {

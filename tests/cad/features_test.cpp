@@ -23,8 +23,7 @@ TEST(Features, BoxHasTwelveLinesAndEightCorners) {
   for (const FeatureLine& l : model.lines()) {
     // Each edge of the box is 1, 2 or 3 long and has a junction at both ends.
     const double len = l.length();
-    EXPECT_TRUE(std::abs(len - 1) < 1e-12 || std::abs(len - 2) < 1e-12 ||
-                std::abs(len - 3) < 1e-12)
+    EXPECT_TRUE(std::abs(len - 1) < 1e-12 || std::abs(len - 2) < 1e-12 || std::abs(len - 3) < 1e-12)
         << len;
     EXPECT_EQ(l.junction_ids.size(), 2u);
   }
@@ -59,12 +58,12 @@ TEST(Features, CoplanarTriangulationIsNotAFeature) {
       }
   };
   const Vec3 X(1, 0, 0), Y(0, 1, 0), Z(0, 0, 1), O(0, 0, 0);
-  face(O, Y, X);      // z = 0, normal -z
-  face(Z, X, Y);      // z = 1, normal +z
-  face(O, X, Z);      // y = 0, normal -y
-  face(Y, Z, X);      // y = 1, normal +y
-  face(O, Z, Y);      // x = 0, normal -x
-  face(X, Y, Z);      // x = 1, normal +x
+  face(O, Y, X);  // z = 0, normal -z
+  face(Z, X, Y);  // z = 1, normal +z
+  face(O, X, Z);  // y = 0, normal -y
+  face(Y, Z, X);  // y = 1, normal +y
+  face(O, Z, Y);  // x = 0, normal -x
+  face(X, Y, Z);  // x = 1, normal +x
   const Model model = Model::FromMesh(m);
   EXPECT_EQ(model.lines().size(), 12u);
   EXPECT_EQ(model.junctions().size(), 8u);
@@ -87,9 +86,9 @@ TEST(Features, TouchingPartsShareNoFalseLines) {
 // Its corner at the wall lies on the interior of the floor-wall crease without sharing
 // a vertex: a T junction (the crease passes through, two branches; the bar's edges end).
 TEST(Features, StiffenerFootIsATJunction) {
-  TriangleMesh m = MakeBox(Vec3(0, 0, -0.01), Vec3(1, 1, 0));       // floor
-  Append(&m, MakeBox(Vec3(0, 1, -0.01), Vec3(1, 1.01, 1)));         // wall y = 1
-  Append(&m, MakeBox(Vec3(0.495, 0.9, 0), Vec3(0.505, 1, 1)));      // flat bar
+  TriangleMesh m = MakeBox(Vec3(0, 0, -0.01), Vec3(1, 1, 0));   // floor
+  Append(&m, MakeBox(Vec3(0, 1, -0.01), Vec3(1, 1.01, 1)));     // wall y = 1
+  Append(&m, MakeBox(Vec3(0.495, 0.9, 0), Vec3(0.505, 1, 1)));  // flat bar
   const Model model = Model::FromMesh(m);
   for (double x : {0.495, 0.505}) {
     SCOPED_TRACE(x);
@@ -113,8 +112,8 @@ TEST(Features, StiffenerFootIsATJunction) {
 // along y on top of bar A. The crossing of bar A's top edges with bar B's bottom edges are
 // interior-interior junctions.
 TEST(Features, InteriorCrossingIsAJunction) {
-  TriangleMesh m = MakeBox(Vec3(0, 0.45, 0), Vec3(1, 0.55, 0.1));    // bar A along x
-  Append(&m, MakeBox(Vec3(0.45, 0, 0.1), Vec3(0.55, 1, 0.2)));       // bar B along y
+  TriangleMesh m = MakeBox(Vec3(0, 0.45, 0), Vec3(1, 0.55, 0.1));  // bar A along x
+  Append(&m, MakeBox(Vec3(0.45, 0, 0.1), Vec3(0.55, 1, 0.2)));     // bar B along y
   const Model model = Model::FromMesh(m);
   // Bar A's top edge y = 0.45 (along x) crosses bar B's bottom edge x = 0.45 (along y).
   const Junction* j = JunctionNear(model, Vec3(0.45, 0.45, 0.1), 1e-6);

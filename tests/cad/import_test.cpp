@@ -110,9 +110,12 @@ TEST(Import, DroppedFaceStatementsAreRejected) {
 TEST(Import, FormatDetectedByContentUnderAWrongName) {
   const std::string dir = test::MakeTempDir("cad_import_detect");
   const std::pair<const char*, const char*> cases[] = {
-      {"OBJ/box.obj", "obj"},        {"PLY/cube.ply", "ply"},
-      {"PLY/cube_binary.ply", "ply"}, {"OFF/Cube.off", "off"},
-      {"STL/Spider_binary.stl", "stl"}, {"STL/Spider_ascii.stl", "stl"},
+      {"OBJ/box.obj", "obj"},
+      {"PLY/cube.ply", "ply"},
+      {"PLY/cube_binary.ply", "ply"},
+      {"OFF/Cube.off", "off"},
+      {"STL/Spider_binary.stl", "stl"},
+      {"STL/Spider_ascii.stl", "stl"},
       {"glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", "glb"},
       {"glTF2/BoxTextured-glTF-Embedded/BoxTextured.gltf", "gltf"},
   };

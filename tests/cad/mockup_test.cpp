@@ -50,7 +50,7 @@ TEST(Mockup, EveryWallHasVisibleJunctionsFromTheCentre) {
   const Vec3 eye(0.2, -0.3, 1.2);
   // Looking at each wall, a little downwards (at the stiffener feet) and upwards.
   const Vec3 targets[] = {Vec3(1.5, -0.3, 0.4), Vec3(-1.5, -0.3, 0.4), Vec3(0.2, 2.0, 0.4),
-                          Vec3(0.2, -2.0, 0.4), Vec3(1.5, -0.3, 2.2), Vec3(-1.5, -0.3, 2.2),
+                          Vec3(0.2, -2.0, 0.4), Vec3(1.5, -0.3, 2.2),  Vec3(-1.5, -0.3, 2.2),
                           Vec3(0.2, 2.0, 2.2),  Vec3(0.2, -2.0, 2.2)};
   for (const Vec3& target : targets) {
     SCOPED_TRACE(target.transpose());

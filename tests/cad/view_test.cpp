@@ -109,8 +109,8 @@ TEST(View, PartlyHiddenLineIsSplitIntoVisiblePieces) {
       ++pieces_of_long_lines;
       // Each piece stops at the post's silhouette, within a pixel: the post spans
       // x in [-0.1, 0.1] at depth 2 m -> u = 319.5 -+ 0.1 * 500 / 2.0.
-      const double inner = std::abs(s.a.x() - 319.5) < std::abs(s.b.x() - 319.5) ? s.a.x()
-                                                                                 : s.b.x();
+      const double inner =
+          std::abs(s.a.x() - 319.5) < std::abs(s.b.x() - 319.5) ? s.a.x() : s.b.x();
       EXPECT_NEAR(std::abs(inner - 319.5), 25.0, 1.0);
     }
   }

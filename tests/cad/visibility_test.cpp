@@ -29,8 +29,8 @@ double RayTriangle(const Vec3& o, const Vec3& dir, const Vec3& a, const Vec3& b,
 double BruteRayCast(const TriangleMesh& m, const Vec3& o, const Vec3& dir) {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& f : m.triangles) {
-    best = std::min(best, RayTriangle(o, dir, m.vertices[f[0]], m.vertices[f[1]],
-                                      m.vertices[f[2]]));
+    best =
+        std::min(best, RayTriangle(o, dir, m.vertices[f[0]], m.vertices[f[1]], m.vertices[f[2]]));
   }
   return best;
 }
@@ -40,8 +40,8 @@ TriangleMesh RandomTriangles(Rng& rng, int n) {
   for (int i = 0; i < n; ++i) {
     const Vec3 c(Uniform(rng, -1, 1), Uniform(rng, -1, 1), Uniform(rng, -1, 1));
     for (int k = 0; k < 3; ++k) {
-      m.vertices.push_back(c + 0.4 * Vec3(Uniform(rng, -1, 1), Uniform(rng, -1, 1),
-                                          Uniform(rng, -1, 1)));
+      m.vertices.push_back(
+          c + 0.4 * Vec3(Uniform(rng, -1, 1), Uniform(rng, -1, 1), Uniform(rng, -1, 1)));
     }
     m.triangles.push_back({3 * i, 3 * i + 1, 3 * i + 2});
   }
@@ -80,8 +80,8 @@ TEST(Visibility, RayCastMatchesBruteForce) {
       }
     }
   }
-  EXPECT_GT(hits, total / 10);       // the test exercises hits ...
-  EXPECT_LT(hits, total * 9 / 10);   // ... and misses
+  EXPECT_GT(hits, total / 10);      // the test exercises hits ...
+  EXPECT_LT(hits, total * 9 / 10);  // ... and misses
 }
 
 TEST(Visibility, PointOnTheSurfaceIsVisibleFromOutside) {

@@ -1,7 +1,7 @@
 // Fault injection (issue 8): each injected fault must give a clear status upstream, or a
 // result that is still right within its own covariance; never a silently wrong point or pose.
-// Measurement level: the verging loop over a FaultyHead wrapping the geometric FakeHead of
-// the verging tests, with the synthetic (truth-projecting) detector. Localiser level: a
+// Measurement level: the verging loop over a FaultyHead wrapping the library's image-less
+// GeometricHead, with the synthetic (truth-projecting) detector. Localiser level: a
 // seeded Monte Carlo of the whole fix over the same stack, counting false accepts.
 #include "verge/measurement/fault_injection.hpp"
 
@@ -10,7 +10,6 @@
 #include <memory>
 #include <set>
 
-#include "measurement/verging_fakes.hpp"
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
@@ -18,11 +17,18 @@
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/measurer.hpp"
 #include "verge/localization/pose_solver.hpp"
+#include "verge/measurement/geometric_head.hpp"
 
 namespace verge::measurement {
 namespace {
 
-using test::FakeHead;
+// The image-less head of the library (true joints through the true calibration, encoder
+// quantisation, limits, head time).
+class FakeHead : public GeometricHead {
+ public:
+  FakeHead(HeadCalibration truth, std::uint64_t seed)
+      : GeometricHead(std::move(truth), HeadSpec::EuroHead(), seed, 0.03) {}
+};
 
 // 3-sigma in 3 dimensions: P(chi2_3 <= 14.16) = 0.9973, the probability of |x| <= 3 sigma
 // in one dimension. A point further than this in its own covariance is "wrong".

@@ -17,8 +17,8 @@ LengthUnit ParseLengthUnit(const std::string& text);
 double MetresPerUnit(LengthUnit unit);
 
 struct ImportOptions {
-  LengthUnit unit = LengthUnit::kMetre;  // unit of the file's coordinates
-  bool isolated = true;                   // parse in a child process (false: in-process)
+  LengthUnit unit = LengthUnit::kMetre;       // unit of the file's coordinates
+  bool isolated = true;                       // parse in a child process (false: in-process)
   size_t max_memory_bytes = size_t{2} << 30;  // address-space limit of the child
   double timeout_s = 60.0;                    // wall-clock limit of the child
   size_t max_triangles = 20'000'000;
@@ -26,7 +26,8 @@ struct ImportOptions {
 };
 
 // Formats recognised by content as well as by file name.
-std::string DetectFormat(const std::string& path);  // "obj", "stl", "ply", "off", "gltf", "glb", ... or ""
+std::string DetectFormat(
+    const std::string& path);  // "obj", "stl", "ply", "off", "gltf", "glb", ... or ""
 
 // Throws verge::Error("<path>: <reason>") on any failure.
 TriangleMesh ImportMesh(const std::string& path, const ImportOptions& options = {});

@@ -52,8 +52,8 @@ struct ModelOptions {
 };
 
 struct ViewOptions {
-  int window_half_size_px = 48;  // half side of the square window around each junction
-  double min_segment_px = 8.0;   // visible pieces of lines shorter than this are not counted
+  int window_half_size_px = 48;       // half side of the square window around each junction
+  double min_segment_px = 8.0;        // visible pieces of lines shorter than this are not counted
   double occlusion_epsilon_m = 2e-3;  // a hit closer than this to the target is not occlusion
   double max_distance_m = 1e9;
   double min_branch_px = 10.0;  // a junction needs >= 2 branches at least this long in view
