@@ -19,8 +19,8 @@ namespace {
 // grey noise sigma 2 (deterministic).
 struct Frames {
   Image frame;
-  PixelRect window;        // 97x97 around a corner of one quadrilateral
-  Image left, right;       // two rendered junction windows (an L and a T), 160x160
+  PixelRect window;   // 97x97 around a corner of one quadrilateral
+  Image left, right;  // two rendered junction windows (an L and a T), 160x160
   Vec2 left_px, right_px;
   std::vector<Vec2> left_dirs, right_dirs;
 };

@@ -601,6 +601,7 @@ std::vector<int> Model::NearestJunctions(const Vec3& p, int k) const {
 ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
                        const ViewOptions& options) const {
   options.Validate();
+  camera.Validate("View: camera");
   const Impl& m = *impl_;
   ViewResult result;
   const Pose3 cam_T_world = world_T_cam.inverse();

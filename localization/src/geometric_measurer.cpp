@@ -99,10 +99,13 @@ JointVector GeometricMeasurer::CurrentEncoders() const { return impl_->encoders;
 double GeometricMeasurer::HeadTime() const { return impl_->head_time; }
 
 JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in_world,
-                                               const Pose3& world_T_head_estimate) {
+                                               const Pose3& world_T_head_estimate,
+                                               double search_half_size_px) {
   Impl& s = *impl_;
   const bool verging = s.options.method == "verging";
   JunctionMeasurement out;
+  const double window =
+      search_half_size_px > 0 ? search_half_size_px : s.options.window_half_size_px;
   const double time_before = s.head_time;
   auto done = [&](MeasureStatus status, const std::string& message) {
     out.status = status;
@@ -147,8 +150,7 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
       }
       const double dx = (r[2 * c] - predicted[2 * c]) * cams[c]->fx;
       const double dy = (r[2 * c + 1] - predicted[2 * c + 1]) * cams[c]->fy;
-      inside = std::abs(dx) <= s.options.window_half_size_px &&
-               std::abs(dy) <= s.options.window_half_size_px;
+      inside = std::abs(dx) <= window && std::abs(dy) <= window;
       if (c == 0) dist_left = std::hypot(dx, dy);
     }
     if (!inside || dist_left >= best) continue;

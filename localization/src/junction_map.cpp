@@ -13,6 +13,13 @@ JunctionMap::JunctionMap(std::vector<MapJunction> junctions) : junctions_(std::m
   }
 }
 
+std::vector<int> JunctionMap::Within(const Vec3& p, double radius_m) const {
+  std::vector<int> out;
+  for (const MapJunction& j : junctions_)
+    if ((j.p_in_world - p).norm() <= radius_m) out.push_back(j.id);
+  return out;
+}
+
 const MapJunction* JunctionMap::Find(int id) const {
   const auto it = index_.find(id);
   return it == index_.end() ? nullptr : &junctions_[it->second];

@@ -72,6 +72,8 @@ void LocalizerOptions::Validate() const {
                  "LocalizerOptions.guess_sigma_* must be positive");
   VERGE_THROW_IF(!(target_sigma_translation_m >= 0),
                  "LocalizerOptions.target_sigma_translation_m must be >= 0");
+  VERGE_THROW_IF(!(min_search_half_size_px > 0) || !(max_search_half_size_px >= min_search_half_size_px),
+                 "LocalizerOptions: need 0 < min_search_half_size_px <= max_search_half_size_px");
   solver.Validate();
   selection.Validate();
 }
@@ -248,8 +250,21 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
       tried.insert(c.junction_id);
       ++attempted;
       const auto t0 = Clock::now();
-      const JunctionMeasurement m =
-          s.measurer->Measure(c.junction_id, c.p_in_world, estimate * s.calibration.robot_T_head);
+      // Search window: 3 sigma of the predicted pixel under the current uncertainty.
+      double search_px = 0.0;
+      {
+        measurement::BearingObservation probe;
+        probe.encoders = c.encoders;
+        probe.covariance = Eigen::Matrix4d::Identity();  // unwhitened Jacobian
+        Eigen::Matrix<double, Eigen::Dynamic, 6> J;
+        WhitenedResidual(PoseMeasurement::Bearing(c.p_in_world, probe), s.calibration, estimate, &J);
+        const Eigen::Matrix4d S = J * P * J.transpose();
+        const double sigma = std::sqrt(std::max(S.diagonal().maxCoeff(), 0.0));
+        search_px = std::clamp(3.0 * sigma * s.calibration.left.fx, o.min_search_half_size_px,
+                               o.max_search_half_size_px);
+      }
+      const JunctionMeasurement m = s.measurer->Measure(
+          c.junction_id, c.p_in_world, estimate * s.calibration.robot_T_head, search_px);
       measuring += Clock::now() - t0;
       JunctionReport rep;
       rep.junction_id = c.junction_id;

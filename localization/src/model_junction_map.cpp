@@ -26,6 +26,10 @@ ModelJunctionMap::ModelJunctionMap(std::shared_ptr<const cad::Model> model)
   VERGE_THROW_IF(!model_, "ModelJunctionMap: null model");
 }
 
+std::vector<int> ModelJunctionMap::Within(const Vec3& p, double radius_m) const {
+  return model_->JunctionsWithin(p, radius_m);
+}
+
 bool ModelJunctionMap::IsVisible(const Vec3& from, const Vec3& to) const {
   return model_->IsVisible(from, to);
 }

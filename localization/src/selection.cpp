@@ -84,6 +84,13 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
       in_range = in_range && encoders[i] >= spec.min_rad[i] + options.joint_margin_rad &&
                  encoders[i] <= spec.max_rad[i] - options.joint_margin_rad;
     if (!in_range) continue;
+    if (options.min_isolation_px > 0) {
+      const double radius = options.min_isolation_px / calibration.left.fx * distance;
+      bool isolated = true;
+      for (int other : map.Within(j.p_in_world, radius))
+        if (other != j.id) isolated = false;
+      if (!isolated) continue;
+    }
     bool ok = true;
     for (Side side : {Side::kLeft, Side::kRight}) {
       const Pose3 world_T_cam = world_T_head * kinematics.HeadTCamera(*q, side);

@@ -92,8 +92,7 @@ JointVector FaultyHead::Report(JointVector encoders) const {
 
 HeadStatus FaultyHead::MoveTo(const JointVector& target) {
   HeadDriver& h = active();
-  if (options_.stuck_joint >= 0 && !stuck_value_ &&
-      counters_.moves == options_.stuck_after_moves) {
+  if (options_.stuck_joint >= 0 && !stuck_value_ && counters_.moves == options_.stuck_after_moves) {
     stuck_value_ = h.ReadEncoders()[options_.stuck_joint];
   }
   ++counters_.moves;

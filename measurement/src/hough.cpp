@@ -14,7 +14,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 
-
 struct Peak {
   int rho_bin = 0;
   int theta_bin = 0;
@@ -30,11 +29,11 @@ void HoughOptions::Validate() const {
                  "HoughOptions.theta_step_deg must be in (0, 10], got " << theta_step_deg);
   VERGE_THROW_IF(!(rho_step_px > 0.0 && rho_step_px <= 10.0),
                  "HoughOptions.rho_step_px must be in (0, 10], got " << rho_step_px);
-  VERGE_THROW_IF(!(vote_half_width_deg >= 0.0 && vote_half_width_deg <= 90.0),
-                 "HoughOptions.vote_half_width_deg must be in [0, 90], got "
-                     << vote_half_width_deg);
-  VERGE_THROW_IF(!(min_chord_px >= 1.0), "HoughOptions.min_chord_px must be >= 1, got "
-                                             << min_chord_px);
+  VERGE_THROW_IF(
+      !(vote_half_width_deg >= 0.0 && vote_half_width_deg <= 90.0),
+      "HoughOptions.vote_half_width_deg must be in [0, 90], got " << vote_half_width_deg);
+  VERGE_THROW_IF(!(min_chord_px >= 1.0),
+                 "HoughOptions.min_chord_px must be >= 1, got " << min_chord_px);
   VERGE_THROW_IF(!(nms_rho_px >= 0.0 && nms_theta_deg >= 0.0),
                  "HoughOptions.nms_rho_px and nms_theta_deg must be >= 0");
   VERGE_THROW_IF(min_votes < 2, "HoughOptions.min_votes must be >= 2, got " << min_votes);
@@ -50,8 +49,7 @@ void HoughOptions::Validate() const {
 
 std::string HoughSummary::BriefReport() const {
   std::ostringstream os;
-  os << "Hough: " << edges << " edge pixels, " << peaks_found << " of " << peaks_wanted
-     << " lines";
+  os << "Hough: " << edges << " edge pixels, " << peaks_found << " of " << peaks_wanted << " lines";
   return os.str();
 }
 
@@ -123,8 +121,7 @@ bool FitLineTls(const std::vector<Vec2>& points, HoughLine* line) {
 }
 
 std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const PixelRect& roi,
-                                   int num_lines, const HoughOptions& opt,
-                                   HoughSummary* summary) {
+                                   int num_lines, const HoughOptions& opt, HoughSummary* summary) {
   opt.Validate();
   VERGE_THROW_IF(num_lines < 0, "DetectLines: num_lines must be >= 0, got " << num_lines);
   VERGE_THROW_IF(roi.empty(), "DetectLines: empty region of interest");
@@ -177,8 +174,8 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
       if (acc[i] < opt.min_votes) continue;
       const double chord = Chord(0.5 * roi.width, 0.5 * roi.height,
                                  (r - rho_half) * opt.rho_step_px, cos_t[k], sin_t[k]);
-      score[i] = static_cast<float>(
-          opt.normalise ? acc[i] / std::max(chord, opt.min_chord_px) : acc[i]);
+      score[i] =
+          static_cast<float>(opt.normalise ? acc[i] / std::max(chord, opt.min_chord_px) : acc[i]);
     }
   }
   auto score_at = [&](int k, int r) -> float {
@@ -212,8 +209,8 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
       if (!is_max) continue;
       if (opt.normalise && s < opt.min_score) continue;
       const int v = acc[static_cast<size_t>(k) * n_rho + r];
-      peaks.push_back({r, k, v, s,
-                       ChordLength(roi, (r - rho_half) * opt.rho_step_px, k * theta_step)});
+      peaks.push_back(
+          {r, k, v, s, ChordLength(roi, (r - rho_half) * opt.rho_step_px, k * theta_step)});
     }
   }
   std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) {
@@ -292,7 +289,8 @@ std::vector<HoughLine> DetectLines(const std::vector<EdgePixel>& edges, const Pi
     bool duplicate = false;
     for (const HoughLine& other : lines) {
       const double angle = std::acos(std::min(1.0, std::abs(other.direction.dot(line.direction))));
-      if (angle <= opt.nms_theta_deg * kDeg && std::abs(other.Distance(line.point)) <= opt.nms_rho_px &&
+      if (angle <= opt.nms_theta_deg * kDeg &&
+          std::abs(other.Distance(line.point)) <= opt.nms_rho_px &&
           std::abs(line.Distance(other.point)) <= opt.nms_rho_px) {
         duplicate = true;
         break;

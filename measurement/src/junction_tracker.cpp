@@ -68,12 +68,18 @@ Eigen::Matrix2d LeastSquaresIntersection(const std::vector<HoughLine>& lines, do
 
 const char* JunctionStatusName(JunctionStatus status) {
   switch (status) {
-    case JunctionStatus::kFound: return "found";
-    case JunctionStatus::kNoEdges: return "no_edges";
-    case JunctionStatus::kTooFewLines: return "too_few_lines";
-    case JunctionStatus::kLinesDoNotMatch: return "lines_do_not_match";
-    case JunctionStatus::kOutsideWindow: return "outside_window";
-    case JunctionStatus::kOutsideImage: return "outside_image";
+    case JunctionStatus::kFound:
+      return "found";
+    case JunctionStatus::kNoEdges:
+      return "no_edges";
+    case JunctionStatus::kTooFewLines:
+      return "too_few_lines";
+    case JunctionStatus::kLinesDoNotMatch:
+      return "lines_do_not_match";
+    case JunctionStatus::kOutsideWindow:
+      return "outside_window";
+    case JunctionStatus::kOutsideImage:
+      return "outside_image";
   }
   return "unknown";
 }
@@ -84,9 +90,9 @@ void JunctionTrackerOptions::Validate() const {
                      << window_half_size_px);
   susan.Validate();
   hough.Validate();
-  VERGE_THROW_IF(!(match_tolerance_deg > 0 && match_tolerance_deg < 45),
-                 "JunctionTrackerOptions.match_tolerance_deg must be in (0, 45), got "
-                     << match_tolerance_deg);
+  VERGE_THROW_IF(
+      !(match_tolerance_deg > 0 && match_tolerance_deg < 45),
+      "JunctionTrackerOptions.match_tolerance_deg must be in (0, 45), got " << match_tolerance_deg);
   VERGE_THROW_IF(!(min_intersection_angle_deg > 0 && min_intersection_angle_deg <= 90),
                  "JunctionTrackerOptions.min_intersection_angle_deg must be in (0, 90], got "
                      << min_intersection_angle_deg);
@@ -106,8 +112,8 @@ std::string JunctionDetection::BriefReport() const {
   os << JunctionStatusName(status);
   if (found()) {
     os << " at (" << pixel.x() << ", " << pixel.y() << ") px, sigma "
-       << std::sqrt(std::max(0.0, covariance.trace())) << " px, confidence " << confidence
-       << ", " << matched_lines.size() << " lines";
+       << std::sqrt(std::max(0.0, covariance.trace())) << " px, confidence " << confidence << ", "
+       << matched_lines.size() << " lines";
   } else if (!reason.empty()) {
     os << ": " << reason;
   }
@@ -115,12 +121,12 @@ std::string JunctionDetection::BriefReport() const {
 }
 
 JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
-                                 const std::vector<Vec2>& branch_directions_px,
-                                 int lines_in_window, const JunctionTrackerOptions& options) {
+                                 const std::vector<Vec2>& branch_directions_px, int lines_in_window,
+                                 const JunctionTrackerOptions& options) {
   options.Validate();
   VERGE_THROW_IF(image.empty(), "DetectJunction: empty image");
-  VERGE_THROW_IF(image.channels != 1, "DetectJunction: needs a grey image, got "
-                                          << image.channels << " channels");
+  VERGE_THROW_IF(image.channels != 1,
+                 "DetectJunction: needs a grey image, got " << image.channels << " channels");
   JunctionDetection det;
   const PixelRect full = PixelRect::Full(image);
   if (!AllFinite(predicted_px) || !full.Contains(predicted_px)) {
@@ -152,8 +158,8 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
     det.reason = std::to_string(det.edges) + " edge pixels in the window";
     return det;
   }
-  const int wanted = std::max(lines_in_window, static_cast<int>(predicted.size())) +
-                     options.extra_lines;
+  const int wanted =
+      std::max(lines_in_window, static_cast<int>(predicted.size())) + options.extra_lines;
   det.lines = DetectLines(edges, det.window, wanted, options.hough);
   if (det.lines.size() < 2) {
     det.status = JunctionStatus::kTooFewLines;

@@ -13,7 +13,7 @@
 namespace verge::measurement {
 namespace {
 
-constexpr int kMaskRadius = 3;   // the mask reaches 3 px from the nucleus
+constexpr int kMaskRadius = 3;  // the mask reaches 3 px from the nucleus
 constexpr int kMaskArea = 37;
 
 // Rows of widths 3, 5, 7, 7, 7, 5, 3: the digital disc of radius 3.4.
@@ -62,14 +62,15 @@ void SusanOptions::Validate() const {
                      << brightness_threshold);
   VERGE_THROW_IF(!(geometric_fraction > 0.0 && geometric_fraction <= 1.0),
                  "SusanOptions.geometric_fraction must be in (0, 1], got " << geometric_fraction);
-  VERGE_THROW_IF(!(min_response >= 0.0 && min_response < geometric_fraction * kMaskArea),
-                 "SusanOptions.min_response must be in [0, g) with g = geometric_fraction * 37, got "
-                     << min_response);
+  VERGE_THROW_IF(
+      !(min_response >= 0.0 && min_response < geometric_fraction * kMaskArea),
+      "SusanOptions.min_response must be in [0, g) with g = geometric_fraction * 37, got "
+          << min_response);
   VERGE_THROW_IF(!(moment_sigma_px >= 0.3 && moment_sigma_px <= 10.0),
                  "SusanOptions.moment_sigma_px must be in [0.3, 10], got " << moment_sigma_px);
-  VERGE_THROW_IF(balance_half_length_px < 1 || balance_half_length_px > 10,
-                 "SusanOptions.balance_half_length_px must be in [1, 10], got "
-                     << balance_half_length_px);
+  VERGE_THROW_IF(
+      balance_half_length_px < 1 || balance_half_length_px > 10,
+      "SusanOptions.balance_half_length_px must be in [1, 10], got " << balance_half_length_px);
 }
 
 std::string SusanSummary::BriefReport() const {
@@ -86,12 +87,12 @@ const std::array<std::array<int, 2>, 37>& SusanMask() {
 
 struct SusanDetector::Impl {
   SusanOptions options;
-  float lut[511];           // c(d) = exp(-(d / t)^6), d = I - I0 in [-255, 255]
-  std::vector<float> response;  // R over the expanded ROI
+  float lut[511];                // c(d) = exp(-(d / t)^6), d = I - I0 in [-255, 255]
+  std::vector<float> response;   // R over the expanded ROI
   cv::Mat local_min, local_max;  // 7x7 grey range, for the exact flat-pixel rejection
   int flat_range = 0;            // range <= this => every c >= g / 37 => n >= g, no edge
-  std::vector<int> offsets;     // mask offsets for the current image width
-  double moment_weight[37];     // Gaussian weights of the grey moment
+  std::vector<int> offsets;      // mask offsets for the current image width
+  double moment_weight[37];      // Gaussian weights of the grey moment
   int offsets_width = -1;
 
   explicit Impl(const SusanOptions& o) : options(o) {
@@ -146,7 +147,8 @@ std::vector<EdgePixel> SusanDetector::Detect(const Image& image, const PixelRect
   if (roi.empty()) return edges;
 
   // R over the ROI grown by one pixel (for non-maximum suppression at its border).
-  const PixelRect big = PixelRect{roi.x - 1, roi.y - 1, roi.width + 2, roi.height + 2}.Intersect(valid);
+  const PixelRect big =
+      PixelRect{roi.x - 1, roi.y - 1, roi.width + 2, roi.height + 2}.Intersect(valid);
   im.PrepareOffsets(W);
   const int* off = im.offsets.data();
   const float* lut = im.lut + 255;
@@ -166,10 +168,10 @@ std::vector<EdgePixel> SusanDetector::Detect(const Image& image, const PixelRect
   for (int y = big.y; y < big.y + big.height; ++y) {
     float* rrow = im.response.data() + static_cast<size_t>(y - big.y) * big.width - big.x;
     const std::uint8_t* prow = base + static_cast<size_t>(y) * W;
-    const std::uint8_t* lo = im.local_min.ptr<std::uint8_t>(y - big.y + kMaskRadius) +
-                             kMaskRadius - big.x;
-    const std::uint8_t* hi = im.local_max.ptr<std::uint8_t>(y - big.y + kMaskRadius) +
-                             kMaskRadius - big.x;
+    const std::uint8_t* lo =
+        im.local_min.ptr<std::uint8_t>(y - big.y + kMaskRadius) + kMaskRadius - big.x;
+    const std::uint8_t* hi =
+        im.local_max.ptr<std::uint8_t>(y - big.y + kMaskRadius) + kMaskRadius - big.x;
     for (int x = big.x; x < big.x + big.width; ++x) {
       if (hi[x] - lo[x] <= flat_range) continue;
       const std::uint8_t* p = prow + x;

@@ -307,9 +307,6 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
                           DeriveSeed(trial_seed, kMeasurerBase + mi), o.logger);
     const measurement::HeadCalibration& belief = measurer->belief();
     localization::LocalizerOptions lo;
-    localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
-
-    localization::LocalizerOptions lo;
     lo.max_junctions = seq.max_junctions;
     lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);

@@ -88,6 +88,7 @@ CommandJob SetupBench(CLI::App& sub) {
       po.seed = a->seed;
       po.threads = a->threads;
       po.rendered = a->engine == "rendered";
+      po.head_calibration = a->head_calibration;
       po.logger = logger;
       ProgressBar bar("bench --paper", !a->quiet);
       po.progress = bar.Callback();

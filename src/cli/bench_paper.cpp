@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <exception>
 #include <fstream>
@@ -40,6 +42,9 @@ void PaperOptions::Validate() const {
   VERGE_THROW_IF(table_repeats < 1 || table_repeats > 1000,
                  "--paper: table_repeats must be in [1, 1000]");
   VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256]");
+  VERGE_THROW_IF(head_calibration != "rig" && head_calibration != "truth",
+                 "--head-calibration for --paper must be rig or truth, got '" << head_calibration
+                                                                               << "'");
 }
 
 namespace {
@@ -131,6 +136,7 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
   } else {
     o.logger.Warning(experiment + ": camera calibration failed: " + cs.message);
   }
+  if (o.head_calibration == "truth") vbelief = pbelief = scene.truth;
   const HeadKinematics pkin(pbelief.geometry);
   const double sigma_px = scene.centring_noise_px;
 
@@ -166,6 +172,14 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
       m.method = "verging";
       m.head_time_s = vs.head_time_s;
       finish(m, vs.usable(), vs.p_in_head, measurement::VergeStatusName(vs.status));
+      if (std::getenv("VERGE_BENCH_DEBUG") && experiment == "table" && setting == 0)
+        std::fprintf(stderr, "DEBUG j%d true %.4f %.4f %.4f est %.4f %.4f %.4f it %d err %.2f px zero %.4f %.4f %.4f %.4f truth %.4f %.4f %.4f %.4f\n", t.junction_id,
+                     p_true.x(), p_true.y(), p_true.z(), vs.p_in_head.x(), vs.p_in_head.y(),
+                     vs.p_in_head.z(), vs.iterations, vs.final_error_px,
+                     RadToDeg(vbelief.geometry.joint_zero[0]), RadToDeg(vbelief.geometry.joint_zero[1]),
+                     RadToDeg(vbelief.geometry.joint_zero[2]), RadToDeg(vbelief.geometry.joint_zero[3]),
+                     RadToDeg(scene.truth.geometry.joint_zero[0]), RadToDeg(scene.truth.geometry.joint_zero[1]),
+                     RadToDeg(scene.truth.geometry.joint_zero[2]), RadToDeg(scene.truth.geometry.joint_zero[3]));
     }
     {  // Photogrammetry at the parallel setting.
       auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, pbelief,
@@ -435,9 +449,9 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
       }
     if (!s.x.empty()) table.series.push_back(s);
   }
-  PlotSeries pv{"paper: verging", {1.0, 3.0, 4.0}, {10.0, 5.0, 5.0}};
+  PlotSeries pv{"paper: verging", {1.0, 3.0, 4.0}, {10.0, 5.0, 5.0}, {}};
   pv.style = PlotSeries::Style::kDashed;
-  PlotSeries pp{"paper: photogrammetry", {1.0, 4.0}, {20.0, 20.0}};
+  PlotSeries pp{"paper: photogrammetry", {1.0, 4.0}, {20.0, 20.0}, {}};
   pp.style = PlotSeries::Style::kDashed;
   PlotSeries limit;
   limit.name = "physical limit (1 sigma depth)";

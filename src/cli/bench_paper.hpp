@@ -33,6 +33,9 @@ struct PaperOptions {
                                         0.25, 0.5,   0.75,  1.0,  1.25, 1.5};
   int junctions_per_bin = 6;  // per distance bin (~1 m, ~2 m, >= 3 m)
   int table_repeats = 4;      // independent rigs (calibration + noise) for the table
+  // "rig": each method calibrated as its user would (above); "truth": both given the true
+  // head (separates the calibration's error from the measurement's).
+  std::string head_calibration = "rig";
   ProgressCallback progress;
   Logger logger;
   void Validate() const;

@@ -53,8 +53,7 @@ CommandJob SetupJunctions(CLI::App& sub) {
     double brightness_threshold = measurement::SusanOptions{}.brightness_threshold;
   };
   auto args = std::make_shared<Args>();
-  sub.add_option("--image", args->image, "Grey or colour image (PNG, PGM, JPEG, ...)")
-      ->required();
+  sub.add_option("--image", args->image, "Grey or colour image (PNG, PGM, JPEG, ...)")->required();
   sub.add_option("--model", args->model, "CAD file (OBJ, STL, PLY, glTF, ...)")->required();
   sub.add_option("--camera", args->camera,
                  "Camera intrinsics, OpenCV FileStorage YAML (camera_matrix, "
@@ -78,9 +77,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
     const Image image = ReadImage(args->image, /*grey=*/true);
     const CameraIntrinsics camera = ReadCameraYaml(args->camera);
     VERGE_THROW_IF(camera.width != image.width || camera.height != image.height,
-                   args->camera << ": camera is " << camera.width << "x" << camera.height
-                                << " but " << args->image << " is " << image.width << "x"
-                                << image.height);
+                   args->camera << ": camera is " << camera.width << "x" << camera.height << " but "
+                                << args->image << " is " << image.width << "x" << image.height);
     const Pose3 world_T_cam = ParsePose(args->pose, "--pose");
     cad::ImportOptions import_options;
     import_options.unit = cad::ParseLengthUnit(args->unit);
@@ -117,7 +115,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
         j["status"] = measurement::JunctionStatusName(d.status);
         j["lines_found"] = d.lines.size();
         j["predicted_directions_px"] = nlohmann::json::array();
-        for (const Vec2& dir : vj.branch_directions_px) j["predicted_directions_px"].push_back(Json2(dir));
+        for (const Vec2& dir : vj.branch_directions_px)
+          j["predicted_directions_px"].push_back(Json2(dir));
         j["lines"] = nlohmann::json::array();
         for (const auto& l : d.lines) {
           j["lines"].push_back({{"end_a", Json2(l.end_a)},
@@ -147,9 +146,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
         const auto& d = detections[i];
         const std::string pred = Format("(%.1f, %.1f)", vj.pixel.x(), vj.pixel.y());
         if (d.found()) {
-          std::printf("%5d %18s %9d %18s %8.2f %6.2f %5zu  found\n", vj.junction_id,
-                      pred.c_str(), vj.lines_in_window,
-                      Format("(%.2f, %.2f)", d.pixel.x(), d.pixel.y()).c_str(),
+          std::printf("%5d %18s %9d %18s %8.2f %6.2f %5zu  found\n", vj.junction_id, pred.c_str(),
+                      vj.lines_in_window, Format("(%.2f, %.2f)", d.pixel.x(), d.pixel.y()).c_str(),
                       (d.pixel - vj.pixel).norm(), d.confidence, d.matched_lines.size());
         } else {
           std::printf("%5d %18s %9d %18s %8s %6s %5zu  %s: %s\n", vj.junction_id, pred.c_str(),
@@ -180,9 +178,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
             Line(canvas, d.pixel - 24.0 * dir, d.pixel + 24.0 * dir, green, 1);
           }
         } else {
-          cv::putText(canvas, measurement::JunctionStatusName(d.status),
-                      Cv(vj.pixel + Vec2(4, -4)), cv::FONT_HERSHEY_PLAIN, 0.8, red, 1,
-                      cv::LINE_AA);
+          cv::putText(canvas, measurement::JunctionStatusName(d.status), Cv(vj.pixel + Vec2(4, -4)),
+                      cv::FONT_HERSHEY_PLAIN, 0.8, red, 1, cv::LINE_AA);
         }
         cv::putText(canvas, std::to_string(vj.junction_id), Cv(vj.pixel + Vec2(4, 12)),
                     cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);

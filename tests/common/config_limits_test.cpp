@@ -141,8 +141,7 @@ TEST(ConfigLimits, DeepNestingAtTheDefaultLimitDoesNotRecurse) {
 
 TEST(ConfigLimits, DuplicateKeysAreRefusedAtAnyDepthNamingThePath) {
   try {
-    ParseJson(R"({"walk": [{"stop": 1}, {"stop": 2, "odometry": {"x": 1, "x": 2}}]})",
-              "walk.json");
+    ParseJson(R"({"walk": [{"stop": 1}, {"stop": 2, "odometry": {"x": 1, "x": 2}}]})", "walk.json");
     FAIL() << "accepted a duplicate key";
   } catch (const Error& e) {
     EXPECT_THAT(e.what(), HasSubstr("walk.json"));

@@ -45,8 +45,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, size_t size) {
     const verge::Json json = verge::ParseJson(text, "fuzz.json", limits);
     ExerciseReader(json);
   });
-  verge::fuzz::ExpectOnlyVergeErrors("ParseJson(default limits)", [&] {
-    (void)verge::ParseJson(text, "fuzz.json");
-  });
+  verge::fuzz::ExpectOnlyVergeErrors("ParseJson(default limits)",
+                                     [&] { (void)verge::ParseJson(text, "fuzz.json"); });
   return 0;
 }

@@ -34,7 +34,7 @@ std::vector<PoseMeasurement> Measure(const Pose3& truth, int count, std::uint64_
   std::vector<PoseMeasurement> out;
   for (int i : SelectDOptimal(cands, Mat6::Zero(), count)) {
     const auto m = measurer.Measure(cands[i].junction_id, cands[i].p_in_world,
-                                    truth * cal.robot_T_head);
+                                    truth * cal.robot_T_head, 0.0);
     if (m.status == MeasureStatus::kOk) out.push_back(PoseMeasurement::Bearing(cands[i].p_in_world, m.bearing));
   }
   return out;

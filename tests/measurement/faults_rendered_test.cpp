@@ -61,7 +61,8 @@ struct RenderedRig {
 
 WorldProjector ProjectorOf(const SimulatedHead& sim) {
   return [&sim](Side s, const Vec3& p) {
-    const CameraIntrinsics& cam = s == Side::kLeft ? sim.scene().truth.left : sim.scene().truth.right;
+    const CameraIntrinsics& cam =
+        s == Side::kLeft ? sim.scene().truth.left : sim.scene().truth.right;
     return cam.Project(sim.WorldTCamera(s).inverse() * p);
   };
 }
@@ -71,9 +72,9 @@ WorldProjector ProjectorOf(const SimulatedHead& sim) {
   const Vec3 e = s.p_in_head - p_true;
   const double d2 = e.dot(s.covariance.ldlt().solve(e));
   if (d2 <= kChi2_3dof_3sigma) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "converged " << e.norm() * 1e3
-                                       << " mm from the truth, Mahalanobis^2 " << d2 << " ("
-                                       << s.BriefReport() << ")";
+  return ::testing::AssertionFailure()
+         << "converged " << e.norm() * 1e3 << " mm from the truth, Mahalanobis^2 " << d2 << " ("
+         << s.BriefReport() << ")";
 }
 
 void Report(const char* fault, const VergeSummary& s, const Vec3& p_true) {

@@ -67,12 +67,12 @@ struct Rig {
   }
   const FakeHead& active() const { return faulty->knocked() ? knocked_head : head; }
   SyntheticDetector Detector(const Vec3& p_true, std::uint64_t seed) const {
-    return SyntheticDetector([this, p_true](Side s) { return active().TruePixel(p_true, s); },
-                             0.05, seed, truth.left.width, truth.left.height);
+    return SyntheticDetector([this, p_true](Side s) { return active().TruePixel(p_true, s); }, 0.05,
+                             seed, truth.left.width, truth.left.height);
   }
 };
 
-const Vec3 kTarget(2.0, 0.3, 0.05);   // junction, head frame (2 m ahead)
+const Vec3 kTarget(2.0, 0.3, 0.05);  // junction, head frame (2 m ahead)
 const Vec3 kGuessError(0.04, -0.03, 0.02);
 
 VergeSummary RunVerge(Rig& rig, JunctionDetector& detector) {
@@ -377,17 +377,34 @@ std::shared_ptr<localization::JunctionMap> CellJunctions() {
   return std::make_shared<localization::FreeSpaceJunctionMap>(js);
 }
 
-enum class Fault { kNone, kStuckPan, kShortSilent, kShortTimeout, kDrops, kOccluded, kMisDetected, kKnock };
+enum class Fault {
+  kNone,
+  kStuckPan,
+  kShortSilent,
+  kShortTimeout,
+  kDrops,
+  kOccluded,
+  kMisDetected,
+  kKnock
+};
 const char* FaultName(Fault f) {
   switch (f) {
-    case Fault::kNone: return "none";
-    case Fault::kStuckPan: return "stuck pan encoder";
-    case Fault::kShortSilent: return "tilt stops short (silent)";
-    case Fault::kShortTimeout: return "tilt stops short (timeout)";
-    case Fault::kDrops: return "dropped frames p=0.1";
-    case Fault::kOccluded: return "3 junctions occluded";
-    case Fault::kMisDetected: return "2 junctions mis-detected (3 cm)";
-    case Fault::kKnock: return "left camera knocked 2 deg";
+    case Fault::kNone:
+      return "none";
+    case Fault::kStuckPan:
+      return "stuck pan encoder";
+    case Fault::kShortSilent:
+      return "tilt stops short (silent)";
+    case Fault::kShortTimeout:
+      return "tilt stops short (timeout)";
+    case Fault::kDrops:
+      return "dropped frames p=0.1";
+    case Fault::kOccluded:
+      return "3 junctions occluded";
+    case Fault::kMisDetected:
+      return "2 junctions mis-detected (3 cm)";
+    case Fault::kKnock:
+      return "left camera knocked 2 deg";
   }
   return "?";
 }
@@ -430,10 +447,10 @@ MonteCarloResult RunMonteCarlo(Fault fault, int runs, std::uint64_t base_seed) {
     }
     Rig rig(seed, fo);
     // The robot near the middle of the cell, heading anywhere; the head 0.5 m above it.
-    const Pose3 world_T_robot = PoseFromXyzRpy(
-        Vec3(Uniform(rng, -0.3, 0.3), Uniform(rng, -0.4, 0.4), 0.0),
-        Vec3(DegToRad(Uniform(rng, -3, 3)), DegToRad(Uniform(rng, -3, 3)),
-             DegToRad(Uniform(rng, -180, 180))));
+    const Pose3 world_T_robot =
+        PoseFromXyzRpy(Vec3(Uniform(rng, -0.3, 0.3), Uniform(rng, -0.4, 0.4), 0.0),
+                       Vec3(DegToRad(Uniform(rng, -3, 3)), DegToRad(Uniform(rng, -3, 3)),
+                            DegToRad(Uniform(rng, -180, 180))));
     rig.truth.robot_T_head = PoseFromXyzRpy(Vec3(0, 0, 0.5), Vec3::Zero());
     std::set<int> occluded, mis;
     if (fault == Fault::kOccluded) occluded = {0, 5, 10, 15, 20, 25, 30, 35};
@@ -447,10 +464,18 @@ MonteCarloResult RunMonteCarlo(Fault fault, int runs, std::uint64_t base_seed) {
     const localization::LocalizationSummary s = localizer.Localize(guess);
     ++r.runs;
     switch (s.status) {
-      case localization::LocalizationStatus::kOk: ++r.ok; break;
-      case localization::LocalizationStatus::kDegraded: ++r.degraded; break;
-      case localization::LocalizationStatus::kLost: ++r.lost; break;
-      case localization::LocalizationStatus::kRejected: ++r.rejected; break;
+      case localization::LocalizationStatus::kOk:
+        ++r.ok;
+        break;
+      case localization::LocalizationStatus::kDegraded:
+        ++r.degraded;
+        break;
+      case localization::LocalizationStatus::kLost:
+        ++r.lost;
+        break;
+      case localization::LocalizationStatus::kRejected:
+        ++r.rejected;
+        break;
     }
     if (s.status == localization::LocalizationStatus::kOk) {
       const Vec6 e = localization::TangentBetween(world_T_robot, s.world_T_robot);
@@ -473,10 +498,11 @@ TEST_P(LocalizerUnderFaults, NoFalseAccepts) {
   SCOPED_TRACE(verge::test::SeedTrace(seed));
   const MonteCarloResult r = RunMonteCarlo(GetParam(), 20, seed);
   ::testing::Test::RecordProperty("fault", FaultName(GetParam()));
-  std::printf("[ faults ] %-34s runs %d  OK %d  DEGRADED %d  LOST %d  REJECTED %d  "
-              "false accepts %d  worst OK: d2 %.2f, %.2f mm\n",
-              FaultName(GetParam()), r.runs, r.ok, r.degraded, r.lost, r.rejected,
-              r.false_accepts, r.worst_ok_d2, r.worst_ok_error_mm);
+  std::printf(
+      "[ faults ] %-34s runs %d  OK %d  DEGRADED %d  LOST %d  REJECTED %d  "
+      "false accepts %d  worst OK: d2 %.2f, %.2f mm\n",
+      FaultName(GetParam()), r.runs, r.ok, r.degraded, r.lost, r.rejected, r.false_accepts,
+      r.worst_ok_d2, r.worst_ok_error_mm);
   EXPECT_EQ(r.false_accepts, 0);
   if (GetParam() == Fault::kNone) {
     // Without faults the localiser must work: nearly every fix OK.
@@ -491,7 +517,8 @@ INSTANTIATE_TEST_SUITE_P(Faults, LocalizerUnderFaults,
                          [](const ::testing::TestParamInfo<Fault>& param_info) {
                            std::string n = FaultName(param_info.param);
                            std::string out;
-                           for (char c : n) out += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+                           for (char c : n)
+                             out += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
                            return out;
                          });
 

@@ -28,14 +28,13 @@ Scene MakeL(const Vec2& x, double a_deg, double b_deg, double noise, std::uint64
 }
 
 // T: a line through the junction (half-plane edge) and a line ending on it.
-Scene MakeT(const Vec2& x, double through_deg, double stem_deg, double noise,
-            std::uint64_t seed) {
+Scene MakeT(const Vec2& x, double through_deg, double stem_deg, double noise, std::uint64_t seed) {
   test::SupersampledCanvas c(kSize, kSize, 50);
   const Vec2 t = test::UnitAt(DegToRad(through_deg)), s = test::UnitAt(DegToRad(stem_deg));
   const Vec2 n(-t.y(), t.x());
   const Vec2 side = n.dot(s) > 0 ? n : Vec2(-n);  // the stem's side
-  c.AddHalfPlane(x, side, 70);  // 120 on the stem's side
-  c.AddWedge(x, t, s, 80);      // 200 between the through line and the stem
+  c.AddHalfPlane(x, side, 70);                    // 120 on the stem's side
+  c.AddWedge(x, t, s, 80);                        // 200 between the through line and the stem
   return {c.Render(noise, seed), x, {t, Vec2(-t), s}};
 }
 
@@ -67,15 +66,15 @@ const Vec2 kPredictionError(3.2, -2.6);
 // 1/sin(40 deg) = 1.6.
 TEST(JunctionTracker, RenderedJunctionsWithoutNoise) {
   std::vector<Scene> scenes = {
-      MakeL({80.37, 79.81}, 12.0, 101.0, 0, 1),   MakeL({78.62, 81.14}, -35.0, 60.0, 0, 1),
-      MakeT({80.55, 80.29}, 8.0, 75.0, 0, 1),     MakeT({81.13, 79.4}, 128.0, 200.0, 0, 1),
-      MakeX({79.71, 80.66}, 20.0, 95.0, 0, 1),    MakeX({80.2, 80.9}, -10.0, 45.0, 0, 1),
+      MakeL({80.37, 79.81}, 12.0, 101.0, 0, 1), MakeL({78.62, 81.14}, -35.0, 60.0, 0, 1),
+      MakeT({80.55, 80.29}, 8.0, 75.0, 0, 1),   MakeT({81.13, 79.4}, 128.0, 200.0, 0, 1),
+      MakeX({79.71, 80.66}, 20.0, 95.0, 0, 1),  MakeX({80.2, 80.9}, -10.0, 45.0, 0, 1),
   };
   for (size_t i = 0; i < scenes.size(); ++i) {
     const Scene& s = scenes[i];
     SCOPED_TRACE(testing::Message() << "scene " << i);
-    const JunctionDetection d = DetectJunction(s.image, s.junction + kPredictionError,
-                                               Rotated(s.branches, 2.0), 0);
+    const JunctionDetection d =
+        DetectJunction(s.image, s.junction + kPredictionError, Rotated(s.branches, 2.0), 0);
     ASSERT_TRUE(d.found()) << d.BriefReport();
     EXPECT_LT((d.pixel - s.junction).norm(), 0.15) << d.BriefReport();
     EXPECT_GT(d.confidence, 0.3);
@@ -96,8 +95,8 @@ TEST(JunctionTracker, RenderedJunctionsWithNoise) {
     for (size_t i = 0; i < scenes.size(); ++i) {
       SCOPED_TRACE(testing::Message() << "trial " << trial << " scene " << i);
       const Scene& sc = scenes[i];
-      const JunctionDetection d = DetectJunction(sc.image, sc.junction + kPredictionError,
-                                                 Rotated(sc.branches, -2.0), 0);
+      const JunctionDetection d =
+          DetectJunction(sc.image, sc.junction + kPredictionError, Rotated(sc.branches, -2.0), 0);
       ASSERT_TRUE(d.found()) << d.BriefReport();
       EXPECT_LT((d.pixel - sc.junction).norm(), 0.3) << d.BriefReport();
     }
@@ -118,8 +117,8 @@ TEST(JunctionTracker, TooFewLines) {
 
 TEST(JunctionTracker, MismatchedDirections) {
   const Scene l = MakeL({80.4, 79.8}, 0.0, 90.0, 0, 1);
-  const JunctionDetection d =
-      DetectJunction(l.image, l.junction, {test::UnitAt(DegToRad(45)), test::UnitAt(DegToRad(135))}, 2);
+  const JunctionDetection d = DetectJunction(
+      l.image, l.junction, {test::UnitAt(DegToRad(45)), test::UnitAt(DegToRad(135))}, 2);
   EXPECT_EQ(d.status, JunctionStatus::kLinesDoNotMatch) << d.BriefReport();
   // 12 deg off is beyond the default 10 deg tolerance; 8 deg is within.
   EXPECT_EQ(DetectJunction(l.image, l.junction, Rotated(l.branches, 12.0), 2).status,

@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "support/test_support.hpp"
+#include "verge/cad/import.hpp"
 #include "verge/common/units.hpp"
 
 namespace verge::measurement {
@@ -204,6 +205,39 @@ TEST(SimulatedHead, GrabUsesTheTrueCalibration) {
               std::sqrt(true_sum2 / n_pts), std::sqrt(nominal_sum2 / n_pts));
   EXPECT_LT(std::sqrt(true_sum2 / n_pts), 0.1);     // the renderer's sub-pixel promise
   EXPECT_GT(std::sqrt(nominal_sum2 / n_pts), 5.0);  // ~1 deg misalignment at f = 800 px
+}
+
+// The bundled default scene: the robot stands inside the mockup cell, so the head at rest
+// sees the cell's plates in (almost) every pixel, with the contrast of lit metal.
+TEST(SimulatedHead, BundledSceneSeesTheMockupCell) {
+  const Scene scene = LoadScene(test::DatasetPath("mockup/scene.json"));
+  cad::ImportOptions import;
+  import.unit = scene.unit;
+  auto model = std::make_shared<const cad::Model>(cad::Model::Load(scene.model_path, import));
+  SimulatedHead head(model, scene);
+  ASSERT_EQ(head.MoveTo(JointVector(0, DegToRad(10), DegToRad(3), DegToRad(3))), HeadStatus::kOk);
+  StereoFrame frame;
+  ASSERT_EQ(head.Grab(&frame), HeadStatus::kOk);
+  for (const Image* img : {&frame.left, &frame.right}) {
+    ASSERT_EQ(img->width, 640);
+    ASSERT_EQ(img->height, 480);
+    const cv::Mat m(img->height, img->width, CV_8UC1,
+                    const_cast<std::uint8_t*>(img->pixels.data()));
+    cv::Mat mean, stddev;
+    cv::meanStdDev(m, mean, stddev);
+    // Background is 30 grey levels; lit plates are far brighter. Through the manhole or
+    // the cut-out a little background may show.
+    int dark = 0;
+    for (std::uint8_t p : img->pixels) dark += p < 40;
+    EXPECT_LT(dark, img->width * img->height / 20);
+    EXPECT_GT(stddev.at<double>(0), 5.0);  // not a flat picture: faces contrast
+  }
+  // The cameras are inside the cell (walls at x = +-1.5, y = +-2, ceiling at 2.5 m).
+  const Vec3 c = head.WorldTCamera(Side::kLeft).translation();
+  EXPECT_LT(std::abs(c.x()), 1.5);
+  EXPECT_LT(std::abs(c.y()), 2.0);
+  EXPECT_GT(c.z(), 0.5);
+  EXPECT_LT(c.z(), 1.0);
 }
 
 }  // namespace

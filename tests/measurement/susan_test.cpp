@@ -80,10 +80,10 @@ TEST(Susan, GreyBalanceRemovesTheParabolaBias) {
   parabola.subpixel = SusanSubpixel::kParabola;
   double worst_parabola = 0, worst_balance = 0;
   for (double off : {0.0, 0.2, 0.4, 0.6, 0.8}) {
-    worst_parabola = std::max(worst_parabola,
-                              MeasureStep(0.0, Vec2(31.5 + off, 32.0), parabola).max_position_error);
-    worst_balance = std::max(worst_balance,
-                             MeasureStep(0.0, Vec2(31.5 + off, 32.0), {}).max_position_error);
+    worst_parabola = std::max(
+        worst_parabola, MeasureStep(0.0, Vec2(31.5 + off, 32.0), parabola).max_position_error);
+    worst_balance =
+        std::max(worst_balance, MeasureStep(0.0, Vec2(31.5 + off, 32.0), {}).max_position_error);
   }
   EXPECT_GT(worst_parabola, 0.2);  // measured 0.25-0.33 px
   EXPECT_LT(worst_balance, 0.05);

@@ -22,8 +22,7 @@ class SupersampledCanvas {
  public:
   static constexpr int kSamples = 32;  // per axis, on boundary pixels
   SupersampledCanvas(int width, int height, double background)
-      : width_(width), height_(height),
-        grey_(static_cast<size_t>(width) * height, background) {}
+      : width_(width), height_(height), grey_(static_cast<size_t>(width) * height, background) {}
 
   // Paints a convex polygon (vertices in pixel coordinates, pixel centres at integers,
   // either winding) with grey level `grey`, blending boundary pixels by their coverage.
@@ -111,15 +110,13 @@ class SupersampledCanvas {
   }
 
  public:
-
   // Half-plane {p : n . (p - point) >= 0}, filled.
   void FillHalfPlane(const Vec2& point, const Vec2& normal, double grey) {
     FillPolygon(HalfPlane(point, normal), grey);
   }
 
   // Wedge with apex `apex` between directions a and b (convex angle < 180 deg).
-  void FillWedge(const Vec2& apex, const Vec2& a, const Vec2& b, double grey,
-                 double reach = 4000) {
+  void FillWedge(const Vec2& apex, const Vec2& a, const Vec2& b, double grey, double reach = 4000) {
     FillPolygon(Wedge(apex, a, b, reach), grey);
   }
 

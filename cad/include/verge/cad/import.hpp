@@ -19,7 +19,9 @@ double MetresPerUnit(LengthUnit unit);
 struct ImportOptions {
   LengthUnit unit = LengthUnit::kMetre;       // unit of the file's coordinates
   bool isolated = true;                       // parse in a child process (false: in-process)
-  size_t max_memory_bytes = size_t{2} << 30;  // address-space limit of the child
+  // Address space the child may add to what it inherits from the parent (RLIMIT_AS of the
+  // child = its size at fork + this).
+  size_t max_memory_bytes = size_t{2} << 30;
   double timeout_s = 60.0;                    // wall-clock limit of the child
   size_t max_triangles = 20'000'000;
   void Validate() const;
@@ -29,7 +31,9 @@ struct ImportOptions {
 std::string DetectFormat(
     const std::string& path);  // "obj", "stl", "ply", "off", "gltf", "glb", ... or ""
 
-// Throws verge::Error("<path>: <reason>") on any failure.
+// Throws verge::Error("<path>: <reason>") on any failure. With options.isolated the call
+// forks (glibc's allocator is fork-safe; the child only runs assimp and writes to a pipe)
+// and waits for the child; several threads may import at once.
 TriangleMesh ImportMesh(const std::string& path, const ImportOptions& options = {});
 
 }  // namespace verge::cad

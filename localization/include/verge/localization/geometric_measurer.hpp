@@ -34,7 +34,7 @@ struct GeometricMeasurerOptions {
   std::string method = "verging";    // "verging" or "photogrammetry"
   double centring_sigma_px = 0.1;     // verging: centring noise per image axis
   double detection_sigma_px = 0.3;    // photogrammetry: detection noise per image axis
-  int window_half_size_px = 48;       // search window around the predicted junction
+  int window_half_size_px = 48;       // default search window around the predicted junction
   int frames_per_fixation = 4;        // frames grabbed by the loop (head time)
   double settle_time_s = 0.02;        // after each move
   std::uint64_t seed = 1;
@@ -57,7 +57,8 @@ class GeometricMeasurer : public JunctionMeasurer {
   void SetRobotPose(const Pose3& world_T_robot);
   std::string method() const override;
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override;
+                              const Pose3& world_T_head_estimate,
+                              double search_half_size_px = 0.0) override;
   measurement::JointVector CurrentEncoders() const override;
   double HeadTime() const;
 

@@ -32,6 +32,8 @@ class JunctionMap {
   const MapJunction* Find(int id) const;
   // True when `to` is seen from `from` (nothing in between).
   virtual bool IsVisible(const Vec3& from, const Vec3& to) const = 0;
+  // Ids of the junctions within radius_m of p (brute force here; indexed in subclasses).
+  virtual std::vector<int> Within(const Vec3& p, double radius_m) const;
 
  private:
   std::vector<MapJunction> junctions_;
@@ -50,6 +52,7 @@ class ModelJunctionMap : public JunctionMap {
  public:
   explicit ModelJunctionMap(std::shared_ptr<const cad::Model> model);
   bool IsVisible(const Vec3& from, const Vec3& to) const override;
+  std::vector<int> Within(const Vec3& p, double radius_m) const override;
   const cad::Model& model() const { return *model_; }
 
  private:

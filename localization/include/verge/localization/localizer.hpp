@@ -62,6 +62,10 @@ struct LocalizerOptions {
   double guess_sigma_rotation_rad = 0.1745;  // 10 deg
   // Stop early once the largest predicted translation sigma falls below this (0 = never).
   double target_sigma_translation_m = 0.0;
+  // Half size of the search window asked of the measurer: 3 sigma of the predicted pixel
+  // under the current pose uncertainty, clamped to this range (pixels).
+  double min_search_half_size_px = 24.0;
+  double max_search_half_size_px = 200.0;
   PoseSolverOptions solver;
   SelectionOptions selection;
   Logger logger;               // default: silent

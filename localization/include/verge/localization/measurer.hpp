@@ -40,8 +40,11 @@ class JunctionMeasurer {
   virtual std::string method() const = 0;
   // Measures the junction `junction_id` whose CAD position is p_in_world, pointing the head
   // from the estimate world_T_head_estimate (the robot pose estimate times robot_T_head).
+  // search_half_size_px: how far from the predicted pixel the junction may be (3 sigma of
+  // the prediction under the current pose uncertainty); 0 = the measurer's default window.
   virtual JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                                      const Pose3& world_T_head_estimate) = 0;
+                                      const Pose3& world_T_head_estimate,
+                                      double search_half_size_px) = 0;
   // Current encoder readings (rad), where the next move starts.
   virtual measurement::JointVector CurrentEncoders() const = 0;
 };

@@ -25,8 +25,8 @@
 namespace verge::measurement {
 
 struct HoughOptions {
-  double theta_step_deg = 0.5;     // accumulator resolution in theta
-  double rho_step_px = 1.0;        // accumulator resolution in rho
+  double theta_step_deg = 0.5;       // accumulator resolution in theta
+  double rho_step_px = 1.0;          // accumulator resolution in rho
   double vote_half_width_deg = 4.0;  // an edge votes for theta within this of its normal
   // Normalisation by the chord length through the region (the paper's mask).
   bool normalise = true;
@@ -57,11 +57,11 @@ struct HoughLine {
   Vec2 direction = Vec2::UnitX();  // unit tangent, normal rotated by +90 deg
   Vec2 end_a = Vec2::Zero();       // extent of the inliers along the line
   Vec2 end_b = Vec2::Zero();
-  int votes = 0;           // accumulator votes at the peak
-  int support = 0;         // inlier edge pixels of the fit
-  double score = 0.0;      // normalised accumulator value at the peak (votes / chord)
-  double chord_px = 0.0;   // chord of the line through the region
-  double rms_px = 0.0;     // RMS orthogonal residual of the inliers
+  int votes = 0;          // accumulator votes at the peak
+  int support = 0;        // inlier edge pixels of the fit
+  double score = 0.0;     // normalised accumulator value at the peak (votes / chord)
+  double chord_px = 0.0;  // chord of the line through the region
+  double rms_px = 0.0;    // RMS orthogonal residual of the inliers
   // 1-sigma of rho (px, at the inlier centroid) and of theta (rad) from the residuals.
   double sigma_rho_px = 0.0;
   double sigma_theta_rad = 0.0;

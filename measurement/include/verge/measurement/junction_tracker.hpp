@@ -65,12 +65,12 @@ struct JunctionDetection {
   // In [0, 1]: min over the intersected lines of their normalised score (clipped to 1),
   // times the sine of their angle.
   double confidence = 0.0;
-  std::vector<HoughLine> lines;           // every line found in the window
-  std::vector<HoughLine> matched_lines;   // the lines intersected (the pair first)
-  std::vector<int> matched_prediction;    // per matched line: index of the predicted line
-  PixelRect window;                        // the window searched (clipped to the image)
-  int edges = 0;                           // SUSAN edge pixels in the window
-  std::string reason;                      // why not found, or a one-line description
+  std::vector<HoughLine> lines;          // every line found in the window
+  std::vector<HoughLine> matched_lines;  // the lines intersected (the pair first)
+  std::vector<int> matched_prediction;   // per matched line: index of the predicted line
+  PixelRect window;                      // the window searched (clipped to the image)
+  int edges = 0;                         // SUSAN edge pixels in the window
+  std::string reason;                    // why not found, or a one-line description
   bool found() const { return status == JunctionStatus::kFound; }
   std::string BriefReport() const;
 };
@@ -81,8 +81,8 @@ struct JunctionDetection {
 // (the paper's Hough threshold); 0 means "the number of predicted directions".
 // Throws verge::Error on a colour or empty image or invalid options.
 JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
-                                 const std::vector<Vec2>& branch_directions_px,
-                                 int lines_in_window, const JunctionTrackerOptions& options = {});
+                                 const std::vector<Vec2>& branch_directions_px, int lines_in_window,
+                                 const JunctionTrackerOptions& options = {});
 
 // Convenience overload for a junction predicted by cad::Model::View: uses its pixel,
 // branch directions (merged per line id) and lines_in_window.

@@ -53,9 +53,9 @@ enum class SusanDirection {
 
 // How the sub-pixel position along the normal is found.
 enum class SusanSubpixel {
-  kNone,          // the pixel centre
-  kParabola,      // vertex of the parabola through R at -1, 0, +1 along the normal
-  kGreyBalance,   // parabola, then the grey-level balance point along the normal (below)
+  kNone,         // the pixel centre
+  kParabola,     // vertex of the parabola through R at -1, 0, +1 along the normal
+  kGreyBalance,  // parabola, then the grey-level balance point along the normal (below)
 };
 
 struct SusanOptions {
@@ -89,9 +89,9 @@ struct EdgePixel {
 };
 
 struct SusanSummary {
-  PixelRect roi;          // the rectangle searched (clipped to the image minus the mask)
-  int candidates = 0;     // pixels with R > 0 before non-maximum suppression
-  int edges = 0;          // edge pixels returned
+  PixelRect roi;       // the rectangle searched (clipped to the image minus the mask)
+  int candidates = 0;  // pixels with R > 0 before non-maximum suppression
+  int edges = 0;       // edge pixels returned
   std::string BriefReport() const;
 };
 

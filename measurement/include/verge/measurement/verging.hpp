@@ -115,7 +115,7 @@ struct VergeOptions {
   // Centring noise of the detector (px, 1 sigma) for the covariance when the detector
   // reports none; and the number of consecutive lost detections tolerated.
   double centring_sigma_px = 0.1;
-  int max_lost = 1;
+  int max_lost = 2;
   int junction_id = -1;  // copied into the observations
   Logger logger;
   void Validate() const;  // throws verge::Error naming the option
