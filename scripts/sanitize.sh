@@ -18,8 +18,10 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 supp="$(pwd)/tests/fuzz/sanitizer"
 # Leaks are errors; the suppressions cover only one-time allocations inside uninstrumented
 # system libraries (see the file). The isolated CAD import forks: its child exits with
-# _exit, so LeakSanitizer runs only in the parent.
-export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=0:check_initialization_order=1}"
+# _exit, so LeakSanitizer runs only in the parent. allocator_may_return_null: an allocation
+# the system refuses fails as it does without ASan (std::bad_alloc, cv::Exception), so that
+# the tests of huge-allocation inputs see what users see instead of an ASan abort.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1:strict_string_checks=1:check_initialization_order=1}"
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$supp/lsan.supp:print_suppressions=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp}"
 export OPENCV_LOG_LEVEL=ERROR

@@ -8,8 +8,12 @@ namespace verge::measurement {
 CadJunctionDetector::CadJunctionDetector(std::shared_ptr<const cad::Model> model, int junction_id,
                                          const Pose3& world_T_head, const HeadCalibration& believed,
                                          JunctionTrackerOptions tracker, cad::ViewOptions view)
-    : model_(std::move(model)), junction_id_(junction_id), world_T_head_(world_T_head),
-      believed_(believed), kinematics_(believed.geometry), tracker_(std::move(tracker)),
+    : model_(std::move(model)),
+      junction_id_(junction_id),
+      world_T_head_(world_T_head),
+      believed_(believed),
+      kinematics_(believed.geometry),
+      tracker_(std::move(tracker)),
       view_(view) {
   tracker_.Validate();
   view_.window_half_size_px = tracker_.window_half_size_px;

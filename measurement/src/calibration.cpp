@@ -90,8 +90,7 @@ bool ImageCrossDetector::Detect(const StereoFrame& frame, Side side, std::array<
   // Collinear and roughly equally spaced (perspective changes the spacing a little).
   const Vec2 ac = found[2] - found[0];
   const double off_line =
-      std::abs(ac.x() * (found[1] - found[0]).y() - ac.y() * (found[1] - found[0]).x()) /
-      ac.norm();
+      std::abs(ac.x() * (found[1] - found[0]).y() - ac.y() * (found[1] - found[0]).x()) / ac.norm();
   if (off_line > 0.05 * ac.norm()) {
     *reason = "the three crosses are not aligned";
     return false;
@@ -274,10 +273,10 @@ VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetecto
     dl = dr = 0;
     for (int f = 0; f < options.averaging_frames; ++f) {
       if (f > 0 && !ObserveCrosses(head, detector, &view, &s.frames, &s.message)) return s;
-      const auto ol = DistanceToCentralCross(Rays(calibration.left, view.left),
-                                             options.cross_spacing_m);
-      const auto orr = DistanceToCentralCross(Rays(calibration.right, view.right),
-                                              options.cross_spacing_m);
+      const auto ol =
+          DistanceToCentralCross(Rays(calibration.left, view.left), options.cross_spacing_m);
+      const auto orr =
+          DistanceToCentralCross(Rays(calibration.right, view.right), options.cross_spacing_m);
       if (!ol || !orr) {
         s.message = "degenerate cross geometry (are the crosses aligned and in front?)";
         return s;
@@ -329,8 +328,8 @@ std::string HeadCalibrationSummary::BriefReport() const {
      << RadToDeg(calibrated.geometry.joint_zero[kTilt]) << ", verge_left "
      << RadToDeg(calibrated.geometry.joint_zero[kVergeLeft]) << ", verge_right "
      << RadToDeg(calibrated.geometry.joint_zero[kVergeRight]) << "; cross distances "
-     << vergence.distance_left_m << " / " << vergence.distance_right_m << " m; "
-     << vergence.frames << " frames, " << head_time_s << " s head time";
+     << vergence.distance_left_m << " / " << vergence.distance_right_m << " m; " << vergence.frames
+     << " frames, " << head_time_s << " s head time";
   if (!message.empty()) os << "; " << message;
   return os.str();
 }
@@ -392,10 +391,9 @@ void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
 HeadCalibration ReadHeadCalibration(const std::string& path) {
   const Json j = ReadJsonFile(path);
   const JsonReader r(j, path);
-  r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m",
-                       "camera_forward_m", "camera_up_m", "joint_zero_deg",
-                       "left_mount_ypr_deg", "right_mount_ypr_deg", "robot_T_head",
-                       "left_camera", "right_camera", "comment"});
+  r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m", "camera_forward_m",
+                       "camera_up_m", "joint_zero_deg", "left_mount_ypr_deg", "right_mount_ypr_deg",
+                       "robot_T_head", "left_camera", "right_camera", "comment"});
   if (r.String("format") != "verge-head-calibration") {
     r.Fail("format", "must be \"verge-head-calibration\"");
   }

@@ -9,8 +9,12 @@ namespace verge::measurement {
 
 GeometricHead::GeometricHead(HeadCalibration truth, HeadSpec spec, std::uint64_t seed,
                              double hard_stop_margin_rad, double settle_time_s)
-    : truth_(std::move(truth)), kinematics_(truth_.geometry), spec_(std::move(spec)), rng_(seed),
-      margin_(hard_stop_margin_rad), settle_s_(settle_time_s) {
+    : truth_(std::move(truth)),
+      kinematics_(truth_.geometry),
+      spec_(std::move(spec)),
+      rng_(seed),
+      margin_(hard_stop_margin_rad),
+      settle_s_(settle_time_s) {
   VERGE_THROW_IF(!(spec_.resolution_rad.array() > 0).all(),
                  "GeometricHead: encoder resolutions must be positive");
   VERGE_THROW_IF(!(margin_ >= 0), "GeometricHead: hard_stop_margin_rad must be >= 0");

@@ -81,8 +81,7 @@ bool DetectCheckerboard(const Image& image, int rows, int cols, std::vector<Vec2
                     const_cast<std::uint8_t*>(image.pixels.data()));
   std::vector<cv::Point2f> pts;
   const bool found = cv::findChessboardCorners(
-      img, cv::Size(cols, rows), pts,
-      cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
+      img, cv::Size(cols, rows), pts, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
   if (!found) return false;
   cv::cornerSubPix(img, pts, cv::Size(5, 5), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
@@ -101,15 +100,14 @@ CameraCalibrationResult CalibrateCamera(const std::vector<std::vector<Vec2>>& vi
     return r;
   }
   for (const auto& v : views) {
-    VERGE_THROW_IF(v.size() != board_points.size(),
-                   "CalibrateCamera: a view has " << v.size() << " points, the board "
-                                                  << board_points.size());
+    VERGE_THROW_IF(v.size() != board_points.size(), "CalibrateCamera: a view has "
+                                                        << v.size() << " points, the board "
+                                                        << board_points.size());
   }
   cv::Mat K, D;
   std::vector<cv::Mat> rvecs, tvecs;
   r.rms_px = cv::calibrateCamera(BoardCopies(board_points, views.size()), ToCv(views),
-                                 cv::Size(width, height), K, D, rvecs, tvecs,
-                                 cv::CALIB_FIX_K3);
+                                 cv::Size(width, height), K, D, rvecs, tvecs, cv::CALIB_FIX_K3);
   r.intrinsics = FromCv(K, D, width, height);
   r.ok = std::isfinite(r.rms_px) && r.rms_px < 5.0;
   if (!r.ok) r.message = "calibrateCamera reprojection RMS " + std::to_string(r.rms_px) + " px";
@@ -132,10 +130,9 @@ StereoCalibrationResult CalibrateStereo(const std::vector<std::vector<Vec2>>& le
   cv::Mat K1 = CameraMatrix(left), D1 = DistortionVector(left);
   cv::Mat K2 = CameraMatrix(right), D2 = DistortionVector(right);
   cv::Mat R, T, E, F;
-  r.rms_px = cv::stereoCalibrate(BoardCopies(board_points, left_views.size()), ToCv(left_views),
-                                 ToCv(right_views), K1, D1, K2, D2,
-                                 cv::Size(left.width, left.height), R, T, E, F,
-                                 cv::CALIB_FIX_INTRINSIC);
+  r.rms_px = cv::stereoCalibrate(
+      BoardCopies(board_points, left_views.size()), ToCv(left_views), ToCv(right_views), K1, D1, K2,
+      D2, cv::Size(left.width, left.height), R, T, E, F, cv::CALIB_FIX_INTRINSIC);
   Mat3 Re;
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) Re(i, j) = R.at<double>(i, j);
@@ -196,9 +193,8 @@ PointObservation TriangulateStereoPoint(const Vec2& pixel_left, const Vec2& pixe
 
 BearingObservation PhotogrammetryBearing(const HeadCalibration& calibration,
                                          const JointVector& encoders,
-                                         const JointVector& resolution_rad,
-                                         const Vec2& pixel_left, const Vec2& pixel_right,
-                                         double sigma_px) {
+                                         const JointVector& resolution_rad, const Vec2& pixel_left,
+                                         const Vec2& pixel_right, double sigma_px) {
   BearingObservation o;
   o.method = "photogrammetry";
   o.encoders = encoders;

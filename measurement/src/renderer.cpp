@@ -192,6 +192,7 @@ struct Scratch {
   std::vector<float> inv_z;
   std::vector<std::int32_t> id;
   std::vector<Vec3> vcam;
+  std::vector<std::pair<double, std::int32_t>> order;
   cv::Mat canvas, boxed, image;
 };
 
@@ -493,16 +494,28 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
     box.max().array() += o.near_m;
     cull_component[c] = !box.contains(world_T_cam.translation());
   }
+  // Front to back (nearest vertex first, ties by index: deterministic), so that most
+  // hidden samples fail the depth test instead of being written and overwritten.
+  std::vector<std::pair<double, std::int32_t>>& order = scratch->order;
+  order.clear();
   for (std::int32_t f = 0; f < ntri; ++f) {
     const auto& tri = mesh.triangles[f];
-    const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
+    const double zmax = std::max({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
+    if (zmax < o.near_m) continue;  // wholly behind the near plane
     // Back faces of closed solids are hidden by their front faces (the camera is at the
     // origin: the face is seen from behind when n_out . v0 > 0, n_out the outward normal).
     const std::int32_t comp = impl_->component[f];
     if (comp >= 0 && cull_component[comp] &&
-        impl_->component_orientation[comp] * (R * impl_->normals_world[f]).dot(v[0]) > 0) {
+        impl_->component_orientation[comp] * (R * impl_->normals_world[f]).dot(vcam[tri[0]]) > 0) {
       continue;
     }
+    const double zmin = std::min({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
+    order.emplace_back(zmin, f);
+  }
+  std::sort(order.begin(), order.end());
+  for (const auto& [zmin, f] : order) {
+    const auto& tri = mesh.triangles[f];
+    const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
     ClipAndRasterise(v, o.near_m, f, cs, &buf);
   }
   for (size_t k = 0; k < targets.size(); ++k) {

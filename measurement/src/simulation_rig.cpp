@@ -26,7 +26,8 @@ const char* ObserverName(Observer observer) {
 }
 
 void RigOptions::Validate() const {
-  VERGE_THROW_IF(board_views < 3 || board_views > 200, "RigOptions.board_views must be in [3, 200]");
+  VERGE_THROW_IF(board_views < 3 || board_views > 200,
+                 "RigOptions.board_views must be in [3, 200]");
   VERGE_THROW_IF(!(board_distance_m > 0.2 && board_distance_m < 5),
                  "RigOptions.board_distance_m must be in (0.2, 5) m");
   VERGE_THROW_IF(!(corner_sigma_px >= 0 && cross_sigma_px >= 0),
@@ -37,8 +38,13 @@ void RigOptions::Validate() const {
 
 SimulationRig::SimulationRig(std::shared_ptr<const cad::Model> model, const Scene& scene,
                              Observer observer, std::uint64_t seed, RigOptions options)
-    : model_(std::move(model)), scene_(scene), observer_(observer), options_(options),
-      seed_(seed), world_T_robot_(scene.world_T_robot), rng_(DeriveSeed(seed, 77)) {
+    : model_(std::move(model)),
+      scene_(scene),
+      observer_(observer),
+      options_(options),
+      seed_(seed),
+      world_T_robot_(scene.world_T_robot),
+      rng_(DeriveSeed(seed, 77)) {
   options_.Validate();
   if (observer_ == Observer::kRendered) {
     Scene s = scene_;
@@ -63,9 +69,7 @@ void SimulationRig::SetRobotPose(const Pose3& world_T_robot) {
   PlaceTargets(targets_in_head_);
 }
 
-Pose3 SimulationRig::WorldTHeadTrue() const {
-  return world_T_robot_ * scene_.truth.robot_T_head;
-}
+Pose3 SimulationRig::WorldTHeadTrue() const { return world_T_robot_ * scene_.truth.robot_T_head; }
 
 JointVector SimulationRig::TrueJointAngles() const {
   return sim_ ? sim_->TrueJointAngles() : geo_->true_joints();
@@ -138,8 +142,10 @@ CameraCalibrationSet SimulationRig::CalibrateCameras(const HeadCalibration& beli
       const auto pr = ProjectTarget(*geo_, board, Side::kRight, 8);
       if ((got_l = pl.has_value())) l = *pl;
       if ((got_r = pr.has_value())) r = *pr;
-      for (Vec2& p : l) p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
-      for (Vec2& p : r) p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
+      for (Vec2& p : l)
+        p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
+      for (Vec2& p : r)
+        p += options_.corner_sigma_px * Vec2(StandardNormal(rng), StandardNormal(rng));
     }
     if (got_l) lv.push_back(l);
     if (got_r) rv.push_back(r);

@@ -77,12 +77,18 @@ const char* TableSourceName(TableSource source) {
 
 const char* VergeStatusName(VergeStatus status) {
   switch (status) {
-    case VergeStatus::kConverged: return "CONVERGED";
-    case VergeStatus::kNotConverged: return "NOT_CONVERGED";
-    case VergeStatus::kJunctionNotFound: return "JUNCTION_NOT_FOUND";
-    case VergeStatus::kJointLimit: return "JOINT_LIMIT";
-    case VergeStatus::kHeadFault: return "HEAD_FAULT";
-    case VergeStatus::kNoFixation: return "NO_FIXATION";
+    case VergeStatus::kConverged:
+      return "CONVERGED";
+    case VergeStatus::kNotConverged:
+      return "NOT_CONVERGED";
+    case VergeStatus::kJunctionNotFound:
+      return "JUNCTION_NOT_FOUND";
+    case VergeStatus::kJointLimit:
+      return "JOINT_LIMIT";
+    case VergeStatus::kHeadFault:
+      return "HEAD_FAULT";
+    case VergeStatus::kNoFixation:
+      return "NO_FIXATION";
   }
   return "?";
 }
@@ -96,9 +102,9 @@ void VergeOptions::Validate() const {
                  "VergeOptions.max_step_rad must be in (0, 1] rad, got " << max_step_rad);
   VERGE_THROW_IF(window_half_size_px < 4,
                  "VergeOptions.window_half_size_px must be >= 4, got " << window_half_size_px);
-  VERGE_THROW_IF(!(centring_sigma_px > 0 && centring_sigma_px < 100),
-                 "VergeOptions.centring_sigma_px must be in (0, 100) px, got "
-                     << centring_sigma_px);
+  VERGE_THROW_IF(
+      !(centring_sigma_px > 0 && centring_sigma_px < 100),
+      "VergeOptions.centring_sigma_px must be in (0, 100) px, got " << centring_sigma_px);
   VERGE_THROW_IF(max_lost < 0, "VergeOptions.max_lost must be >= 0");
   VERGE_THROW_IF(settle_frames < 0, "VergeOptions.settle_frames must be >= 0");
 }
@@ -107,8 +113,7 @@ std::string VergeSummary::BriefReport() const {
   std::ostringstream os;
   os << "verge " << VergeStatusName(status) << " (" << TableSourceName(table.source) << ", "
      << VergenceModeName(table.mode) << "): " << iterations << " iterations, " << frames
-     << " frames, " << head_time_s << " s head time, final error " << final_error_px
-     << " px";
+     << " frames, " << head_time_s << " s head time, final error " << final_error_px << " px";
   if (status == VergeStatus::kConverged) {
     os << ", p_in_head (" << p_in_head.x() << ", " << p_in_head.y() << ", " << p_in_head.z()
        << ") m, depth sigma " << std::sqrt(covariance.eigenvalues().real().maxCoeff()) << " m";
@@ -133,8 +138,8 @@ Eigen::Matrix4d BehaviourFromJacobian(const Eigen::Matrix4d& J, VergenceMode mod
   const Eigen::Matrix<double, 4, 3> S = SymmetricSelection();
   const Eigen::Matrix<double, 4, 3> A = J * S;
   // Least squares over the four errors with three DOF.
-  const Eigen::JacobiSVD<Eigen::Matrix<double, 4, 3>> svd(A, Eigen::ComputeFullU |
-                                                                  Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 4, 3>> svd(
+      A, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::Vector3d s = svd.singularValues();
   Eigen::Matrix<double, 3, 4> pinv = Eigen::Matrix<double, 3, 4>::Zero();
   for (int i = 0; i < 3; ++i) {
@@ -292,9 +297,8 @@ bool ProbeBehaviourTable(HeadDriver& head, JunctionDetector& detector,
 }
 
 // ---------------------------------------------------------------------------------------
-VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
-                   const HeadCalibration& calibration, const Vec3& p_in_head_predicted,
-                   const VergeOptions& options) {
+VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalibration& calibration,
+                   const Vec3& p_in_head_predicted, const VergeOptions& options) {
   options.Validate();
   VergeSummary sum;
   const double t0 = head.HeadTime();
@@ -329,23 +333,23 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
     return finish(FromHead(hs), std::string("pointing move failed: ") + HeadStatusName(hs));
   }
   JointVector enc = head.ReadEncoders();
-  std::optional<Vec2> pl = PredictPixel(calibration, k, k.TrueFromEncoder(enc),
-                                        p_in_head_predicted, Side::kLeft);
-  std::optional<Vec2> pr = PredictPixel(calibration, k, k.TrueFromEncoder(enc),
-                                        p_in_head_predicted, Side::kRight);
+  std::optional<Vec2> pl =
+      PredictPixel(calibration, k, k.TrueFromEncoder(enc), p_in_head_predicted, Side::kLeft);
+  std::optional<Vec2> pr =
+      PredictPixel(calibration, k, k.TrueFromEncoder(enc), p_in_head_predicted, Side::kRight);
   if (!pl || !pr) return finish(VergeStatus::kNoFixation, "the junction is behind a camera");
 
   // 2. The behaviour table.
   if (options.table == TableSource::kProbe) {
     std::string message;
-    if (!ProbeBehaviourTable(head, detector, calibration, p_in_head_predicted, options,
-                             &sum.table, &sum.frames, &message)) {
+    if (!ProbeBehaviourTable(head, detector, calibration, p_in_head_predicted, options, &sum.table,
+                             &sum.frames, &message)) {
       const bool lost = message.find("not found") != std::string::npos;
       return finish(lost ? VergeStatus::kJunctionNotFound : VergeStatus::kHeadFault, message);
     }
   } else {
-    sum.table = ModelBehaviourTable(calibration, k.TrueFromEncoder(enc), p_in_head_predicted,
-                                    options.mode);
+    sum.table =
+        ModelBehaviourTable(calibration, k.TrueFromEncoder(enc), p_in_head_predicted, options.mode);
   }
 
   // 3. The closed loop.
@@ -365,8 +369,8 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
     if (!dl.found || !dr.found) {
       if (++lost > options.max_lost) {
         return finish(VergeStatus::kJunctionNotFound,
-                      std::string(dl.found ? "right" : "left") + " camera: " +
-                          (dl.found ? dr.reason : dl.reason));
+                      std::string(dl.found ? "right" : "left") +
+                          " camera: " + (dl.found ? dr.reason : dl.reason));
       }
       continue;  // grab again at the same position
     }
@@ -380,10 +384,10 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
     // Model table around the current estimate of the point.
     if (options.table == TableSource::kModel && options.update_model_table) {
       const FixationPoint f = k.Fixate(q);
-      const Vec3 p = (f.valid && (f.p_in_head - p_in_head_predicted).norm() <
-                                     0.5 * p_in_head_predicted.norm())
-                         ? f.p_in_head
-                         : p_in_head_predicted;
+      const Vec3 p =
+          (f.valid && (f.p_in_head - p_in_head_predicted).norm() < 0.5 * p_in_head_predicted.norm())
+              ? f.p_in_head
+              : p_in_head_predicted;
       sum.table = ModelBehaviourTable(calibration, q, p, options.mode);
     }
     JointVector dq = sum.table.M * sum.final_error;
@@ -393,9 +397,8 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
     const bool settled_enough = options.settle_frames > 0 && settled >= options.settle_frames;
     if (counts.isZero() || settled_enough) {
       const double sigma = std::max({dl.sigma_px, dr.sigma_px, 1e-6});
-      const FixationMeasurement m =
-          MeasureFixation(calibration, spec, enc, dl.pixel, dr.pixel,
-                          std::max(sigma, options.centring_sigma_px));
+      const FixationMeasurement m = MeasureFixation(calibration, spec, enc, dl.pixel, dr.pixel,
+                                                    std::max(sigma, options.centring_sigma_px));
       if (!m.valid) return finish(VergeStatus::kNoFixation, "the optical axes do not meet");
       sum.p_in_head = m.p_in_head;
       sum.covariance = m.covariance;
@@ -410,9 +413,9 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
                     counts.isZero() ? "" : "settled within one count (noise-limited)");
     }
     if (it >= options.max_iterations) {
-      return finish(VergeStatus::kNotConverged,
-                    "no convergence after " + std::to_string(options.max_iterations) +
-                        " iterations");
+      return finish(
+          VergeStatus::kNotConverged,
+          "no convergence after " + std::to_string(options.max_iterations) + " iterations");
     }
     dq = counts.cwiseProduct(spec.resolution_rad);
     const double n = dq.cwiseAbs().maxCoeff();

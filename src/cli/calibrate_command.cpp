@@ -117,10 +117,10 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       return c;
     };
     j["observer"] = ObserverName(observer);
-    j["left_camera"] = cam_json(cams.left.intrinsics, scene.truth.left, cams.left.rms_px,
-                                cams.left.views);
-    j["right_camera"] = cam_json(cams.right.intrinsics, scene.truth.right, cams.right.rms_px,
-                                 cams.right.views);
+    j["left_camera"] =
+        cam_json(cams.left.intrinsics, scene.truth.left, cams.left.rms_px, cams.left.views);
+    j["right_camera"] =
+        cam_json(cams.right.intrinsics, scene.truth.right, cams.right.rms_px, cams.right.views);
     j["stereo_rms_px"] = cams.stereo.rms_px;
     j["stereo_baseline_m"] = cams.stereo.right_T_left.translation().norm();
     j["pan_zero_deg"] = {RadToDeg(g.joint_zero[kPan]), RadToDeg(t.joint_zero[kPan])};
@@ -151,8 +151,7 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       std::printf("  stereo: rms %.3f px, baseline %.4f m (%d views)\n", cams.stereo.rms_px,
                   cams.stereo.right_T_left.translation().norm(), cams.stereo.views);
       std::printf("head calibration (section II.B):\n");
-      std::printf("  %-12s %12s %12s %12s %10s\n", "joint", "estimate", "truth", "error",
-                  "counts");
+      std::printf("  %-12s %12s %12s %12s %10s\n", "joint", "estimate", "truth", "error", "counts");
       const char* names[4] = {"pan", "tilt", "verge_left", "verge_right"};
       const double truth_zero[4] = {t.joint_zero[kPan], t.joint_zero[kTilt], zl, zr};
       for (int i = 0; i < 4; ++i) {
@@ -161,8 +160,9 @@ CommandJob SetupCalibrate(CLI::App& sub) {
                     RadToDeg(g.joint_zero[i]), RadToDeg(truth_zero[i]), RadToDeg(err),
                     err / spec.resolution_rad[i]);
       }
-      std::printf("  (vergence truth = joint zero +- mount yaw +- principal point error / f: the "
-                  "setting with the optical axis parallel to the head's forward direction)\n");
+      std::printf(
+          "  (vergence truth = joint zero +- mount yaw +- principal point error / f: the "
+          "setting with the optical axis parallel to the head's forward direction)\n");
       std::printf("  cross distances %.4f / %.4f m; %d frames, %.1f s head time\n",
                   head.vergence.distance_left_m, head.vergence.distance_right_m,
                   head.vergence.frames, head.head_time_s);

@@ -44,8 +44,8 @@ std::vector<double> ParseRange(const std::string& text, const std::string& what)
     }
     std::istringstream in(t);
     double a, b, s;
-    VERGE_THROW_IF(!(in >> a >> b >> s) || !std::isfinite(a) || !std::isfinite(b) ||
-                       !(s > 0) || b < a || (b - a) / s > 1000,
+    VERGE_THROW_IF(!(in >> a >> b >> s) || !std::isfinite(a) || !std::isfinite(b) || !(s > 0) ||
+                       b < a || (b - a) / s > 1000,
                    what << ": expected START:STOP:STEP with STEP > 0, got '" << text << "'");
     for (double v = a; v <= b + 1e-9 * s; v += s) out.push_back(std::abs(v) < 1e-12 ? 0.0 : v);
   } else {
@@ -80,8 +80,7 @@ bool FindPlacement(const cad::Model& model, const Scene& scene, double range, Rn
   const Vec3 lo = model.bbox_min(), hi = model.bbox_max();
   const Pose3 robot_T_head = scene.truth.robot_T_head;
   const double head_z = (scene.world_T_robot * robot_T_head).translation().z() +
-                        scene.truth.geometry.tilt_axis_height_m +
-                        scene.truth.geometry.camera_up_m;
+                        scene.truth.geometry.tilt_axis_height_m + scene.truth.geometry.camera_up_m;
   const HeadKinematics truth(scene.truth.geometry);
   for (int attempt = 0; attempt < 600; ++attempt) {
     const cad::Junction& j =
@@ -94,8 +93,8 @@ bool FindPlacement(const cad::Model& model, const Scene& scene, double range, Rn
     const double yaw = theta + DegToRad(Uniform(rng, -15, 15));
     const Mat3 R = RotationFromRpy(0, 0, yaw);
     Vec3 robot_xy = head_xy - R * robot_T_head.translation();
-    if (robot_xy.x() < lo.x() + 0.3 || robot_xy.x() > hi.x() - 0.3 ||
-        robot_xy.y() < lo.y() + 0.3 || robot_xy.y() > hi.y() - 0.3) {
+    if (robot_xy.x() < lo.x() + 0.3 || robot_xy.x() > hi.x() - 0.3 || robot_xy.y() < lo.y() + 0.3 ||
+        robot_xy.y() > hi.y() - 0.3) {
       continue;
     }
     Pose3 world_T_robot = Pose3::Identity();
@@ -149,8 +148,8 @@ struct Calibrated {
 
 Calibrated CalibrateAll(SimulationRig& rig, const Scene& scene, std::uint64_t seed) {
   Calibrated c;
-  const CameraCalibrationSet cams = rig.CalibrateCameras(scene.nominal, Vec2::Zero(),
-                                                         DeriveSeed(seed, 1));
+  const CameraCalibrationSet cams =
+      rig.CalibrateCameras(scene.nominal, Vec2::Zero(), DeriveSeed(seed, 1));
   if (!cams.ok) {
     c.message = "camera calibration: " + cams.message;
     return c;
@@ -168,7 +167,8 @@ Calibrated CalibrateAll(SimulationRig& rig, const Scene& scene, std::uint64_t se
     return c;
   }
   c.head = h.calibrated;
-  c.parallel = Vec2(c.head.geometry.joint_zero[kVergeLeft], c.head.geometry.joint_zero[kVergeRight]);
+  c.parallel =
+      Vec2(c.head.geometry.joint_zero[kVergeLeft], c.head.geometry.joint_zero[kVergeRight]);
   c.stereo = rig.CalibrateCameras(c.head, c.parallel, DeriveSeed(seed, 2));
   if (!c.stereo.ok) {
     c.message = "stereo calibration: " + c.stereo.message;
@@ -193,10 +193,10 @@ void MeasureOne(SimulationRig& rig, const Scene& scene, const Calibrated& curren
   // The robot's pose guess: 1 cm and 0.3 deg off (the loop must find the junction anyway).
   Rng rng(DeriveSeed(seed, 3));
   const Pose3 guess =
-      world_T_head * PoseFromXyzRpy(0.01 * Vec3(StandardNormal(rng), StandardNormal(rng),
-                                                StandardNormal(rng)),
-                                    DegToRad(0.3) * Vec3(StandardNormal(rng), StandardNormal(rng),
-                                                         StandardNormal(rng)));
+      world_T_head *
+      PoseFromXyzRpy(
+          0.01 * Vec3(StandardNormal(rng), StandardNormal(rng), StandardNormal(rng)),
+          DegToRad(0.3) * Vec3(StandardNormal(rng), StandardNormal(rng), StandardNormal(rng)));
   const Vec3 p_pred = guess.inverse() * place.p_in_world;
   const double range = RangeOf(scene.truth, p_true);
   const double limit =
@@ -219,9 +219,10 @@ void MeasureOne(SimulationRig& rig, const Scene& scene, const Calibrated& curren
     if (!r.ok) return;
     r.err3d_m = (p - p_true).norm();
     r.range_err_m = RangeOf(scene.truth, p) - range;
-    const Vec3 dir = (p_true - Vec3(0, 0, scene.truth.geometry.tilt_axis_height_m +
-                                              scene.truth.geometry.camera_up_m))
-                         .normalized();
+    const Vec3 dir =
+        (p_true -
+         Vec3(0, 0, scene.truth.geometry.tilt_axis_height_m + scene.truth.geometry.camera_up_m))
+            .normalized();
     r.sigma_m = std::sqrt(std::max(0.0, dir.dot(cov * dir)));
   };
   // Verging.
@@ -338,8 +339,9 @@ CommandJob SetupMeasure(CLI::App& sub) {
   sub.add_option("scene", args->scene, "Scene file (JSON); default: the bundled mockup scene");
   sub.add_option("--distances", args->distances,
                  "Distances (m) of the synthetic distance sweep: START:STOP:STEP or a list");
-  sub.add_option("--misalignments", args->misalignments,
-                 "Extra left-camera yaw (deg) of the misalignment sweep: START:STOP:STEP or a list");
+  sub.add_option(
+      "--misalignments", args->misalignments,
+      "Extra left-camera yaw (deg) of the misalignment sweep: START:STOP:STEP or a list");
   sub.add_option("--misalignment-distance", args->misalignment_distance,
                  "Distance (m) of the misalignment sweep")
       ->check(CLI::Range(0.5, 10.0));
@@ -367,7 +369,8 @@ CommandJob SetupMeasure(CLI::App& sub) {
       rendered = ParseRange(args->rendered_distances, "--rendered-distances");
     }
     for (double d : distances) VERGE_THROW_IF(d < 0.45, "--distances: " << d << " m is too close");
-    for (double d : rendered) VERGE_THROW_IF(d < 0.45, "--rendered-distances: " << d << " m is too close");
+    for (double d : rendered)
+      VERGE_THROW_IF(d < 0.45, "--rendered-distances: " << d << " m is too close");
     for (double m : misalignments) {
       VERGE_THROW_IF(std::abs(m) > 10, "--misalignments: " << m << " deg is beyond +-10 deg");
     }
@@ -390,7 +393,8 @@ CommandJob SetupMeasure(CLI::App& sub) {
                          int trials) {
       if (values.empty() || trials == 0) return;
       // The calibration "before": the scene as given.
-      SimulationRig rig0(model, scene, observer, DeriveSeed(args->seed, observer == Observer::kRendered ? 7 : 8));
+      SimulationRig rig0(model, scene, observer,
+                         DeriveSeed(args->seed, observer == Observer::kRendered ? 7 : 8));
       log.Info(std::string("calibrating (") + ObserverName(observer) + ")");
       const Calibrated before = CalibrateAll(rig0, scene, DeriveSeed(args->seed, 9));
       VERGE_THROW_IF(!before.ok, "calibration failed: " << before.message);
@@ -404,8 +408,9 @@ CommandJob SetupMeasure(CLI::App& sub) {
           left.mount_ypr_deg.x() += mis;
           s = scene.WithImperfections(left, scene.right, scene.joint_zero);
         }
-        const std::uint64_t vseed = DeriveSeed(args->seed, 100 * (vi + 1) + (misalign ? 50 : 0) +
-                                                               (observer == Observer::kRendered ? 7 : 0));
+        const std::uint64_t vseed =
+            DeriveSeed(args->seed, 100 * (vi + 1) + (misalign ? 50 : 0) +
+                                       (observer == Observer::kRendered ? 7 : 0));
         std::unique_ptr<SimulationRig> rig_mis;
         Calibrated after = before;
         SimulationRig* rig = &rig0;
@@ -414,8 +419,8 @@ CommandJob SetupMeasure(CLI::App& sub) {
           rig = rig_mis.get();
           after = CalibrateAll(*rig, s, DeriveSeed(vseed, 9));
           if (!after.ok) {
-            log.Warning("calibration at misalignment " + std::to_string(mis) + " deg failed: " +
-                        after.message);
+            log.Warning("calibration at misalignment " + std::to_string(mis) +
+                        " deg failed: " + after.message);
             done += trials;
             continue;
           }
@@ -455,12 +460,13 @@ CommandJob SetupMeasure(CLI::App& sub) {
       return "";
     };
     if (!args->json) {
-      std::printf("verge measure: %s; baseline %.3f m; centring noise %.2f px; vergence "
-                  "resolution %.3f deg\n",
-                  scene_path.c_str(), b, scene.centring_noise_px,
-                  RadToDeg(scene.spec.resolution_rad[2]));
-      std::printf("range error = |p - c| - |p_true - c| (c: cyclopean point), 3-D error = "
-                  "|p - p_true|; limit = design.md depth sigma\n");
+      std::printf(
+          "verge measure: %s; baseline %.3f m; centring noise %.2f px; vergence "
+          "resolution %.3f deg\n",
+          scene_path.c_str(), b, scene.centring_noise_px, RadToDeg(scene.spec.resolution_rad[2]));
+      std::printf(
+          "range error = |p - c| - |p_true - c| (c: cyclopean point), 3-D error = "
+          "|p - p_true|; limit = design.md depth sigma\n");
     }
     std::string last_block;
     for (const auto& [key, st] : stats) {
@@ -488,22 +494,24 @@ CommandJob SetupMeasure(CLI::App& sub) {
       if (args->json) continue;
       const std::string block = sweep + "/" + observer;
       if (block != last_block) {
-        std::printf("\n[%s sweep, %s observer%s]\n", sweep.c_str(), observer.c_str(),
-                    sweep == "misalignment"
-                        ? Format(", %.2f m, extra left-camera yaw", args->misalignment_distance).c_str()
-                        : "");
+        std::printf(
+            "\n[%s sweep, %s observer%s]\n", sweep.c_str(), observer.c_str(),
+            sweep == "misalignment"
+                ? Format(", %.2f m, extra left-camera yaw", args->misalignment_distance).c_str()
+                : "");
         std::printf("%-14s %7s %5s %10s %10s %10s %10s %8s %9s %7s %6s %7s %8s\n", "method",
-                    sweep == "misalignment" ? "mis deg" : "dist m", "ok", "rng rms mm",
-                    "rng mean", "rng std", "3d mean mm", "3d %", "limit mm", "x limit", "iter",
-                    "time s", "paper");
+                    sweep == "misalignment" ? "mis deg" : "dist m", "ok", "rng rms mm", "rng mean",
+                    "rng std", "3d mean mm", "3d %", "limit mm", "x limit", "iter", "time s",
+                    "paper");
         last_block = block;
       }
-      std::printf("%-14s %7.2f %2d/%-2d %10.2f %10.2f %10.2f %10.2f %8.2f %9.2f %7.2f %6.1f %7.2f "
-                  "%8s\n",
-                  method.c_str(), value, st.ok, st.n, 1e3 * st.Rms(), 1e3 * st.Mean(),
-                  1e3 * st.Std(), 1e3 * st.Mean3d(), st.Pct(), 1e3 * limit, st.Rms() / limit,
-                  st.ok ? st.sum_it / st.ok : NAN, st.ok ? st.sum_t / st.ok : NAN,
-                  paper(method, dist).c_str());
+      std::printf(
+          "%-14s %7.2f %2d/%-2d %10.2f %10.2f %10.2f %10.2f %8.2f %9.2f %7.2f %6.1f %7.2f "
+          "%8s\n",
+          method.c_str(), value, st.ok, st.n, 1e3 * st.Rms(), 1e3 * st.Mean(), 1e3 * st.Std(),
+          1e3 * st.Mean3d(), st.Pct(), 1e3 * limit, st.Rms() / limit,
+          st.ok ? st.sum_it / st.ok : NAN, st.ok ? st.sum_t / st.ok : NAN,
+          paper(method, dist).c_str());
     }
     if (args->json) std::printf("%s\n", out_json.dump(2).c_str());
 

@@ -54,8 +54,7 @@ std::vector<double> NiceTicks(double lo, double hi, int target) {
 }
 
 void WritePlotPng(const Plot& plot, const std::string& path) {
-  VERGE_THROW_IF(plot.width < 200 || plot.height < 150 || plot.width > 8000 ||
-                     plot.height > 8000,
+  VERGE_THROW_IF(plot.width < 200 || plot.height < 150 || plot.width > 8000 || plot.height > 8000,
                  path << ": plot size " << plot.width << "x" << plot.height
                       << " is outside 200x150..8000x8000");
   auto ty = [&](double y) { return plot.log_y ? std::log10(y) : y; };
@@ -64,9 +63,9 @@ void WritePlotPng(const Plot& plot, const std::string& path) {
   };
   double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
   for (const PlotSeries& s : plot.series) {
-    VERGE_THROW_IF(s.x.size() != s.y.size(),
-                   path << ": series '" << s.name << "' has " << s.x.size() << " x and "
-                        << s.y.size() << " y values");
+    VERGE_THROW_IF(s.x.size() != s.y.size(), path << ": series '" << s.name << "' has "
+                                                  << s.x.size() << " x and " << s.y.size()
+                                                  << " y values");
     for (size_t i = 0; i < s.x.size(); ++i) {
       if (!usable(s.x[i], s.y[i])) continue;
       x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]);
@@ -75,7 +74,8 @@ void WritePlotPng(const Plot& plot, const std::string& path) {
       y0 = std::min(y0, ty(lo)), y1 = std::max(y1, ty(s.y[i] + e));
     }
   }
-  VERGE_THROW_IF(!std::isfinite(x0), path << ": the plot '" << plot.title << "' has no finite data");
+  VERGE_THROW_IF(!std::isfinite(x0),
+                 path << ": the plot '" << plot.title << "' has no finite data");
   if (plot.x_max > plot.x_min) x0 = plot.x_min, x1 = plot.x_max;
   if (plot.y_max > plot.y_min) y0 = ty(plot.y_min), y1 = ty(plot.y_max);
   if (plot.y_from_zero && !plot.log_y) y0 = std::min(y0, 0.0), y1 = std::max(y1, 0.0);
@@ -92,9 +92,7 @@ void WritePlotPng(const Plot& plot, const std::string& path) {
   const int pw = plot.width - left - right, ph = plot.height - top - bottom;
   auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * pw; };
   auto py = [&](double y) { return top + ph - (ty(y) - y0) / (y1 - y0) * ph; };
-  auto pt = [&](double x, double y) {
-    return cv::Point2d(px(x), py(y));
-  };
+  auto pt = [&](double x, double y) { return cv::Point2d(px(x), py(y)); };
   const int font = cv::FONT_HERSHEY_SIMPLEX;
   const cv::Scalar black(0, 0, 0), grid(225, 225, 225);
   // Grid and ticks.
@@ -137,8 +135,8 @@ void WritePlotPng(const Plot& plot, const std::string& path) {
     cv::putText(img, plot.title, {(plot.width - sz.width) / 2, 28}, font, 0.6, black, 1,
                 cv::LINE_AA);
     sz = cv::getTextSize(plot.xlabel, font, 0.5, 1, &base);
-    cv::putText(img, plot.xlabel, {left + (pw - sz.width) / 2, plot.height - 18}, font, 0.5,
-                black, 1, cv::LINE_AA);
+    cv::putText(img, plot.xlabel, {left + (pw - sz.width) / 2, plot.height - 18}, font, 0.5, black,
+                1, cv::LINE_AA);
     // Vertical y label: draw on a strip and rotate.
     sz = cv::getTextSize(plot.ylabel, font, 0.5, 1, &base);
     cv::Mat strip(sz.height + base + 6, sz.width + 6, CV_8UC3, cv::Scalar(255, 255, 255));
@@ -185,8 +183,8 @@ void WritePlotPng(const Plot& plot, const std::string& path) {
       }
       if (points) cv::circle(area, p, 3 + s.thickness / 2, colour, cv::FILLED, cv::LINE_AA);
       if (i < s.y_error.size() && std::isfinite(s.y_error[i]) && s.y_error[i] > 0) {
-        const double lo = plot.log_y ? std::max(s.y[i] - s.y_error[i], s.y[i] * 0.1)
-                                     : s.y[i] - s.y_error[i];
+        const double lo =
+            plot.log_y ? std::max(s.y[i] - s.y_error[i], s.y[i] * 0.1) : s.y[i] - s.y_error[i];
         const cv::Point2d a = pt(s.x[i], lo) + shift, b = pt(s.x[i], s.y[i] + s.y_error[i]) + shift;
         cv::line(area, a, b, colour, 1, cv::LINE_AA);
         cv::line(area, a + cv::Point2d(-4, 0), a + cv::Point2d(4, 0), colour, 1, cv::LINE_AA);

@@ -11,7 +11,7 @@ endif()
 if(EXISTS ${PROJECT_SOURCE_DIR}/measurement/src/scene.cpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/scene_fuzzer.cpp)
   verge_add_fuzzer(scene_fuzzer SOURCES scene_fuzzer.cpp LINK verge::measurement)
 endif()
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sequence_fuzzer.cpp)
+if(EXISTS ${PROJECT_SOURCE_DIR}/localization/src/sequence.cpp AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sequence_fuzzer.cpp)
   verge_add_fuzzer(sequence_fuzzer SOURCES sequence_fuzzer.cpp LINK verge::localization)
 endif()
 

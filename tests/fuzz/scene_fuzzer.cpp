@@ -12,7 +12,10 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, size_t size) {
   static const bool camera_written = [] {
-    verge::WriteCameraYaml(verge::fuzz::ScratchDir() + "/camera.yaml", verge::CameraIntrinsics{});
+    // Under the names the seeds use (tests/fuzz/seeds/scene, datasets/mockup/scene.json).
+    for (const char* name : {"/camera.yaml", "/camera_nominal.yaml"}) {
+      verge::WriteCameraYaml(verge::fuzz::ScratchDir() + name, verge::CameraIntrinsics{});
+    }
     return true;
   }();
   (void)camera_written;

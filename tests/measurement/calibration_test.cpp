@@ -73,8 +73,8 @@ TEST(ThreeCrosses, RecoverVergenceZerosWithinAFewResolutions) {
     EXPECT_NEAR(s.calibrated.geometry.joint_zero[kVergeLeft], EffectiveZero(truth, Side::kLeft),
                 3 * res)
         << "yaw " << yaw << ": " << s.BriefReport();
-    EXPECT_NEAR(s.calibrated.geometry.joint_zero[kVergeRight],
-                EffectiveZero(truth, Side::kRight), 3 * res)
+    EXPECT_NEAR(s.calibrated.geometry.joint_zero[kVergeRight], EffectiveZero(truth, Side::kRight),
+                3 * res)
         << "yaw " << yaw;
     EXPECT_NEAR(s.vergence.distance_left_m, s.vergence.distance_right_m, 1e-3);
   }
@@ -95,8 +95,8 @@ TEST(ThreeCrosses, AfterCalibrationTheYawNoLongerBiasesVerging) {
       CalibrateHead(head, crosses, nominal, VergenceCalibrationOptions{});
   ASSERT_TRUE(cal.ok) << cal.BriefReport();
   const Vec3 p_true(2.0, -0.2, 0.3);
-  const double limit = DepthSigmaLimit(2.0, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1,
-                                       800.0);
+  const double limit =
+      DepthSigmaLimit(2.0, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
   HeadCalibration stale = nominal;  // pan/tilt zeros known, vergence zeros not
   stale.geometry.joint_zero = cal.hard_stops.joint_zero;
   for (bool calibrated : {false, true}) {

@@ -45,9 +45,9 @@ TEST(ParallelStereoPoint, BiasedByMisalignmentAsThePaperSays) {
   for (double yaw_deg : {-0.3, 0.3, 1.0}) {
     truth.left_mount_ypr.x() = DegToRad(yaw_deg);
     const auto [pl, pr] = Project(truth, cam, cam, q, p);
-    const PointObservation o = ParallelStereoPoint(
-        pl, pr, cam, cam, believed.baseline_m,
-        HeadKinematics(believed).HeadTCamera(q, Side::kLeft), 0.1);
+    const PointObservation o =
+        ParallelStereoPoint(pl, pr, cam, cam, believed.baseline_m,
+                            HeadKinematics(believed).HeadTCamera(q, Side::kLeft), 0.1);
     const double z = 2.0;
     const double d_disparity = std::tan(DegToRad(yaw_deg));  // normalised units
     const double z_biased = believed.baseline_m / (believed.baseline_m / z + d_disparity);
@@ -81,10 +81,9 @@ TEST(CalibrateStereo, IntrinsicsAndTriangulationAreAccurate) {
   const std::vector<Vec3> board = Board();
   std::vector<std::vector<Vec2>> lv, rv;
   for (int v = 0; v < 14; ++v) {
-    const Pose3 left_T_board =
-        PoseFromXyzRpy(Vec3(Uniform(rng, -0.25, 0.05), Uniform(rng, -0.15, 0.0),
-                            Uniform(rng, 0.55, 0.9)),
-                       Vec3(Uniform(rng, -0.5, 0.5), Uniform(rng, -0.5, 0.5), Uniform(rng, -0.2, 0.2)));
+    const Pose3 left_T_board = PoseFromXyzRpy(
+        Vec3(Uniform(rng, -0.25, 0.05), Uniform(rng, -0.15, 0.0), Uniform(rng, 0.55, 0.9)),
+        Vec3(Uniform(rng, -0.5, 0.5), Uniform(rng, -0.5, 0.5), Uniform(rng, -0.2, 0.2)));
     std::vector<Vec2> l, r;
     for (const Vec3& b : board) {
       const Vec3 pl = left_T_board * b, pr = right_T_left * pl;
@@ -113,8 +112,8 @@ TEST(CalibrateStereo, IntrinsicsAndTriangulationAreAccurate) {
     // Calibration error (~0.02 % in the baseline, ~0.002 deg in the rotation) dominates:
     // within 0.3 % of the range (12 mm at 4 m, against 0.3 m for formula (1) here).
     EXPECT_LT((o.p_in_head - p).norm(), 0.003 * z) << "z " << z;
-    const PointObservation f = ParallelStereoPoint(pl, pr, cl.intrinsics, cr.intrinsics, 0.18,
-                                                   Pose3::Identity(), 0.1);
+    const PointObservation f =
+        ParallelStereoPoint(pl, pr, cl.intrinsics, cr.intrinsics, 0.18, Pose3::Identity(), 0.1);
     EXPECT_GT((f.p_in_head - p).norm(), 5 * (o.p_in_head - p).norm()) << "z " << z;
   }
 }

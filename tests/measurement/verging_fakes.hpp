@@ -26,16 +26,15 @@ class FakeHead : public GeometricHead {
 };
 
 // The synthetic detector of a fixed point in the head frame through the fake's truth.
-inline SyntheticDetector PointDetector(const FakeHead& head, const Vec3& p_in_head,
-                                       double sigma_px, std::uint64_t seed) {
+inline SyntheticDetector PointDetector(const FakeHead& head, const Vec3& p_in_head, double sigma_px,
+                                       std::uint64_t seed) {
   return SyntheticDetector([&head, p_in_head](Side s) { return head.TruePixel(p_in_head, s); },
                            sigma_px, seed, head.truth().left.width, head.truth().left.height);
 }
 
 // Three crosses spaced `spacing` along head y through p_centre (head frame).
 inline SyntheticCrossDetector CrossesDetector(const FakeHead& head, const Vec3& p_centre,
-                                              double spacing, double sigma_px,
-                                              std::uint64_t seed) {
+                                              double spacing, double sigma_px, std::uint64_t seed) {
   return SyntheticCrossDetector(
       [&head, p_centre, spacing](Side s) -> std::optional<std::array<Vec2, 3>> {
         std::array<Vec2, 3> px;

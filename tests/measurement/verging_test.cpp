@@ -76,9 +76,8 @@ TEST(Verge, MonteCarloErrorWithinOnePointFiveTimesTheLimitAndHonestCovariance) {
     FakeHead head(truth, DeriveSeed(seed, 100 + t));
     const double range = Uniform(rng, 1.0, 3.5);
     const double az = Uniform(rng, -0.4, 0.4), el = Uniform(rng, -0.2, 0.2);
-    const Vec3 p_true = Vec3(0, 0, 0.14) +
-                        range * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
-                                     std::sin(el));
+    const Vec3 p_true = Vec3(0, 0, 0.14) + range * Vec3(std::cos(el) * std::cos(az),
+                                                        std::cos(el) * std::sin(az), std::sin(el));
     SyntheticDetector det = PointDetector(head, p_true, 0.1, DeriveSeed(seed, 200 + t));
     VergeOptions o;
     o.max_iterations = 60;
@@ -116,8 +115,7 @@ TEST(Verge, ModelAndProbeTablesAgree) {
     BehaviourTable probed;
     int frames = 0;
     std::string message;
-    ASSERT_TRUE(ProbeBehaviourTable(head, det, truth, p, o, &probed, &frames, &message))
-        << message;
+    ASSERT_TRUE(ProbeBehaviourTable(head, det, truth, p, o, &probed, &frames, &message)) << message;
     const BehaviourTable model =
         ModelBehaviourTable(truth, k.TrueFromEncoder(head.ReadEncoders()), p, mode);
     // Central differences over +-6 px: curvature terms ~ (6 px / 800 px)^2 and the shaft's
@@ -261,9 +259,8 @@ TEST(MeasureFixation, CovarianceMatchesTheLimitInDepth) {
   const HeadKinematics k(c.geometry);
   const Vec3 p(2.0, 0, 0.14);
   const JointVector q = *k.InverseFixate(p);
-  const FixationMeasurement m =
-      MeasureFixation(c, HeadSpec::EuroHead(), k.EncoderFromTrue(q), c.left.Center(),
-                      c.right.Center(), 0.1);
+  const FixationMeasurement m = MeasureFixation(c, HeadSpec::EuroHead(), k.EncoderFromTrue(q),
+                                                c.left.Center(), c.right.Center(), 0.1);
   ASSERT_TRUE(m.valid);
   EXPECT_THAT(m.p_in_head, verge::test::IsNearVector(p, 1e-9));
   EXPECT_NEAR(std::sqrt(m.covariance(0, 0)), Limit(c, 2.0, 0.1), 0.15 * Limit(c, 2.0, 0.1));

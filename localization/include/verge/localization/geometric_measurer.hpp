@@ -56,9 +56,14 @@ class GeometricMeasurer : public JunctionMeasurer {
   // Where the robot really is (the simulation's ground truth).
   void SetRobotPose(const Pose3& world_T_robot);
   std::string method() const override;
+  // search_half_size_px <= 0: options.window_half_size_px.
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate,
-                              double search_half_size_px = 0.0) override;
+                              double search_half_size_px) override;
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate) override {
+    return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
+  }
   measurement::JointVector CurrentEncoders() const override;
   double HeadTime() const;
 

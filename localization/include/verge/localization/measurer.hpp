@@ -40,11 +40,16 @@ class JunctionMeasurer {
   virtual std::string method() const = 0;
   // Measures the junction `junction_id` whose CAD position is p_in_world, pointing the head
   // from the estimate world_T_head_estimate (the robot pose estimate times robot_T_head).
-  // search_half_size_px: how far from the predicted pixel the junction may be (3 sigma of
-  // the prediction under the current pose uncertainty); 0 = the measurer's default window.
+  virtual JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                      const Pose3& world_T_head_estimate) = 0;
+  // The same with a search window: how far from the predicted pixel the junction may be
+  // (the localiser asks for 3 sigma of the prediction under the current pose
+  // uncertainty). Measurers with a fixed window ignore it (the default).
   virtual JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                                       const Pose3& world_T_head_estimate,
-                                      double search_half_size_px) = 0;
+                                      double search_half_size_px) {
+    return Measure(junction_id, p_in_world, world_T_head_estimate);
+  }
   // Current encoder readings (rad), where the next move starts.
   virtual measurement::JointVector CurrentEncoders() const = 0;
 };

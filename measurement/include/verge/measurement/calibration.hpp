@@ -83,7 +83,7 @@ struct VergenceCalibrationOptions {
   // three crosses must be in view to begin with).
   double plate_distance_guess_m = 0.7;
   int max_centring_iterations = 30;
-  int equalise_iterations = 4;    // pan corrections to make the distances equal
+  int equalise_iterations = 4;      // pan corrections to make the distances equal
   double equal_tolerance_m = 2e-4;  // |d_left - d_right| accepted as equal
   // Frames averaged for each distance measurement: the lateral position of the cross, and
   // with it the difference of the two zeros, comes from d_left - d_right through 1/b, so
@@ -95,10 +95,10 @@ struct VergenceCalibrationOptions {
 
 struct VergenceCalibrationSummary {
   bool ok = false;
-  double zero_left_rad = 0.0, zero_right_rad = 0.0;  // vergence encoder zeros
-  double distance_left_m = 0.0, distance_right_m = 0.0;  // to the central cross, at the end
+  double zero_left_rad = 0.0, zero_right_rad = 0.0;          // vergence encoder zeros
+  double distance_left_m = 0.0, distance_right_m = 0.0;      // to the central cross, at the end
   double vergence_left_rad = 0.0, vergence_right_rad = 0.0;  // true angles from the triangle
-  JointVector encoders = JointVector::Zero();  // at the final centring
+  JointVector encoders = JointVector::Zero();                // at the final centring
   int frames = 0;
   std::string message;
 };

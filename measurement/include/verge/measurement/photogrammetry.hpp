@@ -72,8 +72,7 @@ PointObservation TriangulateStereoPoint(const Vec2& pixel_left, const Vec2& pixe
 // when resolution_rad is non-zero, as for verging).
 BearingObservation PhotogrammetryBearing(const HeadCalibration& calibration,
                                          const JointVector& encoders,
-                                         const JointVector& resolution_rad,
-                                         const Vec2& pixel_left, const Vec2& pixel_right,
-                                         double sigma_px);
+                                         const JointVector& resolution_rad, const Vec2& pixel_left,
+                                         const Vec2& pixel_right, double sigma_px);
 
 }  // namespace verge::measurement

@@ -49,8 +49,7 @@ class JunctionDetector {
 class SyntheticDetector : public JunctionDetector {
  public:
   using TruthPixel = std::function<std::optional<Vec2>(Side side)>;
-  SyntheticDetector(TruthPixel truth, double sigma_px, std::uint64_t seed, int width,
-                    int height);
+  SyntheticDetector(TruthPixel truth, double sigma_px, std::uint64_t seed, int width, int height);
   PixelDetection Detect(const StereoFrame& frame, Side side, const Vec2& predicted_pixel,
                         const JointVector& q_true) override;
 
@@ -133,10 +132,10 @@ const char* VergeStatusName(VergeStatus status);
 
 struct VergeSummary {
   VergeStatus status = VergeStatus::kNotConverged;
-  int iterations = 0;        // closed-loop corrections (grabs after the first pointing)
-  int frames = 0;            // stereo frames grabbed (probing included)
-  double head_time_s = 0.0;  // head time used by this call (motion, settling, frames)
-  double final_error_px = 0.0;  // max |e| of the last detection
+  int iterations = 0;               // closed-loop corrections (grabs after the first pointing)
+  int frames = 0;                   // stereo frames grabbed (probing included)
+  double head_time_s = 0.0;         // head time used by this call (motion, settling, frames)
+  double final_error_px = 0.0;      // max |e| of the last detection
   Vec4 final_error = Vec4::Zero();  // (dxl, dyl, dxr, dyr) px of the last detection
   JointVector encoders = JointVector::Zero();  // at the measurement
   BehaviourTable table;
@@ -144,7 +143,7 @@ struct VergeSummary {
   // quantisation (res^2 / 12) and centring noise.
   Vec3 p_in_head = Vec3::Zero();
   Mat3 covariance = Mat3::Zero();
-  double miss_distance_m = 0.0;  // of the optical axes at q (skew axes)
+  double miss_distance_m = 0.0;    // of the optical axes at q (skew axes)
   BearingObservation observation;  // encoders + last residual, for the solver
   PointObservation point;          // p_in_head + covariance
   std::string message;
@@ -156,9 +155,8 @@ struct VergeSummary {
 // `calibration` is what the software believes (nominal or calibrated): it points the head
 // (InverseFixate), builds the model table and evaluates K(q). The detector must find the
 // junction near the predicted pixels. Statuses, not exceptions (except bad options).
-VergeSummary Verge(HeadDriver& head, JunctionDetector& detector,
-                   const HeadCalibration& calibration, const Vec3& p_in_head_predicted,
-                   const VergeOptions& options);
+VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalibration& calibration,
+                   const Vec3& p_in_head_predicted, const VergeOptions& options);
 
 // Builds the behaviour table by probing at the head's current position: each controlled
 // DOF is moved by +-delta (from probe_px through the model's Jacobian, whole encoder
