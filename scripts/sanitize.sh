@@ -20,8 +20,10 @@ supp="$(pwd)/tests/fuzz/sanitizer"
 # system libraries (see the file). The isolated CAD import forks: its child exits with
 # _exit, so LeakSanitizer runs only in the parent. allocator_may_return_null: an allocation
 # the system refuses fails as it does without ASan (std::bad_alloc, cv::Exception), so that
-# the tests of huge-allocation inputs see what users see instead of an ASan abort.
-export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1:strict_string_checks=1:check_initialization_order=1}"
+# the tests of huge-allocation inputs see what users see instead of an ASan abort;
+# max_allocation_size_mb: refuse single allocations over 4 GiB at once (a 16 GiB request
+# otherwise takes minutes of shadow-memory work under ASan).
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1:max_allocation_size_mb=4096:strict_string_checks=1:check_initialization_order=1}"
 export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$supp/lsan.supp:print_suppressions=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp}"
 export OPENCV_LOG_LEVEL=ERROR
