@@ -11,5 +11,6 @@ verge_add_library(localization
     src/localizer.cpp
     src/model_junction_map.cpp
     src/sequence.cpp
+    src/head_measurers.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common
   PRIVATE_LINK Ceres::ceres)

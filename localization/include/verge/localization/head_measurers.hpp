@@ -1,0 +1,69 @@
+// JunctionMeasurers that drive a real or simulated head through measurement::HeadDriver:
+//  * VergingMeasurer: the paper's closed loop (measurement/verging.hpp) with the CAD
+//    junction tracker on the images (measurement/cad_detector.hpp);
+//  * PhotogrammetryMeasurer: the baseline of the paper's section IV: cameras held parallel
+//    (vergence at its calibrated zero), the head pointed at the junction, one stereo pair,
+//    the same junction tracker, bearings for the same solver.
+// The head may be simulated or real: nothing here knows which.
+// Thread safety: one measurer drives one head from one thread at a time.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "verge/cad/model.hpp"
+#include "verge/localization/measurer.hpp"
+#include "verge/measurement/head_driver.hpp"
+#include "verge/measurement/junction_tracker.hpp"
+#include "verge/measurement/verging.hpp"
+
+namespace verge::localization {
+
+struct HeadMeasurerOptions {
+  measurement::VergeOptions verge;              // loop options (verging only)
+  measurement::JunctionTrackerOptions tracker;  // junction tracker
+  cad::ViewOptions view;                        // CAD predictions per view
+  double centring_sigma_px = 0.1;  // detector accuracy used in the covariance (1 sigma)
+  void Validate() const;
+};
+
+class VergingMeasurer : public JunctionMeasurer {
+ public:
+  // `believed`: the head calibration the software uses (nominal or calibrated).
+  // The head must outlive the measurer.
+  VergingMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
+                  measurement::HeadCalibration believed, HeadMeasurerOptions options = {});
+  std::string method() const override { return "verging"; }
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate) override;
+  measurement::JointVector CurrentEncoders() const override;
+  // The loop summary of the last Measure (for reports).
+  const measurement::VergeSummary& last_summary() const { return last_; }
+
+ private:
+  std::shared_ptr<const cad::Model> model_;
+  measurement::HeadDriver& head_;
+  measurement::HeadCalibration believed_;
+  HeadMeasurerOptions options_;
+  measurement::VergeSummary last_;
+};
+
+class PhotogrammetryMeasurer : public JunctionMeasurer {
+ public:
+  // `believed`: calibrated intrinsics (e.g. from cv::calibrateCamera) and head geometry.
+  PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
+                         measurement::HeadCalibration believed,
+                         HeadMeasurerOptions options = {});
+  std::string method() const override { return "photogrammetry"; }
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate) override;
+  measurement::JointVector CurrentEncoders() const override;
+
+ private:
+  std::shared_ptr<const cad::Model> model_;
+  measurement::HeadDriver& head_;
+  measurement::HeadCalibration believed_;
+  HeadMeasurerOptions options_;
+};
+
+}  // namespace verge::localization

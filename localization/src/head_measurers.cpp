@@ -1,0 +1,157 @@
+#include "verge/localization/head_measurers.hpp"
+
+#include <cmath>
+
+#include "verge/common/error.hpp"
+#include "verge/measurement/cad_detector.hpp"
+#include "verge/measurement/photogrammetry.hpp"
+
+namespace verge::localization {
+
+using measurement::HeadStatus;
+using measurement::JointVector;
+using measurement::Side;
+using measurement::VergeStatus;
+
+void HeadMeasurerOptions::Validate() const {
+  verge.Validate();
+  view.Validate();
+  VERGE_THROW_IF(!(centring_sigma_px > 0 && std::isfinite(centring_sigma_px)),
+                 "HeadMeasurerOptions.centring_sigma_px must be positive, is "
+                     << centring_sigma_px);
+}
+
+namespace {
+
+MeasureStatus FromVergeStatus(VergeStatus s) {
+  switch (s) {
+    case VergeStatus::kConverged: return MeasureStatus::kOk;
+    case VergeStatus::kNotConverged: return MeasureStatus::kNotConverged;
+    case VergeStatus::kJunctionNotFound: return MeasureStatus::kNotFound;
+    case VergeStatus::kJointLimit: return MeasureStatus::kJointLimit;
+    case VergeStatus::kHeadFault: return MeasureStatus::kHeadFault;
+    case VergeStatus::kNoFixation: return MeasureStatus::kJointLimit;
+  }
+  return MeasureStatus::kHeadFault;
+}
+
+}  // namespace
+
+VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
+                                 measurement::HeadDriver& head,
+                                 measurement::HeadCalibration believed,
+                                 HeadMeasurerOptions options)
+    : model_(std::move(model)), head_(head), believed_(std::move(believed)),
+      options_(std::move(options)) {
+  VERGE_THROW_IF(!model_, "VergingMeasurer: model is null");
+  options_.Validate();
+}
+
+JointVector VergingMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
+
+JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                             const Pose3& world_T_head_estimate) {
+  const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
+  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate,
+                                            believed_, options_.tracker, options_.view);
+  measurement::VergeOptions vo = options_.verge;
+  vo.junction_id = junction_id;
+  vo.centring_sigma_px = options_.centring_sigma_px;
+  last_ = measurement::Verge(head_, detector, believed_, p_in_head, vo);
+  JunctionMeasurement m;
+  m.status = FromVergeStatus(last_.status);
+  m.message = last_.BriefReport();
+  m.kind = PoseMeasurement::Kind::kBearing;
+  m.bearing = last_.observation;
+  m.bearing.junction_id = junction_id;
+  m.point = last_.point;
+  m.point.junction_id = junction_id;
+  m.head_time_s = last_.head_time_s;
+  m.iterations = last_.iterations;
+  return m;
+}
+
+PhotogrammetryMeasurer::PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model,
+                                               measurement::HeadDriver& head,
+                                               measurement::HeadCalibration believed,
+                                               HeadMeasurerOptions options)
+    : model_(std::move(model)), head_(head), believed_(std::move(believed)),
+      options_(std::move(options)) {
+  VERGE_THROW_IF(!model_, "PhotogrammetryMeasurer: model is null");
+  options_.Validate();
+}
+
+JointVector PhotogrammetryMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
+
+JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                                    const Pose3& world_T_head_estimate) {
+  JunctionMeasurement m;
+  m.kind = PoseMeasurement::Kind::kBearing;
+  const double t0 = head_.HeadTime();
+  const measurement::HeadKinematics kin(believed_.geometry);
+  const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
+  // Point pan and tilt at the junction, cameras parallel (true vergence zero).
+  const auto q_fix = kin.InverseFixate(p_in_head);
+  if (!q_fix) {
+    m.status = MeasureStatus::kJointLimit;
+    m.message = "the junction cannot be pointed at from the estimated head pose";
+    return m;
+  }
+  JointVector q_true = *q_fix;
+  q_true[measurement::kVergeLeft] = 0.0;
+  q_true[measurement::kVergeRight] = 0.0;
+  const measurement::HeadSpec& spec = head_.spec();
+  JointVector target = kin.EncoderFromTrue(q_true);
+  for (int j = 0; j < 4; ++j) {
+    target[j] = std::round(target[j] / spec.resolution_rad[j]) * spec.resolution_rad[j];
+  }
+  const HeadStatus move = head_.MoveTo(target);
+  if (move != HeadStatus::kOk) {
+    m.status = move == HeadStatus::kJointLimit ? MeasureStatus::kJointLimit
+                                               : MeasureStatus::kHeadFault;
+    m.message = std::string("move: ") + measurement::HeadStatusName(move);
+    m.head_time_s = head_.HeadTime() - t0;
+    return m;
+  }
+  measurement::StereoFrame frame;
+  const HeadStatus grab = head_.Grab(&frame);
+  if (grab != HeadStatus::kOk) {
+    m.status = MeasureStatus::kHeadFault;
+    m.message = std::string("grab: ") + measurement::HeadStatusName(grab);
+    m.head_time_s = head_.HeadTime() - t0;
+    return m;
+  }
+  const JointVector encoders = frame.encoders;
+  const JointVector q_believed = kin.TrueFromEncoder(encoders);
+  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate,
+                                            believed_, options_.tracker, options_.view);
+  Vec2 pixel[2];
+  for (Side side : {Side::kLeft, Side::kRight}) {
+    const auto& cam = side == Side::kLeft ? believed_.left : believed_.right;
+    const Vec3 p_in_cam = kin.HeadTCamera(q_believed, side).inverse() * p_in_head;
+    const auto predicted = cam.Project(p_in_cam);
+    if (!predicted || !cam.InImage(*predicted)) {
+      m.status = MeasureStatus::kNotFound;
+      m.message = "the junction is predicted outside the image with parallel cameras";
+      m.head_time_s = head_.HeadTime() - t0;
+      return m;
+    }
+    const measurement::PixelDetection d = detector.Detect(frame, side, *predicted, q_believed);
+    if (!d.found) {
+      m.status = MeasureStatus::kNotFound;
+      m.message = std::string(side == Side::kLeft ? "left" : "right") + ": " + d.reason;
+      m.head_time_s = head_.HeadTime() - t0;
+      return m;
+    }
+    pixel[static_cast<int>(side)] = d.pixel;
+  }
+  m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, spec.resolution_rad,
+                                                 pixel[0], pixel[1], options_.centring_sigma_px);
+  m.bearing.junction_id = junction_id;
+  m.status = MeasureStatus::kOk;
+  m.head_time_s = head_.HeadTime() - t0;
+  m.message = "photogrammetry: one stereo pair";
+  return m;
+}
+
+}  // namespace verge::localization
