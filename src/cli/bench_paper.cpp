@@ -21,7 +21,7 @@
 #include "verge/common/json.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
-#include "verge/localization/selection.hpp"
+#include "verge/cad/model.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/simulation_rig.hpp"
 #include "verge/measurement/verging.hpp"
@@ -68,26 +68,42 @@ PaperClaim ClaimFor(const std::string& label) {
   return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
 }
 
-// Detectable junctions from the scene's robot pose turned in steps of 45 deg, `per_bin` of
-// each distance bin spread evenly over the bin.
+// Junctions the true head can fixate from the scene's robot pose turned in steps of 45 deg
+// (in front, inside the joint range with a 2 deg margin, seen by both cameras, isolated from
+// the other junctions by 15 px), `per_bin` of each distance bin spread evenly over the bin.
 std::vector<Target> ChooseTargets(const BenchEnvironment& env, const std::vector<PaperBin>& bins,
                                   int per_bin) {
-  localization::SelectionOptions sel;
-  sel.min_distance_m = bins.front().lo_m;
-  sel.max_distance_m = bins.back().hi_m;
+  const measurement::Scene& scene = env.scene;
+  const HeadKinematics kin(scene.truth.geometry);
+  const double margin = DegToRad(2.0);
   std::vector<std::vector<Target>> in_bin(bins.size());
   std::map<int, bool> seen;  // one measurement per junction
   for (int k = 0; k < 8; ++k) {
-    Pose3 pose = env.scene.world_T_robot;
+    Pose3 pose = scene.world_T_robot;
     pose.linear() = RotationFromRpy(0, 0, DegToRad(45.0 * k)) * pose.linear();
-    const auto cands = localization::PredictCandidates(*env.map, env.scene.truth, env.scene.spec,
-                                                       pose, sel);
-    for (const auto& c : cands) {
-      if (seen[c.junction_id]) continue;
+    const Pose3 world_T_head = pose * scene.truth.robot_T_head;
+    for (const cad::Junction& j : env.model->junctions()) {
+      if (seen[j.id]) continue;
+      const Vec3 p = world_T_head.inverse() * j.position;
+      const double d = p.norm();
+      if (d < bins.front().lo_m || d >= bins.back().hi_m) continue;
+      const auto q = kin.InverseFixate(p);
+      if (!q) continue;
+      const JointVector e = kin.EncoderFromTrue(*q);
+      bool ok = true;
+      for (int i = 0; i < 4; ++i)
+        ok = ok && e[i] > scene.spec.min_rad[i] + margin && e[i] < scene.spec.max_rad[i] - margin;
+      for (Side side : {Side::kLeft, Side::kRight})
+        ok = ok && env.model->IsVisible((world_T_head * kin.HeadTCamera(*q, side)).translation(),
+                                        j.position);
+      const double isolation_m = 15.0 / scene.nominal.left.fx * d;
+      for (int other : env.model->JunctionsWithin(j.position, isolation_m))
+        ok = ok && other == j.id;
+      if (!ok) continue;
       for (size_t b = 0; b < bins.size(); ++b) {
-        if (c.distance_m >= bins[b].lo_m && c.distance_m < bins[b].hi_m) {
-          in_bin[b].push_back({pose, c.junction_id, c.p_in_world, c.distance_m});
-          seen[c.junction_id] = true;
+        if (d >= bins[b].lo_m && d < bins[b].hi_m) {
+          in_bin[b].push_back({pose, j.id, j.position, d});
+          seen[j.id] = true;
         }
       }
     }
