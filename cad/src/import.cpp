@@ -25,6 +25,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <new>
 #include <sstream>
@@ -470,6 +471,9 @@ std::string DetectFormat(const std::string& path) {
 TriangleMesh ImportMesh(const std::string& path, const ImportOptions& options) {
   options.Validate();
   {
+    std::error_code ec;
+    VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
+                   path << ": no such file (or not a regular file)");
     std::ifstream probe(path, std::ios::binary);
     VERGE_THROW_IF(!probe, path << ": cannot open the file");
   }

@@ -15,19 +15,24 @@ using measurement::Side;
 
 const char* MeasureStatusName(MeasureStatus status) {
   switch (status) {
-    case MeasureStatus::kOk: return "OK";
-    case MeasureStatus::kNotFound: return "NOT_FOUND";
-    case MeasureStatus::kJointLimit: return "JOINT_LIMIT";
-    case MeasureStatus::kNotConverged: return "NOT_CONVERGED";
-    case MeasureStatus::kHeadFault: return "HEAD_FAULT";
+    case MeasureStatus::kOk:
+      return "OK";
+    case MeasureStatus::kNotFound:
+      return "NOT_FOUND";
+    case MeasureStatus::kJointLimit:
+      return "JOINT_LIMIT";
+    case MeasureStatus::kNotConverged:
+      return "NOT_CONVERGED";
+    case MeasureStatus::kHeadFault:
+      return "HEAD_FAULT";
   }
   return "?";
 }
 
 void GeometricMeasurerOptions::Validate() const {
-  VERGE_THROW_IF(method != "verging" && method != "photogrammetry",
-                 "GeometricMeasurerOptions.method must be verging or photogrammetry, got '"
-                     << method << "'");
+  VERGE_THROW_IF(
+      method != "verging" && method != "photogrammetry",
+      "GeometricMeasurerOptions.method must be verging or photogrammetry, got '" << method << "'");
   VERGE_THROW_IF(!(centring_sigma_px > 0) || !(detection_sigma_px > 0),
                  "GeometricMeasurerOptions: noise sigmas must be positive");
   VERGE_THROW_IF(window_half_size_px < 1, "GeometricMeasurerOptions.window_half_size_px < 1");
@@ -48,8 +53,13 @@ struct GeometricMeasurer::Impl {
 
   Impl(std::shared_ptr<const JunctionMap> m, measurement::HeadCalibration t,
        measurement::HeadCalibration n, measurement::HeadSpec s, GeometricMeasurerOptions o)
-      : map(std::move(m)), truth(std::move(t)), nominal(std::move(n)), truth_kin(truth.geometry),
-        nominal_kin(nominal.geometry), spec(std::move(s)), options(std::move(o)),
+      : map(std::move(m)),
+        truth(std::move(t)),
+        nominal(std::move(n)),
+        truth_kin(truth.geometry),
+        nominal_kin(nominal.geometry),
+        spec(std::move(s)),
+        options(std::move(o)),
         rng(options.seed) {
     encoders = truth_kin.EncoderFromTrue(JointVector::Zero());
     for (int i = 0; i < 4; ++i) encoders[i] = Quantise(encoders[i], i);
@@ -121,7 +131,8 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
   JointVector q_cmd = *q_est;
   if (!verging) q_cmd[2] = q_cmd[3] = 0.0;  // parallel cameras for photogrammetry
   const JointVector enc_cmd = s.Quantise(s.nominal_kin.EncoderFromTrue(q_cmd));
-  if (!s.InRange(enc_cmd)) return done(MeasureStatus::kJointLimit, "predicted fixation out of range");
+  if (!s.InRange(enc_cmd))
+    return done(MeasureStatus::kJointLimit, "predicted fixation out of range");
   s.MoveTo(enc_cmd);
   s.head_time += s.spec.frame_time_s;
 
@@ -133,7 +144,8 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
   const CameraIntrinsics* cams[2] = {&s.truth.left, &s.truth.right};
   Pose3 world_T_cam[2];
   for (int c = 0; c < 2; ++c)
-    world_T_cam[c] = world_T_head * s.truth_kin.HeadTCamera(q_at, c == 0 ? Side::kLeft : Side::kRight);
+    world_T_cam[c] =
+        world_T_head * s.truth_kin.HeadTCamera(q_at, c == 0 ? Side::kLeft : Side::kRight);
   const MapJunction* found = nullptr;
   double best = std::numeric_limits<double>::infinity();
   for (const MapJunction& j : s.map->junctions()) {
@@ -176,8 +188,7 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
     sigma_px = s.options.centring_sigma_px;
   }
   JointVector q_true = s.truth_kin.TrueFromEncoder(enc);
-  for (int i = 0; i < 4; ++i)
-    q_true[i] += Uniform(s.rng, -0.5, 0.5) * s.spec.resolution_rad[i];
+  for (int i = 0; i < 4; ++i) q_true[i] += Uniform(s.rng, -0.5, 0.5) * s.spec.resolution_rad[i];
   Vec4 xn = s.truth_kin.Residual(q_true, p_true);
   xn[0] += StandardNormal(s.rng) * sigma_px / s.truth.left.fx;
   xn[1] += StandardNormal(s.rng) * sigma_px / s.truth.left.fy;

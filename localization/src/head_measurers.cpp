@@ -16,21 +16,27 @@ using measurement::VergeStatus;
 void HeadMeasurerOptions::Validate() const {
   verge.Validate();
   view.Validate();
-  VERGE_THROW_IF(!(centring_sigma_px > 0 && std::isfinite(centring_sigma_px)),
-                 "HeadMeasurerOptions.centring_sigma_px must be positive, is "
-                     << centring_sigma_px);
+  VERGE_THROW_IF(
+      !(centring_sigma_px > 0 && std::isfinite(centring_sigma_px)),
+      "HeadMeasurerOptions.centring_sigma_px must be positive, is " << centring_sigma_px);
 }
 
 namespace {
 
 MeasureStatus FromVergeStatus(VergeStatus s) {
   switch (s) {
-    case VergeStatus::kConverged: return MeasureStatus::kOk;
-    case VergeStatus::kNotConverged: return MeasureStatus::kNotConverged;
-    case VergeStatus::kJunctionNotFound: return MeasureStatus::kNotFound;
-    case VergeStatus::kJointLimit: return MeasureStatus::kJointLimit;
-    case VergeStatus::kHeadFault: return MeasureStatus::kHeadFault;
-    case VergeStatus::kNoFixation: return MeasureStatus::kJointLimit;
+    case VergeStatus::kConverged:
+      return MeasureStatus::kOk;
+    case VergeStatus::kNotConverged:
+      return MeasureStatus::kNotConverged;
+    case VergeStatus::kJunctionNotFound:
+      return MeasureStatus::kNotFound;
+    case VergeStatus::kJointLimit:
+      return MeasureStatus::kJointLimit;
+    case VergeStatus::kHeadFault:
+      return MeasureStatus::kHeadFault;
+    case VergeStatus::kNoFixation:
+      return MeasureStatus::kJointLimit;
   }
   return MeasureStatus::kHeadFault;
 }
@@ -39,9 +45,10 @@ MeasureStatus FromVergeStatus(VergeStatus s) {
 
 VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
                                  measurement::HeadDriver& head,
-                                 measurement::HeadCalibration believed,
-                                 HeadMeasurerOptions options)
-    : model_(std::move(model)), head_(head), believed_(std::move(believed)),
+                                 measurement::HeadCalibration believed, HeadMeasurerOptions options)
+    : model_(std::move(model)),
+      head_(head),
+      believed_(std::move(believed)),
       options_(std::move(options)) {
   VERGE_THROW_IF(!model_, "VergingMeasurer: model is null");
   options_.Validate();
@@ -52,8 +59,8 @@ JointVector VergingMeasurer::CurrentEncoders() const { return head_.ReadEncoders
 JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                              const Pose3& world_T_head_estimate) {
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
-  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate,
-                                            believed_, options_.tracker, options_.view);
+  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate, believed_,
+                                            options_.tracker, options_.view);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
@@ -75,7 +82,9 @@ PhotogrammetryMeasurer::PhotogrammetryMeasurer(std::shared_ptr<const cad::Model>
                                                measurement::HeadDriver& head,
                                                measurement::HeadCalibration believed,
                                                HeadMeasurerOptions options)
-    : model_(std::move(model)), head_(head), believed_(std::move(believed)),
+    : model_(std::move(model)),
+      head_(head),
+      believed_(std::move(believed)),
       options_(std::move(options)) {
   VERGE_THROW_IF(!model_, "PhotogrammetryMeasurer: model is null");
   options_.Validate();
@@ -107,8 +116,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   }
   const HeadStatus move = head_.MoveTo(target);
   if (move != HeadStatus::kOk) {
-    m.status = move == HeadStatus::kJointLimit ? MeasureStatus::kJointLimit
-                                               : MeasureStatus::kHeadFault;
+    m.status =
+        move == HeadStatus::kJointLimit ? MeasureStatus::kJointLimit : MeasureStatus::kHeadFault;
     m.message = std::string("move: ") + measurement::HeadStatusName(move);
     m.head_time_s = head_.HeadTime() - t0;
     return m;
@@ -123,8 +132,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   }
   const JointVector encoders = frame.encoders;
   const JointVector q_believed = kin.TrueFromEncoder(encoders);
-  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate,
-                                            believed_, options_.tracker, options_.view);
+  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate, believed_,
+                                            options_.tracker, options_.view);
   Vec2 pixel[2];
   for (Side side : {Side::kLeft, Side::kRight}) {
     const auto& cam = side == Side::kLeft ? believed_.left : believed_.right;
@@ -145,8 +154,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
     }
     pixel[static_cast<int>(side)] = d.pixel;
   }
-  m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, spec.resolution_rad,
-                                                 pixel[0], pixel[1], options_.centring_sigma_px);
+  m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, spec.resolution_rad, pixel[0],
+                                                 pixel[1], options_.centring_sigma_px);
   m.bearing.junction_id = junction_id;
   m.status = MeasureStatus::kOk;
   m.head_time_s = head_.HeadTime() - t0;

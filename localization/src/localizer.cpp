@@ -35,10 +35,14 @@ double Mahalanobis2(const Eigen::VectorXd& r, const Eigen::Matrix<double, Eigen:
 
 const char* LocalizationStatusName(LocalizationStatus status) {
   switch (status) {
-    case LocalizationStatus::kOk: return "OK";
-    case LocalizationStatus::kDegraded: return "DEGRADED";
-    case LocalizationStatus::kLost: return "LOST";
-    case LocalizationStatus::kRejected: return "REJECTED";
+    case LocalizationStatus::kOk:
+      return "OK";
+    case LocalizationStatus::kDegraded:
+      return "DEGRADED";
+    case LocalizationStatus::kLost:
+      return "LOST";
+    case LocalizationStatus::kRejected:
+      return "REJECTED";
   }
   return "?";
 }
@@ -51,15 +55,15 @@ Mat6 DiagonalCovariance(double sigma_translation_m, double sigma_rotation_rad) {
 }
 
 void LocalizerOptions::Validate() const {
-  VERGE_THROW_IF(max_junctions < 1, "LocalizerOptions.max_junctions must be >= 1, got "
-                                        << max_junctions);
+  VERGE_THROW_IF(max_junctions < 1,
+                 "LocalizerOptions.max_junctions must be >= 1, got " << max_junctions);
   VERGE_THROW_IF(max_attempts < max_junctions,
                  "LocalizerOptions.max_attempts must be >= max_junctions, got " << max_attempts);
-  VERGE_THROW_IF(min_junctions < 2 || min_junctions > max_junctions,
-                 "LocalizerOptions.min_junctions must be in [2, max_junctions], got "
-                     << min_junctions);
-  VERGE_THROW_IF(initial_batch < 2, "LocalizerOptions.initial_batch must be >= 2, got "
-                                        << initial_batch);
+  VERGE_THROW_IF(
+      min_junctions < 2 || min_junctions > max_junctions,
+      "LocalizerOptions.min_junctions must be in [2, max_junctions], got " << min_junctions);
+  VERGE_THROW_IF(initial_batch < 2,
+                 "LocalizerOptions.initial_batch must be >= 2, got " << initial_batch);
   VERGE_THROW_IF(batch < 1, "LocalizerOptions.batch must be >= 1, got " << batch);
   VERGE_THROW_IF(!(gate_probability > 0.5 && gate_probability < 1),
                  "LocalizerOptions.gate_probability must be in (0.5, 1), got " << gate_probability);
@@ -72,8 +76,9 @@ void LocalizerOptions::Validate() const {
                  "LocalizerOptions.guess_sigma_* must be positive");
   VERGE_THROW_IF(!(target_sigma_translation_m >= 0),
                  "LocalizerOptions.target_sigma_translation_m must be >= 0");
-  VERGE_THROW_IF(!(min_search_half_size_px > 0) || !(max_search_half_size_px >= min_search_half_size_px),
-                 "LocalizerOptions: need 0 < min_search_half_size_px <= max_search_half_size_px");
+  VERGE_THROW_IF(
+      !(min_search_half_size_px > 0) || !(max_search_half_size_px >= min_search_half_size_px),
+      "LocalizerOptions: need 0 < min_search_half_size_px <= max_search_half_size_px");
   solver.Validate();
   selection.Validate();
 }
@@ -85,9 +90,9 @@ std::string LocalizationSummary::BriefReport() const {
   const double st = std::sqrt(std::max(0.0, covariance.topLeftCorner<3, 3>().trace()));
   const double sr = std::sqrt(std::max(0.0, covariance.bottomRightCorner<3, 3>().trace()));
   os << LocalizationStatusName(status) << " (" << method << "): " << junctions_used.size()
-     << " junctions used, " << junctions_rejected.size() << " rejected, "
-     << junctions.size() << " tried; sigma " << st * 1e3 << " mm, " << RadToDeg(sr)
-     << " deg; head " << head_time_s << " s, compute " << compute_time_s * 1e3 << " ms";
+     << " junctions used, " << junctions_rejected.size() << " rejected, " << junctions.size()
+     << " tried; sigma " << st * 1e3 << " mm, " << RadToDeg(sr) << " deg; head " << head_time_s
+     << " s, compute " << compute_time_s * 1e3 << " ms";
   if (!reason.empty()) os << "; " << reason;
   return os.str();
 }
@@ -120,9 +125,8 @@ const LocalizerOptions& Localizer::options() const { return impl_->options; }
 const measurement::HeadCalibration& Localizer::calibration() const { return impl_->calibration; }
 
 LocalizationSummary Localizer::Localize(const Pose3& world_T_robot_guess) {
-  return Localize(world_T_robot_guess,
-                  DiagonalCovariance(impl_->options.guess_sigma_translation_m,
-                                     impl_->options.guess_sigma_rotation_rad));
+  return Localize(world_T_robot_guess, DiagonalCovariance(impl_->options.guess_sigma_translation_m,
+                                                          impl_->options.guess_sigma_rotation_rad));
 }
 
 LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_covariance) {
@@ -146,7 +150,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   Pose3 estimate = guess;
   Mat6 P = guess_covariance;
   std::vector<PoseMeasurement> kept;
-  std::vector<size_t> kept_report;  // index into out.junctions
+  std::vector<size_t> kept_report;     // index into out.junctions
   std::vector<PoseMeasurement> gated;  // rejected at the gate (may be re-examined)
   std::vector<size_t> gated_report;
   std::set<int> tried;
@@ -168,8 +172,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     return c;
   };
   auto solve_with = [&](const std::vector<PoseMeasurement>& ms) {
-    PoseSolution sol = SolvePose(ms, s.calibration, estimate, o.use_prior ? &prior : nullptr,
-                                 o.solver);
+    PoseSolution sol =
+        SolvePose(ms, s.calibration, estimate, o.use_prior ? &prior : nullptr, o.solver);
     ++out.solves;
     out.solver_iterations += sol.iterations;
     return sol;
@@ -190,8 +194,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         Eigen::Matrix<double, Eigen::Dynamic, 6> H;
         const Eigen::VectorXd r =
             WhitenedResidual(kept[i], s.calibration, solution.world_T_robot, &H);
-        out.junctions[kept_report[i]].mahalanobis2 =
-            Mahalanobis2(r, H, solution.covariance, -1.0);
+        out.junctions[kept_report[i]].mahalanobis2 = Mahalanobis2(r, H, solution.covariance, -1.0);
       }
       int dof = 0;
       const double chi2 = total_chi2(solution, &dof);
@@ -218,8 +221,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         }
       }
       if (worst < 0) break;
-      reject(static_cast<size_t>(worst), "leaving it out removes a chi2 of " +
-                                             std::to_string(best_drop) + " from the fix");
+      reject(static_cast<size_t>(worst),
+             "leaving it out removes a chi2 of " + std::to_string(best_drop) + " from the fix");
     }
     estimate = solution.world_T_robot;
     P = solution.covariance;
@@ -241,9 +244,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
       Eigen::MatrixXd Ls;
       if (SqrtInformation(P, &Ls)) info = Ls.transpose() * Ls;
     }
-    const std::vector<int> order =
-        OrderVisits(candidates, SelectDOptimal(candidates, info, want),
-                    s.measurer->CurrentEncoders(), s.spec);
+    const std::vector<int> order = OrderVisits(candidates, SelectDOptimal(candidates, info, want),
+                                               s.measurer->CurrentEncoders(), s.spec);
     int gated_in_batch = 0, measured_in_batch = 0;
     for (int idx : order) {
       const Candidate& c = candidates[idx];
@@ -257,7 +259,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         probe.encoders = c.encoders;
         probe.covariance = Eigen::Matrix4d::Identity();  // unwhitened Jacobian
         Eigen::Matrix<double, Eigen::Dynamic, 6> J;
-        WhitenedResidual(PoseMeasurement::Bearing(c.p_in_world, probe), s.calibration, estimate, &J);
+        WhitenedResidual(PoseMeasurement::Bearing(c.p_in_world, probe), s.calibration, estimate,
+                         &J);
         const Eigen::Matrix4d S = J * P * J.transpose();
         const double sigma = std::sqrt(std::max(S.diagonal().maxCoeff(), 0.0));
         search_px = std::clamp(3.0 * sigma * s.calibration.left.fx, o.min_search_half_size_px,
@@ -337,8 +340,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     if (rep.status == "outlier") out.junctions_rejected.push_back(rep.junction_id);
   }
   out.compute_time_s = Seconds(Clock::now() - t_start - measuring);
-  const int measured =
-      static_cast<int>(out.junctions_used.size() + out.junctions_rejected.size());
+  const int measured = static_cast<int>(out.junctions_used.size() + out.junctions_rejected.size());
   std::ostringstream reason;
   if (static_cast<int>(kept.size()) < o.min_junctions || !solved) {
     out.status = LocalizationStatus::kLost;
@@ -358,15 +360,23 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   out.dof = dof;
   const double fraction_rejected =
       measured > 0 ? static_cast<double>(out.junctions_rejected.size()) / measured : 0.0;
-  if (fraction_rejected > o.max_outlier_fraction) {
+  const Vec6 moved = TangentBetween(guess, estimate);
+  const double prior_d2 = moved.dot(prior_information * moved);
+  if (prior_d2 > ChiSquareQuantile(o.gate_probability, 6)) {
+    // The fix lies outside what the guess covariance allows: a consistent set of
+    // mis-associations (a periodic structure) rather than a correction of the guess.
+    out.status = LocalizationStatus::kRejected;
+    reason << "the fix is " << std::sqrt(prior_d2)
+           << " sigma from the guess: outside its stated uncertainty";
+  } else if (fraction_rejected > o.max_outlier_fraction) {
     out.status = LocalizationStatus::kRejected;
     reason << out.junctions_rejected.size() << " of " << measured
            << " measured junctions are outliers";
   } else if (dof >= 1 && chi2 > ChiSquareQuantile(o.consistency_probability, dof)) {
     out.status = LocalizationStatus::kRejected;
     reason.precision(4);
-    reason << "inconsistent fix: chi2 " << chi2 << " > " << ChiSquareQuantile(o.consistency_probability, dof)
-           << " (" << dof << " dof)";
+    reason << "inconsistent fix: chi2 " << chi2 << " > "
+           << ChiSquareQuantile(o.consistency_probability, dof) << " (" << dof << " dof)";
   } else if (solution.status == SolveStatus::kDegraded) {
     out.status = LocalizationStatus::kDegraded;
     reason << solution.message;

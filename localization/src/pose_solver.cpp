@@ -1,8 +1,8 @@
 #include "verge/localization/pose_solver.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
+#include <Eigen/Eigenvalues>
 
 #include <boost/math/distributions/chi_squared.hpp>
 #include <chrono>
@@ -114,12 +114,10 @@ ceres::CostFunction* MakeCost(const PoseMeasurement& m, const HeadCalibration& c
   if (m.kind == PoseMeasurement::Kind::kBearing) {
     Eigen::MatrixXd L;
     if (!SqrtInformation(m.bearing.covariance, &L)) return nullptr;
-    auto* functor = new BearingCost{calibration.geometry,
-                                    calibration.robot_T_head.inverse(),
-                                    m.p_in_world,
-                                    m.bearing.encoders - calibration.geometry.joint_zero,
-                                    m.bearing.xn,
-                                    L};
+    auto* functor =
+        new BearingCost{calibration.geometry, calibration.robot_T_head.inverse(),
+                        m.p_in_world,         m.bearing.encoders - calibration.geometry.joint_zero,
+                        m.bearing.xn,         L};
     return new ceres::AutoDiffCostFunction<BearingCost, 4, kPoseSize>(functor);
   }
   Eigen::MatrixXd L;
@@ -150,8 +148,7 @@ PoseMeasurement PoseMeasurement::Bearing(const Vec3& p_in_world,
   return m;
 }
 
-PoseMeasurement PoseMeasurement::Point(const Vec3& p_in_world,
-                                       measurement::PointObservation obs) {
+PoseMeasurement PoseMeasurement::Point(const Vec3& p_in_world, measurement::PointObservation obs) {
   PoseMeasurement m;
   m.kind = Kind::kPoint;
   m.p_in_world = p_in_world;
@@ -161,9 +158,12 @@ PoseMeasurement PoseMeasurement::Point(const Vec3& p_in_world,
 
 const char* RobustLossName(RobustLoss loss) {
   switch (loss) {
-    case RobustLoss::kNone: return "none";
-    case RobustLoss::kHuber: return "huber";
-    case RobustLoss::kCauchy: return "cauchy";
+    case RobustLoss::kNone:
+      return "none";
+    case RobustLoss::kHuber:
+      return "huber";
+    case RobustLoss::kCauchy:
+      return "cauchy";
   }
   return "?";
 }
@@ -177,9 +177,12 @@ RobustLoss ParseRobustLoss(const std::string& name) {
 
 const char* SolveStatusName(SolveStatus status) {
   switch (status) {
-    case SolveStatus::kOk: return "OK";
-    case SolveStatus::kDegraded: return "DEGRADED";
-    case SolveStatus::kNoSolution: return "NO_SOLUTION";
+    case SolveStatus::kOk:
+      return "OK";
+    case SolveStatus::kDegraded:
+      return "DEGRADED";
+    case SolveStatus::kNoSolution:
+      return "NO_SOLUTION";
   }
   return "?";
 }
@@ -312,9 +315,14 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
     }
     ceres::LossFunction* loss = nullptr;
     switch (options.loss) {
-      case RobustLoss::kNone: break;
-      case RobustLoss::kHuber: loss = new ceres::HuberLoss(options.loss_scale); break;
-      case RobustLoss::kCauchy: loss = new ceres::CauchyLoss(options.loss_scale); break;
+      case RobustLoss::kNone:
+        break;
+      case RobustLoss::kHuber:
+        loss = new ceres::HuberLoss(options.loss_scale);
+        break;
+      case RobustLoss::kCauchy:
+        loss = new ceres::CauchyLoss(options.loss_scale);
+        break;
     }
     problem.AddResidualBlock(cost, loss, x);
     measurement_dims += m.dimension();
@@ -327,8 +335,8 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
       return finish(out);
     }
     const Eigen::Quaterniond q0(prior->world_T_robot.linear());
-    auto* functor = new PriorCost{prior->world_T_robot.translation(), q0.normalized().inverse(),
-                                  Mat6(L)};
+    auto* functor =
+        new PriorCost{prior->world_T_robot.translation(), q0.normalized().inverse(), Mat6(L)};
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 6, kPoseSize>(functor),
                              nullptr, x);
     prior_dims = 6;
@@ -418,7 +426,8 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   }
   out.covariance = 0.5 * (cov_tangent + cov_tangent.transpose());
 
-  const double sigma_t = std::sqrt(out.covariance.topLeftCorner<3, 3>().eigenvalues().real().maxCoeff());
+  const double sigma_t =
+      std::sqrt(out.covariance.topLeftCorner<3, 3>().eigenvalues().real().maxCoeff());
   const double sigma_r =
       std::sqrt(out.covariance.bottomRightCorner<3, 3>().eigenvalues().real().maxCoeff());
   std::ostringstream msg;
@@ -429,12 +438,11 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   } else if (sigma_t > options.max_sigma_translation_m ||
              sigma_r > options.max_sigma_rotation_rad) {
     out.status = SolveStatus::kDegraded;
-    msg << "poorly determined: largest sigma " << sigma_t * 1e3 << " mm, "
-        << sigma_r * 180.0 / kPi << " deg";
+    msg << "poorly determined: largest sigma " << sigma_t * 1e3 << " mm, " << sigma_r * 180.0 / kPi
+        << " deg";
   } else {
     out.status = SolveStatus::kOk;
-    msg << "largest sigma " << sigma_t * 1e3 << " mm, " << sigma_r * 180.0 / kPi
-        << " deg";
+    msg << "largest sigma " << sigma_t * 1e3 << " mm, " << sigma_r * 180.0 / kPi << " deg";
   }
   if (skipped > 0) msg << "; " << skipped << " measurement(s) with invalid covariance skipped";
   out.message = msg.str();

@@ -87,8 +87,16 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
     if (options.min_isolation_px > 0) {
       const double radius = options.min_isolation_px / calibration.left.fx * distance;
       bool isolated = true;
-      for (int other : map.Within(j.p_in_world, radius))
-        if (other != j.id) isolated = false;
+      // Only neighbours the head can see count: a plate modelled with a thickness has a
+      // twin corner on its far face, hidden behind the plate, that the tracker never sees.
+      const Vec3 eye = world_T_head * tilt_axis;
+      for (int other : map.Within(j.p_in_world, radius)) {
+        if (other == j.id) continue;
+        const MapJunction* o = map.Find(other);
+        if (o && (!options.check_visibility || map.IsVisible(eye, o->p_in_world))) {
+          isolated = false;
+        }
+      }
       if (!isolated) continue;
     }
     bool ok = true;
@@ -117,8 +125,7 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
     obs.covariance =
         BearingCovariance(kinematics, *q, p_in_head, spec.resolution_rad, centring_sigma);
     Eigen::Matrix<double, Eigen::Dynamic, 6> H;
-    WhitenedResidual(PoseMeasurement::Bearing(j.p_in_world, obs), calibration, world_T_robot,
-                     &H);
+    WhitenedResidual(PoseMeasurement::Bearing(j.p_in_world, obs), calibration, world_T_robot, &H);
     if (!AllFinite(H)) continue;
     c.information = H.transpose() * H;
     out.push_back(c);
@@ -192,7 +199,8 @@ std::vector<int> OrderVisits(const std::vector<Candidate>& candidates, std::vect
     for (size_t a = 0; a + 1 < order.size(); ++a)
       for (size_t b = a + 1; b < order.size(); ++b) {
         std::vector<int> trial = order;
-        std::reverse(trial.begin() + static_cast<long>(a), trial.begin() + static_cast<long>(b) + 1);
+        std::reverse(trial.begin() + static_cast<long>(a),
+                     trial.begin() + static_cast<long>(b) + 1);
         const double t = TourTime(candidates, trial, start_encoders, spec);
         if (t < best_time - 1e-9) {
           best_time = t;

@@ -23,9 +23,9 @@ void Sequence::Validate() const {
   VERGE_THROW_IF(stops.empty(), where << ": no stops");
   VERGE_THROW_IF(method != "verging" && method != "photogrammetry",
                  where << ": method must be verging or photogrammetry, got '" << method << "'");
-  VERGE_THROW_IF(head_calibration != "truth" && head_calibration != "nominal",
-                 where << ": head_calibration must be truth or nominal, got '" << head_calibration
-                       << "'");
+  VERGE_THROW_IF(
+      head_calibration != "truth" && head_calibration != "nominal",
+      where << ": head_calibration must be truth or nominal, got '" << head_calibration << "'");
   VERGE_THROW_IF(!(initial_sigma_translation_m > 0) || !(initial_sigma_rotation_rad > 0),
                  where << ": initial_guess sigmas must be positive");
   VERGE_THROW_IF(max_junctions < 4, where << ": max_junctions must be >= 4");
@@ -49,8 +49,8 @@ Sequence LoadSequence(const std::string& path) {
   s.max_junctions = r.Integer("max_junctions", s.max_junctions);
   if (r.Has("odometry")) {
     const JsonReader o = r.Object("odometry");
-    o.RejectUnknownKeys({"translation_sigma_per_m", "yaw_sigma_deg_per_m", "tilt_sigma_deg",
-                         "height_sigma_m"});
+    o.RejectUnknownKeys(
+        {"translation_sigma_per_m", "yaw_sigma_deg_per_m", "tilt_sigma_deg", "height_sigma_m"});
     s.odometry.translation_sigma_per_m =
         o.Number("translation_sigma_per_m", s.odometry.translation_sigma_per_m);
     s.odometry.yaw_sigma_rad_per_m =
@@ -61,7 +61,8 @@ Sequence LoadSequence(const std::string& path) {
   }
   if (r.Has("initial_guess")) {
     const JsonReader g = r.Object("initial_guess");
-    g.RejectUnknownKeys({"error_xyz", "error_rpy_deg", "sigma_translation_m", "sigma_rotation_deg"});
+    g.RejectUnknownKeys(
+        {"error_xyz", "error_rpy_deg", "sigma_translation_m", "sigma_rotation_deg"});
     const Vec3 xyz = g.Vector3("error_xyz", Vec3::Zero());
     const Vec3 rpy = g.Vector3("error_rpy_deg", Vec3::Zero());
     s.initial_guess_error << xyz, DegToRad(rpy.x()), DegToRad(rpy.y()), DegToRad(rpy.z());
@@ -97,9 +98,9 @@ std::string WalkSummary::BriefReport() const {
   os.precision(2);
   os << stops.size() << " stops: " << ok << " OK, " << degraded << " DEGRADED, " << lost
      << " LOST, " << rejected << " REJECTED; RMS " << rms_translation_m * 1e3 << " mm, "
-     << RadToDeg(rms_rotation_rad) * 1e3 << " mdeg; RMS/predicted " 
-     << (predicted_translation_m > 0 ? rms_translation_m / predicted_translation_m : 0.0) << " (t), "
-     << (predicted_rotation_rad > 0 ? rms_rotation_rad / predicted_rotation_rad : 0.0)
+     << RadToDeg(rms_rotation_rad) * 1e3 << " mdeg; RMS/predicted "
+     << (predicted_translation_m > 0 ? rms_translation_m / predicted_translation_m : 0.0)
+     << " (t), " << (predicted_rotation_rad > 0 ? rms_rotation_rad / predicted_rotation_rad : 0.0)
      << " (r); mean NEES " << mean_nees << " (6 expected); head " << head_time_s << " s, compute "
      << compute_time_s << " s";
   return os.str();
@@ -157,10 +158,18 @@ WalkSummary RunWalk(const Sequence& sequence, Localizer& localizer,
     out.head_time_s += res.fix.head_time_s;
     out.compute_time_s += res.fix.compute_time_s;
     switch (res.fix.status) {
-      case LocalizationStatus::kOk: ++out.ok; break;
-      case LocalizationStatus::kDegraded: ++out.degraded; break;
-      case LocalizationStatus::kLost: ++out.lost; break;
-      case LocalizationStatus::kRejected: ++out.rejected; break;
+      case LocalizationStatus::kOk:
+        ++out.ok;
+        break;
+      case LocalizationStatus::kDegraded:
+        ++out.degraded;
+        break;
+      case LocalizationStatus::kLost:
+        ++out.lost;
+        break;
+      case LocalizationStatus::kRejected:
+        ++out.rejected;
+        break;
     }
     if (res.fix.usable()) {
       estimate = res.fix.world_T_robot;

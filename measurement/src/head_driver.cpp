@@ -16,11 +16,16 @@ HeadSpec HeadSpec::EuroHead() {
 
 const char* HeadStatusName(HeadStatus status) {
   switch (status) {
-    case HeadStatus::kOk: return "OK";
-    case HeadStatus::kJointLimit: return "JOINT_LIMIT";
-    case HeadStatus::kTimeout: return "TIMEOUT";
-    case HeadStatus::kNoFrame: return "NO_FRAME";
-    case HeadStatus::kFault: return "FAULT";
+    case HeadStatus::kOk:
+      return "OK";
+    case HeadStatus::kJointLimit:
+      return "JOINT_LIMIT";
+    case HeadStatus::kTimeout:
+      return "TIMEOUT";
+    case HeadStatus::kNoFrame:
+      return "NO_FRAME";
+    case HeadStatus::kFault:
+      return "FAULT";
   }
   return "?";
 }

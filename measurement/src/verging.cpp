@@ -297,6 +297,26 @@ bool ProbeBehaviourTable(HeadDriver& head, JunctionDetector& detector,
 }
 
 // ---------------------------------------------------------------------------------------
+namespace {
+// After a move the driver called OK, every encoder must read the commanded count (within
+// one count). A stuck encoder or a motor that stopped short would otherwise make K(q)
+// silently wrong. Returns "" when the head is where it was sent, else what is wrong.
+std::string CheckReached(const HeadDriver& head, const HeadSpec& spec, const JointVector& target) {
+  const JointVector enc = head.ReadEncoders();
+  static const char* kNames[4] = {"pan", "tilt", "verge_left", "verge_right"};
+  for (int j = 0; j < 4; ++j) {
+    const double counts = std::abs(enc[j] - target[j]) / spec.resolution_rad[j];
+    if (!(counts <= 1.5)) {
+      std::ostringstream os;
+      os << kNames[j] << " encoder reads " << enc[j] << " rad after a move to " << target[j]
+         << " rad (" << counts << " counts off): stuck encoder or motor stopped short";
+      return os.str();
+    }
+  }
+  return "";
+}
+}  // namespace
+
 VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalibration& calibration,
                    const Vec3& p_in_head_predicted, const VergeOptions& options) {
   options.Validate();
@@ -331,6 +351,9 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalib
   HeadStatus hs = head.MoveTo(target);
   if (hs != HeadStatus::kOk) {
     return finish(FromHead(hs), std::string("pointing move failed: ") + HeadStatusName(hs));
+  }
+  if (const std::string bad = CheckReached(head, spec, target); !bad.empty()) {
+    return finish(VergeStatus::kHeadFault, "pointing move: " + bad);
   }
   JointVector enc = head.ReadEncoders();
   std::optional<Vec2> pl =
@@ -432,6 +455,9 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalib
     hs = head.MoveTo(target);
     if (hs != HeadStatus::kOk) {
       return finish(FromHead(hs), std::string("move failed: ") + HeadStatusName(hs));
+    }
+    if (const std::string bad = CheckReached(head, spec, target); !bad.empty()) {
+      return finish(VergeStatus::kHeadFault, "correction move: " + bad);
     }
     ++sum.iterations;
     // Track: the next window sits at the last detection moved by the predicted motion.

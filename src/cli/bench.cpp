@@ -39,10 +39,9 @@ void BenchOptions::Validate() const {
   const auto engines = EngineNames();
   VERGE_THROW_IF(std::find(engines.begin(), engines.end(), engine) == engines.end(),
                  "--engine: unknown engine '" << engine << "'");
-  VERGE_THROW_IF(head_calibration != "rig" && head_calibration != "truth" &&
-                     head_calibration != "nominal",
-                 "--head-calibration must be rig, truth or nominal, got '" << head_calibration
-                                                                            << "'");
+  VERGE_THROW_IF(
+      head_calibration != "rig" && head_calibration != "truth" && head_calibration != "nominal",
+      "--head-calibration must be rig, truth or nominal, got '" << head_calibration << "'");
   VERGE_THROW_IF(trials < 1 || trials > 100000, "--trials must be in [1, 100000], got " << trials);
   VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256], got " << threads);
   VERGE_THROW_IF(max_stops < 0, "--stops must be >= 0, got " << max_stops);
@@ -370,8 +369,8 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
 
   BenchResult result;
   result.options = options;
-  int threads = options.threads > 0 ? options.threads
-                                    : static_cast<int>(std::thread::hardware_concurrency());
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::max(1, std::min(threads, options.trials));
   result.threads_used = threads;
 
@@ -407,16 +406,16 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
   // Ordered by (trial, method, stop) whatever the thread count.
   for (auto& v : per_trial)
     for (auto& f : v) result.fixes.push_back(std::move(f));
-  std::stable_sort(result.fixes.begin(), result.fixes.end(),
-                   [&](const FixRecord& a, const FixRecord& b) {
-                     if (a.trial != b.trial) return a.trial < b.trial;
-                     const auto ia = std::find(options.methods.begin(), options.methods.end(),
-                                               a.method) - options.methods.begin();
-                     const auto ib = std::find(options.methods.begin(), options.methods.end(),
-                                               b.method) - options.methods.begin();
-                     if (ia != ib) return ia < ib;
-                     return a.stop < b.stop;
-                   });
+  std::stable_sort(
+      result.fixes.begin(), result.fixes.end(), [&](const FixRecord& a, const FixRecord& b) {
+        if (a.trial != b.trial) return a.trial < b.trial;
+        const auto ia = std::find(options.methods.begin(), options.methods.end(), a.method) -
+                        options.methods.begin();
+        const auto ib = std::find(options.methods.begin(), options.methods.end(), b.method) -
+                        options.methods.begin();
+        if (ia != ib) return ia < ib;
+        return a.stop < b.stop;
+      });
   // Summaries per method: walks must be contiguous per trial within a method, which the
   // order above gives when fixes are filtered by method.
   result.summaries = Summarize(result.fixes, options.methods);
@@ -427,19 +426,54 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
 // ---------------------------------------------------------------------------------------
 // Output.
 
-const char* const kCsvColumns[] = {
-    "trial", "method", "stop", "timestamp_s", "status", "reason",
-    "true_x_m", "true_y_m", "true_z_m", "true_yaw_deg",
-    "est_x_m", "est_y_m", "est_z_m", "est_yaw_deg",
-    "translation_error_m", "rotation_error_deg",
-    "e_tx_m", "e_ty_m", "e_tz_m", "e_rx_rad", "e_ry_rad", "e_rz_rad",
-    "sigma_translation_m", "sigma_rotation_deg", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2",
-    "nees", "junctions_used", "junctions_rejected", "junctions_tried",
-    "head_time_s", "compute_time_s", "distance_mean_m", "distance_min_m", "distance_max_m",
-    "left_yaw_deg", "left_pitch_deg", "left_roll_deg",
-    "right_yaw_deg", "right_pitch_deg", "right_roll_deg",
-    "left_focal_scale", "right_focal_scale", "left_k1", "right_k1",
-    "false_accept_mahalanobis", "false_accept_gate"};
+const char* const kCsvColumns[] = {"trial",
+                                   "method",
+                                   "stop",
+                                   "timestamp_s",
+                                   "status",
+                                   "reason",
+                                   "true_x_m",
+                                   "true_y_m",
+                                   "true_z_m",
+                                   "true_yaw_deg",
+                                   "est_x_m",
+                                   "est_y_m",
+                                   "est_z_m",
+                                   "est_yaw_deg",
+                                   "translation_error_m",
+                                   "rotation_error_deg",
+                                   "e_tx_m",
+                                   "e_ty_m",
+                                   "e_tz_m",
+                                   "e_rx_rad",
+                                   "e_ry_rad",
+                                   "e_rz_rad",
+                                   "sigma_translation_m",
+                                   "sigma_rotation_deg",
+                                   "cov_xx_m2",
+                                   "cov_xy_m2",
+                                   "cov_yy_m2",
+                                   "nees",
+                                   "junctions_used",
+                                   "junctions_rejected",
+                                   "junctions_tried",
+                                   "head_time_s",
+                                   "compute_time_s",
+                                   "distance_mean_m",
+                                   "distance_min_m",
+                                   "distance_max_m",
+                                   "left_yaw_deg",
+                                   "left_pitch_deg",
+                                   "left_roll_deg",
+                                   "right_yaw_deg",
+                                   "right_pitch_deg",
+                                   "right_roll_deg",
+                                   "left_focal_scale",
+                                   "right_focal_scale",
+                                   "left_k1",
+                                   "right_k1",
+                                   "false_accept_mahalanobis",
+                                   "false_accept_gate"};
 
 int CsvColumnCount() { return static_cast<int>(sizeof(kCsvColumns) / sizeof(kCsvColumns[0])); }
 
@@ -478,25 +512,54 @@ void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes)
   out << "\n";
   for (const FixRecord& f : fixes) {
     const TrialConditions& c = f.conditions;
-    const std::vector<std::string> row = {
-        std::to_string(f.trial), f.method, std::to_string(f.stop), Num(f.timestamp_s), f.status,
-        CsvQuote(f.reason),
-        Num(f.truth.translation().x()), Num(f.truth.translation().y()),
-        Num(f.truth.translation().z()), Num(YawDeg(f.truth)),
-        Num(f.estimate.translation().x()), Num(f.estimate.translation().y()),
-        Num(f.estimate.translation().z()), Num(YawDeg(f.estimate)),
-        Num(f.translation_error_m), Num(f.rotation_error_deg),
-        Num(f.error_tangent[0]), Num(f.error_tangent[1]), Num(f.error_tangent[2]),
-        Num(f.error_tangent[3]), Num(f.error_tangent[4]), Num(f.error_tangent[5]),
-        Num(f.sigma_translation_m), Num(f.sigma_rotation_deg), Num(f.covariance(0, 0)),
-        Num(f.covariance(0, 1)), Num(f.covariance(1, 1)), Num(f.nees),
-        std::to_string(f.junctions_used), std::to_string(f.junctions_rejected),
-        std::to_string(f.junctions_tried), Num(f.head_time_s), Num(f.compute_time_s),
-        Num(f.distance_mean_m), Num(f.distance_min_m), Num(f.distance_max_m),
-        Num(c.left_ypr_deg.x()), Num(c.left_ypr_deg.y()), Num(c.left_ypr_deg.z()),
-        Num(c.right_ypr_deg.x()), Num(c.right_ypr_deg.y()), Num(c.right_ypr_deg.z()),
-        Num(c.left_focal_scale), Num(c.right_focal_scale), Num(c.left_k1), Num(c.right_k1),
-        f.false_accept_mahalanobis ? "1" : "0", f.false_accept_gate ? "1" : "0"};
+    const std::vector<std::string> row = {std::to_string(f.trial),
+                                          f.method,
+                                          std::to_string(f.stop),
+                                          Num(f.timestamp_s),
+                                          f.status,
+                                          CsvQuote(f.reason),
+                                          Num(f.truth.translation().x()),
+                                          Num(f.truth.translation().y()),
+                                          Num(f.truth.translation().z()),
+                                          Num(YawDeg(f.truth)),
+                                          Num(f.estimate.translation().x()),
+                                          Num(f.estimate.translation().y()),
+                                          Num(f.estimate.translation().z()),
+                                          Num(YawDeg(f.estimate)),
+                                          Num(f.translation_error_m),
+                                          Num(f.rotation_error_deg),
+                                          Num(f.error_tangent[0]),
+                                          Num(f.error_tangent[1]),
+                                          Num(f.error_tangent[2]),
+                                          Num(f.error_tangent[3]),
+                                          Num(f.error_tangent[4]),
+                                          Num(f.error_tangent[5]),
+                                          Num(f.sigma_translation_m),
+                                          Num(f.sigma_rotation_deg),
+                                          Num(f.covariance(0, 0)),
+                                          Num(f.covariance(0, 1)),
+                                          Num(f.covariance(1, 1)),
+                                          Num(f.nees),
+                                          std::to_string(f.junctions_used),
+                                          std::to_string(f.junctions_rejected),
+                                          std::to_string(f.junctions_tried),
+                                          Num(f.head_time_s),
+                                          Num(f.compute_time_s),
+                                          Num(f.distance_mean_m),
+                                          Num(f.distance_min_m),
+                                          Num(f.distance_max_m),
+                                          Num(c.left_ypr_deg.x()),
+                                          Num(c.left_ypr_deg.y()),
+                                          Num(c.left_ypr_deg.z()),
+                                          Num(c.right_ypr_deg.x()),
+                                          Num(c.right_ypr_deg.y()),
+                                          Num(c.right_ypr_deg.z()),
+                                          Num(c.left_focal_scale),
+                                          Num(c.right_focal_scale),
+                                          Num(c.left_k1),
+                                          Num(c.right_k1),
+                                          f.false_accept_mahalanobis ? "1" : "0",
+                                          f.false_accept_gate ? "1" : "0"};
     VERGE_CHECK(static_cast<int>(row.size()) == CsvColumnCount());
     for (size_t i = 0; i < row.size(); ++i) out << (i ? "," : "") << row[i];
     out << "\n";
@@ -548,15 +611,18 @@ void WriteSummaryCsv(const std::string& path, const std::vector<MethodSummary>& 
     const Json j = SummaryJson(s);
     if (header) {
       bool first = true;
-      for (auto it = j.begin(); it != j.end(); ++it) out << (first ? "" : ",") << it.key(), first = false;
+      for (auto it = j.begin(); it != j.end(); ++it)
+        out << (first ? "" : ",") << it.key(), first = false;
       out << "\n";
       header = false;
     }
     bool first = true;
     for (auto it = j.begin(); it != j.end(); ++it) {
       out << (first ? "" : ",");
-      if (it->is_string()) out << it->get<std::string>();
-      else out << it->dump();
+      if (it->is_string())
+        out << it->get<std::string>();
+      else
+        out << it->dump();
       first = false;
     }
     out << "\n";
@@ -595,36 +661,36 @@ Json ResultToJson(const BenchResult& r) {
     std::vector<double> e(f.error_tangent.data(), f.error_tangent.data() + 6);
     const TrialConditions& c = f.conditions;
     auto finite = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
-    j["fixes"].push_back(Json{
-        {"trial", f.trial},
-        {"method", f.method},
-        {"stop", f.stop},
-        {"timestamp_s", f.timestamp_s},
-        {"status", f.status},
-        {"reason", f.reason},
-        {"truth", PoseToJson(f.truth)},
-        {"estimate", PoseToJson(f.estimate)},
-        {"covariance_tangent", cov},
-        {"translation_error_m", f.translation_error_m},
-        {"rotation_error_deg", f.rotation_error_deg},
-        {"error_tangent", e},
-        {"sigma_translation_m", f.sigma_translation_m},
-        {"sigma_rotation_deg", f.sigma_rotation_deg},
-        {"nees", finite(f.nees)},
-        {"junctions_used", f.junctions_used},
-        {"junctions_rejected", f.junctions_rejected},
-        {"junctions_tried", f.junctions_tried},
-        {"head_time_s", f.head_time_s},
-        {"compute_time_s", f.compute_time_s},
-        {"distance_mean_m", f.distance_mean_m},
-        {"distance_min_m", f.distance_min_m},
-        {"distance_max_m", f.distance_max_m},
-        {"left_ypr_deg", {c.left_ypr_deg.x(), c.left_ypr_deg.y(), c.left_ypr_deg.z()}},
-        {"right_ypr_deg", {c.right_ypr_deg.x(), c.right_ypr_deg.y(), c.right_ypr_deg.z()}},
-        {"focal_scale", {c.left_focal_scale, c.right_focal_scale}},
-        {"k1", {c.left_k1, c.right_k1}},
-        {"false_accept_mahalanobis", f.false_accept_mahalanobis},
-        {"false_accept_gate", f.false_accept_gate}});
+    j["fixes"].push_back(
+        Json{{"trial", f.trial},
+             {"method", f.method},
+             {"stop", f.stop},
+             {"timestamp_s", f.timestamp_s},
+             {"status", f.status},
+             {"reason", f.reason},
+             {"truth", PoseToJson(f.truth)},
+             {"estimate", PoseToJson(f.estimate)},
+             {"covariance_tangent", cov},
+             {"translation_error_m", f.translation_error_m},
+             {"rotation_error_deg", f.rotation_error_deg},
+             {"error_tangent", e},
+             {"sigma_translation_m", f.sigma_translation_m},
+             {"sigma_rotation_deg", f.sigma_rotation_deg},
+             {"nees", finite(f.nees)},
+             {"junctions_used", f.junctions_used},
+             {"junctions_rejected", f.junctions_rejected},
+             {"junctions_tried", f.junctions_tried},
+             {"head_time_s", f.head_time_s},
+             {"compute_time_s", f.compute_time_s},
+             {"distance_mean_m", f.distance_mean_m},
+             {"distance_min_m", f.distance_min_m},
+             {"distance_max_m", f.distance_max_m},
+             {"left_ypr_deg", {c.left_ypr_deg.x(), c.left_ypr_deg.y(), c.left_ypr_deg.z()}},
+             {"right_ypr_deg", {c.right_ypr_deg.x(), c.right_ypr_deg.y(), c.right_ypr_deg.z()}},
+             {"focal_scale", {c.left_focal_scale, c.right_focal_scale}},
+             {"k1", {c.left_k1, c.right_k1}},
+             {"false_accept_mahalanobis", f.false_accept_mahalanobis},
+             {"false_accept_gate", f.false_accept_gate}});
   }
   return j;
 }
@@ -636,18 +702,18 @@ std::string SummaryTable(const BenchResult& r) {
                o.trials, o.methods.size(), o.engine.c_str(),
                static_cast<unsigned long long>(o.seed), r.threads_used, r.wall_time_s);
   os << Format("%-15s %6s %6s %9s %9s %9s %9s %9s %9s %9s %9s %9s %9s %7s %6s %8s %8s %6s\n",
-               "method", "fixes", "OK%", "t_p50mm", "t_p95mm", "t_maxmm", "r_p50deg",
-               "r_p95deg", "r_maxdeg", "ATEmm", "RPEt_mm", "RPEr_deg", "sigma_mm", "NEES",
-               "in95%", "head_s", "cpu_s", "FALSE");
+               "method", "fixes", "OK%", "t_p50mm", "t_p95mm", "t_maxmm", "r_p50deg", "r_p95deg",
+               "r_maxdeg", "ATEmm", "RPEt_mm", "RPEr_deg", "sigma_mm", "NEES", "in95%", "head_s",
+               "cpu_s", "FALSE");
   for (const MethodSummary& s : r.summaries) {
-    os << Format("%-15s %6d %6.1f %9.2f %9.2f %9.2f %9.4f %9.4f %9.4f %9.2f %9.2f %9.4f %9.2f "
-                 "%7.2f %6.1f %8.2f %8.3f %6d\n",
-                 s.method.c_str(), s.fixes, 100 * s.success_rate, 1e3 * s.translation_p50_m,
-                 1e3 * s.translation_p95_m, 1e3 * s.translation_max_m, s.rotation_p50_deg,
-                 s.rotation_p95_deg, s.rotation_max_deg, 1e3 * s.ate_m,
-                 1e3 * s.rpe_translation_m, s.rpe_rotation_deg,
-                 1e3 * s.sigma_translation_mean_m, s.nees_mean, 100 * s.nees_in_bound_fraction,
-                 s.head_time_mean_s, s.compute_time_mean_s, s.false_accepts);
+    os << Format(
+        "%-15s %6d %6.1f %9.2f %9.2f %9.2f %9.4f %9.4f %9.4f %9.2f %9.2f %9.4f %9.2f "
+        "%7.2f %6.1f %8.2f %8.3f %6d\n",
+        s.method.c_str(), s.fixes, 100 * s.success_rate, 1e3 * s.translation_p50_m,
+        1e3 * s.translation_p95_m, 1e3 * s.translation_max_m, s.rotation_p50_deg,
+        s.rotation_p95_deg, s.rotation_max_deg, 1e3 * s.ate_m, 1e3 * s.rpe_translation_m,
+        s.rpe_rotation_deg, 1e3 * s.sigma_translation_mean_m, s.nees_mean,
+        100 * s.nees_in_bound_fraction, s.head_time_mean_s, s.compute_time_mean_s, s.false_accepts);
   }
   os << "statuses:";
   for (const MethodSummary& s : r.summaries)
@@ -669,9 +735,8 @@ std::string SummaryTable(const BenchResult& r) {
                    s.false_accepts_mahalanobis, s.false_accepts_gate);
     os << " !!!\n";
   } else {
-    os << "false accepts: 0 (no OK fix beyond chi2_6(" << o.false_accept_probability
-       << ") nor " << 1e3 * o.gate_translation_m << " mm / " << o.gate_rotation_deg
-       << " deg)\n";
+    os << "false accepts: 0 (no OK fix beyond chi2_6(" << o.false_accept_probability << ") nor "
+       << 1e3 * o.gate_translation_m << " mm / " << o.gate_rotation_deg << " deg)\n";
   }
   return os.str();
 }

@@ -126,9 +126,8 @@ CommandJob SetupBench(CLI::App& sub) {
     WriteJsonFile(json, bench::ResultToJson(r));
     std::vector<std::string> files = {fixes_csv, summary_csv, json};
     if (!a->no_plots) {
-      const std::string scene = a->scene.empty()
-                                    ? localization::LoadSequence(o.sequence_path).scene_path
-                                    : a->scene;
+      const std::string scene =
+          a->scene.empty() ? localization::LoadSequence(o.sequence_path).scene_path : a->scene;
       for (const std::string& f : bench::WriteBenchPlots(r, a->out, scene)) files.push_back(f);
     }
     for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());

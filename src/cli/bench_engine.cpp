@@ -39,25 +39,29 @@ HeadCalibration Believe(SimulationRig& rig, const measurement::Scene& scene,
                         const Logger& logger) {
   if (mode == "truth") return scene.truth;
   if (mode == "nominal") return scene.nominal;
-  HeadCalibration belief = scene.nominal;
-  measurement::VergenceCalibrationOptions vo;
-  const measurement::HeadCalibrationSummary hs = rig.CalibrateHead(scene.nominal, vo);
-  if (hs.ok) {
-    belief = hs.calibrated;
+  // As `verge calibrate`: the cameras first (checkerboards at the nominal parallel
+  // setting), then section II.B with the calibrated intrinsics.
+  HeadCalibration believed = scene.nominal;
+  const measurement::CameraCalibrationSet cs =
+      rig.CalibrateCameras(scene.nominal, Vec2::Zero(), seed);
+  if (cs.left.ok && cs.right.ok) {
+    believed.left = cs.left.intrinsics;
+    believed.right = cs.right.intrinsics;
   } else {
+    logger.Warning("camera calibration failed (" + cs.message + "); nominal intrinsics");
+  }
+  const measurement::HeadCalibrationSummary hs =
+      rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{});
+  if (!hs.ok) {
     logger.Warning("head calibration failed (" + hs.message + "); the trial uses the nominal head");
+    return believed;
   }
-  if (method == "photogrammetry") {
-    const JointVector& z = belief.geometry.joint_zero;
-    const measurement::CameraCalibrationSet cs = rig.CalibrateCameras(
-        belief, Vec2(z[measurement::kVergeLeft], z[measurement::kVergeRight]), seed);
-    if (cs.left.ok && cs.right.ok) {
-      belief.left = cs.left.intrinsics;
-      belief.right = cs.right.intrinsics;
-    } else {
-      logger.Warning("camera calibration failed (" + cs.message + "); nominal intrinsics");
-    }
-  }
+  if (method == "verging") return hs.calibrated;
+  // Photogrammetry keeps its cameras at the parallel setting it was calibrated at
+  // (vergence encoders 0) and takes the pan/tilt zeros from the hard stops.
+  HeadCalibration belief = believed;
+  belief.geometry.joint_zero[measurement::kPan] = hs.hard_stops.joint_zero[measurement::kPan];
+  belief.geometry.joint_zero[measurement::kTilt] = hs.hard_stops.joint_zero[measurement::kTilt];
   return belief;
 }
 
@@ -67,7 +71,10 @@ class LoopMeasurer : public localization::JunctionMeasurer {
  public:
   LoopMeasurer(SimulationRig* rig, std::string method, HeadCalibration belief, double sigma_px,
                std::uint64_t seed)
-      : rig_(rig), method_(std::move(method)), belief_(std::move(belief)), sigma_px_(sigma_px),
+      : rig_(rig),
+        method_(std::move(method)),
+        belief_(std::move(belief)),
+        sigma_px_(sigma_px),
         seed_(seed) {}
   std::string method() const override { return method_; }
   JointVector CurrentEncoders() const override { return rig_->head().ReadEncoders(); }
@@ -83,15 +90,26 @@ class LoopMeasurer : public localization::JunctionMeasurer {
       measurement::VergeOptions vo;
       vo.junction_id = junction_id;
       vo.centring_sigma_px = sigma_px_;
-      const measurement::VergeSummary vs = measurement::Verge(rig_->head(), *det, belief_, p_pred, vo);
+      const measurement::VergeSummary vs =
+          measurement::Verge(rig_->head(), *det, belief_, p_pred, vo);
       out.iterations = vs.iterations;
       out.message = vs.message;
       switch (vs.status) {
-        case measurement::VergeStatus::kConverged: out.status = MeasureStatus::kOk; break;
-        case measurement::VergeStatus::kNotConverged: out.status = MeasureStatus::kNotConverged; break;
-        case measurement::VergeStatus::kJointLimit: out.status = MeasureStatus::kJointLimit; break;
-        case measurement::VergeStatus::kHeadFault: out.status = MeasureStatus::kHeadFault; break;
-        default: out.status = MeasureStatus::kNotFound; break;
+        case measurement::VergeStatus::kConverged:
+          out.status = MeasureStatus::kOk;
+          break;
+        case measurement::VergeStatus::kNotConverged:
+          out.status = MeasureStatus::kNotConverged;
+          break;
+        case measurement::VergeStatus::kJointLimit:
+          out.status = MeasureStatus::kJointLimit;
+          break;
+        case measurement::VergeStatus::kHeadFault:
+          out.status = MeasureStatus::kHeadFault;
+          break;
+        default:
+          out.status = MeasureStatus::kNotFound;
+          break;
       }
       if (out.status == MeasureStatus::kOk) {
         out.kind = localization::PoseMeasurement::Kind::kBearing;
@@ -103,13 +121,12 @@ class LoopMeasurer : public localization::JunctionMeasurer {
       Vec2 pl, pr;
       JointVector enc;
       std::string message;
-      const JointVector& z = belief_.geometry.joint_zero;
-      const Vec2 parallel(z[measurement::kVergeLeft], z[measurement::kVergeRight]);
+      const Vec2 parallel = Vec2::Zero();  // the setting the cameras were calibrated at
       if (rig_->ShootParallel(*det, belief_, p_pred, parallel, &pl, &pr, &enc, &message)) {
         out.status = MeasureStatus::kOk;
         out.kind = localization::PoseMeasurement::Kind::kBearing;
-        out.bearing = measurement::PhotogrammetryBearing(belief_, enc, rig_->head().spec().resolution_rad,
-                                                         pl, pr, sigma_px_);
+        out.bearing = measurement::PhotogrammetryBearing(
+            belief_, enc, rig_->head().spec().resolution_rad, pl, pr, sigma_px_);
         out.bearing.junction_id = junction_id;
         out.bearing.method = method_;
         out.iterations = 1;
@@ -117,8 +134,8 @@ class LoopMeasurer : public localization::JunctionMeasurer {
         out.message = message;
         out.status = message.find("JOINT_LIMIT") != std::string::npos ? MeasureStatus::kJointLimit
                      : message.find("not found") != std::string::npos ? MeasureStatus::kNotFound
-                     : message.find("aimed") != std::string::npos   ? MeasureStatus::kNotFound
-                                                                    : MeasureStatus::kHeadFault;
+                     : message.find("aimed") != std::string::npos     ? MeasureStatus::kNotFound
+                                                                      : MeasureStatus::kHeadFault;
       }
     }
     out.head_time_s = rig_->head().HeadTime() - t0;
@@ -192,8 +209,8 @@ std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(const std::string& engine,
   if (engine == "geometric")
     return std::make_unique<GeometricTrial>(method, env, scene, head_calibration, seed, logger);
   if (engine == "synthetic")
-    return std::make_unique<LoopTrial>(Observer::kSynthetic, method, env, scene,
-                                       head_calibration, seed, logger);
+    return std::make_unique<LoopTrial>(Observer::kSynthetic, method, env, scene, head_calibration,
+                                       seed, logger);
   if (engine == "rendered")
     return std::make_unique<LoopTrial>(Observer::kRendered, method, env, scene, head_calibration,
                                        seed, logger);

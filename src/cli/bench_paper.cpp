@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <exception>
 #include <fstream>
@@ -17,11 +15,11 @@
 #include "bench_engine.hpp"
 #include "cli_util.hpp"
 #include "plot.hpp"
+#include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
-#include "verge/cad/model.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/simulation_rig.hpp"
 #include "verge/measurement/verging.hpp"
@@ -42,9 +40,9 @@ void PaperOptions::Validate() const {
   VERGE_THROW_IF(table_repeats < 1 || table_repeats > 1000,
                  "--paper: table_repeats must be in [1, 1000]");
   VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256]");
-  VERGE_THROW_IF(head_calibration != "rig" && head_calibration != "truth",
-                 "--head-calibration for --paper must be rig or truth, got '" << head_calibration
-                                                                               << "'");
+  VERGE_THROW_IF(
+      head_calibration != "rig" && head_calibration != "truth",
+      "--head-calibration for --paper must be rig or truth, got '" << head_calibration << "'");
 }
 
 namespace {
@@ -69,8 +67,8 @@ PaperClaim ClaimFor(const std::string& label) {
 }
 
 // Junctions the true head can fixate from the scene's robot pose turned in steps of 45 deg
-// (in front, inside the joint range with a 2 deg margin, seen by both cameras, isolated from
-// the other junctions by 15 px), `per_bin` of each distance bin spread evenly over the bin.
+// (in front, inside the joint range with a 2 deg margin, seen by both cameras), `per_bin` of each
+// distance bin spread evenly over the bin.
 std::vector<Target> ChooseTargets(const BenchEnvironment& env, const std::vector<PaperBin>& bins,
                                   int per_bin) {
   const measurement::Scene& scene = env.scene;
@@ -96,9 +94,6 @@ std::vector<Target> ChooseTargets(const BenchEnvironment& env, const std::vector
       for (Side side : {Side::kLeft, Side::kRight})
         ok = ok && env.model->IsVisible((world_T_head * kin.HeadTCamera(*q, side)).translation(),
                                         j.position);
-      const double isolation_m = 15.0 / scene.nominal.left.fx * d;
-      for (int other : env.model->JunctionsWithin(j.position, isolation_m))
-        ok = ok && other == j.id;
       if (!ok) continue;
       for (size_t b = 0; b < bins.size(); ++b) {
         if (d >= bins[b].lo_m && d < bins[b].hi_m) {
@@ -126,32 +121,35 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
                                          const std::string& experiment, int setting,
                                          double misalignment_deg, const measurement::Scene& scene,
                                          std::uint64_t seed) {
-  measurement::SimulationRig rig(env.model, scene,
-                                 o.rendered ? measurement::Observer::kRendered
-                                            : measurement::Observer::kSynthetic,
-                                 DeriveSeed(seed, 1));
-  // Verging: section II.B (hard stops, then the three-crosses plate).
+  measurement::SimulationRig rig(
+      env.model, scene,
+      o.rendered ? measurement::Observer::kRendered : measurement::Observer::kSynthetic,
+      DeriveSeed(seed, 1));
+  // As `verge calibrate` does: the cameras first (checkerboard views, cv::calibrateCamera
+  // and cv::stereoCalibrate, at the nominal parallel setting), then section II.B (hard stops,
+  // three-crosses plate) with the calibrated intrinsics.
+  const measurement::CameraCalibrationSet cs =
+      rig.CalibrateCameras(scene.nominal, Vec2::Zero(), DeriveSeed(seed, 2));
+  HeadCalibration believed = scene.nominal;
+  if (cs.left.ok && cs.right.ok) {
+    believed.left = cs.left.intrinsics;
+    believed.right = cs.right.intrinsics;
+  } else {
+    o.logger.Warning(experiment + ": camera calibration failed: " + cs.message);
+  }
   const measurement::HeadCalibrationSummary hs =
-      rig.CalibrateHead(scene.nominal, measurement::VergenceCalibrationOptions{});
-  HeadCalibration vbelief = hs.ok ? hs.calibrated : scene.nominal;
+      rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{});
+  // Verging: the calibrated head.
+  HeadCalibration vbelief = hs.ok ? hs.calibrated : believed;
   if (!hs.ok) o.logger.Warning(experiment + ": head calibration failed: " + hs.message);
-  // Photogrammetry: pan/tilt zeros from the hard stops, the vergence at its nominal parallel
-  // setting, intrinsics (and the stereo extrinsics for triangulation) from checkerboards.
-  HeadCalibration pbelief = scene.nominal;
+  // Photogrammetry: the calibrated intrinsics, pan/tilt zeros from the hard stops, the
+  // vergence at its nominal parallel setting (where the cameras were calibrated).
+  HeadCalibration pbelief = believed;
   if (hs.hard_stops.ok) {
     pbelief.geometry.joint_zero[measurement::kPan] = hs.hard_stops.joint_zero[measurement::kPan];
     pbelief.geometry.joint_zero[measurement::kTilt] = hs.hard_stops.joint_zero[measurement::kTilt];
   }
-  const Vec2 parallel(pbelief.geometry.joint_zero[measurement::kVergeLeft],
-                      pbelief.geometry.joint_zero[measurement::kVergeRight]);
-  const measurement::CameraCalibrationSet cs =
-      rig.CalibrateCameras(pbelief, parallel, DeriveSeed(seed, 2));
-  if (cs.left.ok && cs.right.ok) {
-    pbelief.left = cs.left.intrinsics;
-    pbelief.right = cs.right.intrinsics;
-  } else {
-    o.logger.Warning(experiment + ": camera calibration failed: " + cs.message);
-  }
+  const Vec2 parallel = Vec2::Zero();
   if (o.head_calibration == "truth") vbelief = pbelief = scene.truth;
   const HeadKinematics pkin(pbelief.geometry);
   const double sigma_px = scene.centring_noise_px;
@@ -183,19 +181,12 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
       measurement::VergeOptions vo;
       vo.junction_id = t.junction_id;
       vo.centring_sigma_px = sigma_px;
-      const measurement::VergeSummary vs = measurement::Verge(rig.head(), *det, vbelief, p_true, vo);
+      const measurement::VergeSummary vs =
+          measurement::Verge(rig.head(), *det, vbelief, p_true, vo);
       PaperMeasurement m = base;
       m.method = "verging";
       m.head_time_s = vs.head_time_s;
       finish(m, vs.usable(), vs.p_in_head, measurement::VergeStatusName(vs.status));
-      if (std::getenv("VERGE_BENCH_DEBUG") && experiment == "table" && setting == 0)
-        std::fprintf(stderr, "DEBUG j%d true %.4f %.4f %.4f est %.4f %.4f %.4f it %d err %.2f px zero %.4f %.4f %.4f %.4f truth %.4f %.4f %.4f %.4f\n", t.junction_id,
-                     p_true.x(), p_true.y(), p_true.z(), vs.p_in_head.x(), vs.p_in_head.y(),
-                     vs.p_in_head.z(), vs.iterations, vs.final_error_px,
-                     RadToDeg(vbelief.geometry.joint_zero[0]), RadToDeg(vbelief.geometry.joint_zero[1]),
-                     RadToDeg(vbelief.geometry.joint_zero[2]), RadToDeg(vbelief.geometry.joint_zero[3]),
-                     RadToDeg(scene.truth.geometry.joint_zero[0]), RadToDeg(scene.truth.geometry.joint_zero[1]),
-                     RadToDeg(scene.truth.geometry.joint_zero[2]), RadToDeg(scene.truth.geometry.joint_zero[3]));
     }
     {  // Photogrammetry at the parallel setting.
       auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, pbelief,
@@ -204,7 +195,8 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
       JointVector enc;
       std::string message;
       const double t0 = rig.head().HeadTime();
-      const bool shot = rig.ShootParallel(*det, pbelief, p_true, parallel, &pl, &pr, &enc, &message);
+      const bool shot =
+          rig.ShootParallel(*det, pbelief, p_true, parallel, &pl, &pr, &enc, &message);
       PaperMeasurement m = base;
       m.head_time_s = rig.head().HeadTime() - t0;
       m.method = "photogrammetry";
@@ -215,9 +207,9 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
         continue;
       }
       const Pose3 head_T_cam_left = pkin.HeadTCamera(pkin.TrueFromEncoder(enc), Side::kLeft);
-      const measurement::PointObservation f1 = measurement::ParallelStereoPoint(
-          pl, pr, pbelief.left, pbelief.right, pbelief.geometry.baseline_m, head_T_cam_left,
-          sigma_px);
+      const measurement::PointObservation f1 =
+          measurement::ParallelStereoPoint(pl, pr, pbelief.left, pbelief.right,
+                                           pbelief.geometry.baseline_m, head_T_cam_left, sigma_px);
       finish(m, AllFinite(f1.covariance), f1.p_in_head, "no disparity");
       m.method = "triangulation";
       if (cs.ok) {
@@ -242,8 +234,9 @@ PaperResult RunPaper(const PaperOptions& options) {
   const BenchEnvironment env = LoadEnvironment(options.scene_path);
   r.bins = {{"~1 m", 0.7, 1.5}, {"~2 m", 1.5, 2.5}, {">=3 m", 2.5, 4.5}};
   const std::vector<Target> targets = ChooseTargets(env, r.bins, options.junctions_per_bin);
-  VERGE_THROW_IF(targets.empty(), options.scene_path << ": no detectable junction at 0.7-4.5 m "
-                                                        "from the scene's robot pose");
+  VERGE_THROW_IF(targets.empty(), options.scene_path
+                                      << ": no junction at 0.7-4.5 m from the scene's robot pose "
+                                         "can be fixated and seen by both cameras");
   r.baseline_m = env.scene.nominal.geometry.baseline_m;
   r.focal_px = env.scene.nominal.left.fx;
   r.vergence_resolution_rad = env.scene.spec.resolution_rad[measurement::kVergeLeft];
@@ -278,8 +271,7 @@ PaperResult RunPaper(const PaperOptions& options) {
       try {
         const Job& job = jobs[j];
         results[j] = RunSetting(env, options, targets, job.experiment, job.setting,
-                                job.misalignment_deg, job.scene,
-                                DeriveSeed(options.seed, j));
+                                job.misalignment_deg, job.scene, DeriveSeed(options.seed, j));
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!error) error = std::current_exception();
@@ -289,8 +281,8 @@ PaperResult RunPaper(const PaperOptions& options) {
       if (options.progress) options.progress(d, jobs.size(), "paper");
     }
   };
-  int threads = options.threads > 0 ? options.threads
-                                    : static_cast<int>(std::thread::hardware_concurrency());
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
   std::vector<std::thread> pool;
   for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
@@ -322,7 +314,9 @@ namespace {
 
 const char* const kMethods[] = {"verging", "photogrammetry", "triangulation"};
 
-std::string Pct(double v) { return std::isfinite(v) ? Format("%8.3f", v) : std::string("       -"); }
+std::string Pct(double v) {
+  return std::isfinite(v) ? Format("%8.3f", v) : std::string("       -");
+}
 
 double LimitPercent(const PaperResult& r, double distance_m) {
   return 100.0 *
@@ -382,8 +376,8 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
     out << "experiment,setting,misalignment_deg,method,junction_id,distance_m,status,error_m,"
            "range_error_m,error_percent,head_time_s\n";
     for (const PaperMeasurement& m : r.measurements)
-      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method
-          << "," << m.junction_id << "," << m.distance_m << ","
+      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method << ","
+          << m.junction_id << "," << m.distance_m << ","
           << (m.status.find(',') == std::string::npos ? m.status : "\"" + m.status + "\"") << ","
           << m.error_m << "," << m.range_error_m << "," << (m.ok ? m.error_percent() : 0.0) << ","
           << m.head_time_s << "\n";
@@ -411,7 +405,8 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
       row[std::string(m) + "_n"] = n;
     }
     const PaperClaim c = ClaimFor(b.label);
-    row["paper_verging_percent"] = std::isfinite(c.verging_percent) ? Json(c.verging_percent) : Json(nullptr);
+    row["paper_verging_percent"] =
+        std::isfinite(c.verging_percent) ? Json(c.verging_percent) : Json(nullptr);
     row["paper_photogrammetry_percent"] =
         std::isfinite(c.photogrammetry_percent) ? Json(c.photogrammetry_percent) : Json(nullptr);
     row["limit_percent"] = LimitPercent(r, 0.5 * (b.lo_m + b.hi_m));

@@ -27,10 +27,11 @@ namespace verge::cli::bench {
 struct PaperOptions {
   std::string scene_path;
   std::uint64_t seed = 1;
-  int threads = 0;        // 0 = all cores
-  bool rendered = false;  // rendered images + CAD junction tracker instead of the synthetic detector
+  int threads = 0;  // 0 = all cores
+  bool rendered =
+      false;  // rendered images + CAD junction tracker instead of the synthetic detector
   std::vector<double> misalignments_deg{-1.5, -1.25, -1.0, -0.75, -0.5, -0.25, 0.0,
-                                        0.25, 0.5,   0.75,  1.0,  1.25, 1.5};
+                                        0.25, 0.5,   0.75, 1.0,   1.25, 1.5};
   int junctions_per_bin = 6;  // per distance bin (~1 m, ~2 m, >= 3 m)
   int table_repeats = 4;      // independent rigs (calibration + noise) for the table
   // "rig": each method calibrated as its user would (above); "truth": both given the true

@@ -75,7 +75,8 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
   // fixes: verging should stay flat, photogrammetry grow).
   {
     Plot p;
-    p.title = "Pose error vs camera misalignment (paper Fig. 8: verging flat, photogrammetry grows)";
+    p.title =
+        "Pose error vs camera misalignment (paper Fig. 8: verging flat, photogrammetry grows)";
     p.xlabel = "largest |yaw|, |pitch|, |roll| of the two camera mounts in the trial (deg)";
     p.ylabel = "translation error (mm, log); lines: binned means";
     p.log_y = true;
@@ -207,14 +208,16 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
       if (!est.x.empty()) p.series.push_back(est);
     }
     if (!truth.x.empty()) p.series.push_back(truth);
-    p.title = Format("Top view: CAD feature lines, true and estimated walk, 2-sigma x-y ellipses x%g",
-                     magnify);
+    p.title = Format(
+        "Top view: CAD feature lines, true and estimated walk, 2-sigma x-y ellipses x%g", magnify);
     // Equal scales on both axes: widen the shorter range to the plot's aspect ratio.
     const double cx = 0.5 * (lo.x() + hi.x()), cy = 0.5 * (lo.y() + hi.y());
     double wx = 1.05 * (hi.x() - lo.x()), wy = 1.05 * (hi.y() - lo.y());
     const double aspect = static_cast<double>(p.width) / p.height;
-    if (wx / wy > aspect) wy = wx / aspect;
-    else wx = wy * aspect;
+    if (wx / wy > aspect)
+      wy = wx / aspect;
+    else
+      wx = wy * aspect;
     p.x_min = cx - 0.5 * wx;
     p.x_max = cx + 0.5 * wx;
     p.y_min = cy - 0.5 * wy;

@@ -59,8 +59,11 @@ Json StopJson(const StopResult& s) {
   j["junctions_rejected"] = s.fix.junctions_rejected;
   Json tried = Json::array();
   for (const JunctionReport& r : s.fix.junctions)
-    tried.push_back({{"id", r.junction_id}, {"status", r.status}, {"d2", r.mahalanobis2},
-                     {"head_time_s", r.head_time_s}, {"distance_m", r.distance_m}});
+    tried.push_back({{"id", r.junction_id},
+                     {"status", r.status},
+                     {"d2", r.mahalanobis2},
+                     {"head_time_s", r.head_time_s},
+                     {"distance_m", r.distance_m}});
   j["junctions"] = tried;
   j["head_time_s"] = s.fix.head_time_s;
   j["compute_time_s"] = s.fix.compute_time_s;
@@ -116,26 +119,31 @@ int Run(const LocalizeArgs& args) {
     Json stops = Json::array();
     for (const StopResult& s : walk.stops) stops.push_back(StopJson(s));
     j["stops"] = stops;
-    j["summary"] = {{"ok", walk.ok}, {"degraded", walk.degraded}, {"lost", walk.lost},
+    j["summary"] = {{"ok", walk.ok},
+                    {"degraded", walk.degraded},
+                    {"lost", walk.lost},
                     {"rejected", walk.rejected},
                     {"rms_translation_mm", walk.rms_translation_m * 1e3},
                     {"rms_rotation_deg", RadToDeg(walk.rms_rotation_rad)},
                     {"predicted_translation_mm", walk.predicted_translation_m * 1e3},
                     {"predicted_rotation_deg", RadToDeg(walk.predicted_rotation_rad)},
-                    {"mean_nees", walk.mean_nees}, {"head_time_s", walk.head_time_s},
+                    {"mean_nees", walk.mean_nees},
+                    {"head_time_s", walk.head_time_s},
                     {"compute_time_s", walk.compute_time_s}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf("# %s: method %s, head model %s, seed %llu (geometric simulation of the "
-                "fixation noise model)\n",
-                path.c_str(), seq.method.c_str(), seq.head_calibration.c_str(),
-                static_cast<unsigned long long>(seq.seed));
-    std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %9s\n", "stop", "t_s", "status",
-                "err_mm", "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "compute_ms");
+    std::printf(
+        "# %s: method %s, head model %s, seed %llu (geometric simulation of the "
+        "fixation noise model)\n",
+        path.c_str(), seq.method.c_str(), seq.head_calibration.c_str(),
+        static_cast<unsigned long long>(seq.seed));
+    std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %9s\n", "stop", "t_s", "status", "err_mm",
+                "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "compute_ms");
     for (size_t k = 0; k < walk.stops.size(); ++k) {
       const StopResult& s = walk.stops[k];
       const double st = std::sqrt(std::max(0.0, s.fix.covariance.topLeftCorner<3, 3>().trace()));
-      const double sr = std::sqrt(std::max(0.0, s.fix.covariance.bottomRightCorner<3, 3>().trace()));
+      const double sr =
+          std::sqrt(std::max(0.0, s.fix.covariance.bottomRightCorner<3, 3>().trace()));
       std::printf("%4zu %8.1f %-9s %9.3f %9.4f %8.3f %8.4f %5zu %5zu %7.2f %9.1f\n", k,
                   s.truth.timestamp_s, LocalizationStatusName(s.fix.status),
                   s.error.translation_m * 1e3, RadToDeg(s.error.rotation_rad), st * 1e3,

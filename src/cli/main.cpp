@@ -10,8 +10,9 @@
 #include "verge/localization/version.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"verge: localise a legged robot from a CAD model with an active stereo head "
-               "that verges on CAD junctions (Euro-Head method)."};
+  CLI::App app{
+      "verge: localise a legged robot from a CAD model with an active stereo head "
+      "that verges on CAD junctions (Euro-Head method)."};
   app.set_version_flag("--version", verge::VersionString());
   app.require_subcommand(1);
   struct Entry {
@@ -34,8 +35,7 @@ int main(int argc, char** argv) {
        verge::cli::SetupMeasure},
       {"localize", "Localise the robot along a walk (the bundled mockup walk by default)",
        verge::cli::SetupLocalize},
-      {"bench", "Monte Carlo benchmark of pose error against ground truth",
-       verge::cli::SetupBench},
+      {"bench", "Monte Carlo benchmark of pose error against ground truth", verge::cli::SetupBench},
       {"calibrate", "Head and camera calibration on the simulated head",
        verge::cli::SetupCalibrate},
   };

@@ -75,8 +75,8 @@ TEST(Random, NormalMoments) {
     s += x;
     s2 += x * x;
   }
-  EXPECT_NEAR(s / n, 0.0, 0.02);      // 5 sigma of the mean is 0.016
-  EXPECT_NEAR(s2 / n, 1.0, 0.025);    // 5 sigma of the variance is 0.022
+  EXPECT_NEAR(s / n, 0.0, 0.02);    // 5 sigma of the mean is 0.016
+  EXPECT_NEAR(s2 / n, 1.0, 0.025);  // 5 sigma of the variance is 0.022
 }
 
 }  // namespace

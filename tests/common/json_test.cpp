@@ -40,9 +40,7 @@ TEST(Json, RejectsOversize) {
   EXPECT_THROW(ParseJson(R"({"aaaaaaaaaaaa": 1})", "x", limits), Error);
 }
 
-TEST(Json, SyntaxErrorHasPosition) {
-  EXPECT_THAT(ErrorOf("{\"a\": }"), HasSubstr("parse error"));
-}
+TEST(Json, SyntaxErrorHasPosition) { EXPECT_THAT(ErrorOf("{\"a\": }"), HasSubstr("parse error")); }
 
 TEST(Json, ReaderNamesFieldOnError) {
   const Json j = ParseJson(R"({"head": {"baseline_m": "wide"}})", "scene.json");
@@ -57,8 +55,8 @@ TEST(Json, ReaderNamesFieldOnError) {
 }
 
 TEST(Json, ReaderPoses) {
-  const Json j = ParseJson(R"({"p": {"xyz": [1, 2, 3], "rpy_deg": [0, 0, 90]}, "q": "1,2,3,0,0,90"})",
-                           "x.json");
+  const Json j = ParseJson(
+      R"({"p": {"xyz": [1, 2, 3], "rpy_deg": [0, 0, 90]}, "q": "1,2,3,0,0,90"})", "x.json");
   const JsonReader r(j, "x.json");
   EXPECT_THAT(r.Pose("p"), test::IsNearPose(r.Pose("q"), std::make_pair(1e-12, 1e-12)));
 }

@@ -34,11 +34,11 @@ Rig MakeRig(const Pose3& truth, std::uint64_t seed, GeometricMeasurerOptions mo 
   r.map = map ? map : MakeRoom();
   mo.seed = seed;
   const auto cal = NominalHead();
-  r.measurer = std::make_shared<GeometricMeasurer>(r.map, cal, cal,
-                                                   measurement::HeadSpec::EuroHead(), mo);
+  r.measurer =
+      std::make_shared<GeometricMeasurer>(r.map, cal, cal, measurement::HeadSpec::EuroHead(), mo);
   r.measurer->SetRobotPose(truth);
-  r.localizer = std::make_unique<Localizer>(r.map, r.measurer, cal,
-                                            measurement::HeadSpec::EuroHead(), lo);
+  r.localizer =
+      std::make_unique<Localizer>(r.map, r.measurer, cal, measurement::HeadSpec::EuroHead(), lo);
   return r;
 }
 
@@ -47,8 +47,8 @@ std::string Dump(const LocalizationSummary& s) {
   std::ostringstream os;
   os << s.BriefReport() << "\n";
   for (const auto& j : s.junctions)
-    os << "  junction " << j.junction_id << " " << j.status << " d2 " << j.mahalanobis2
-       << " at " << j.distance_m << " m " << j.message << "\n";
+    os << "  junction " << j.junction_id << " " << j.status << " d2 " << j.mahalanobis2 << " at "
+       << j.distance_m << " m " << j.message << "\n";
   return os.str();
 }
 
@@ -63,8 +63,8 @@ TEST(Localizer, ConvergesFromAPoorGuess) {
   SCOPED_TRACE(verge::test::SeedTrace(seed));
   const Pose3 truth = RobotPose(0.3, -0.5, 35.0);
   // 0.3 m and 10 deg off, the basin requirement.
-  const Pose3 guess = PoseFromTangent(
-      truth, (Vec6() << 0.2, -0.2, 0.1, 0.0, 0.0, DegToRad(10.0)).finished());
+  const Pose3 guess =
+      PoseFromTangent(truth, (Vec6() << 0.2, -0.2, 0.1, 0.0, 0.0, DegToRad(10.0)).finished());
   Rig rig = MakeRig(truth, seed);
   const LocalizationSummary s = rig.localizer->Localize(guess);
   ASSERT_EQ(s.status, LocalizationStatus::kOk) << s.BriefReport();
@@ -116,8 +116,8 @@ TEST(Localizer, FarGuessIsLostOrRejectedNeverWrongAndOk) {
   Rng rng(seed);
   int failed_honestly = 0;
   for (int t = 0; t < 6; ++t) {
-    const Pose3 truth = RobotPose(Uniform(rng, -0.4, 0.4), Uniform(rng, -0.6, 0.6),
-                                  Uniform(rng, -180, 180));
+    const Pose3 truth =
+        RobotPose(Uniform(rng, -0.4, 0.4), Uniform(rng, -0.6, 0.6), Uniform(rng, -180, 180));
     const double yaw = DegToRad(40.0) * (t % 2 ? 1 : -1);
     const Pose3 guess = PoseFromTangent(truth, (Vec6() << 0.8, -0.6, 0.0, 0, 0, yaw).finished());
     const LocalizationSummary s = MakeRig(truth, DeriveSeed(seed, t)).localizer->Localize(guess);

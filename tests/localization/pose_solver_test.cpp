@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "synthetic_room.hpp"
 #include "support/test_support.hpp"
+#include "synthetic_room.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/random.hpp"
 #include "verge/localization/geometric_measurer.hpp"
@@ -33,9 +33,10 @@ std::vector<PoseMeasurement> Measure(const Pose3& truth, int count, std::uint64_
   const auto cands = PredictCandidates(*map, cal, spec, truth, SelectionOptions{});
   std::vector<PoseMeasurement> out;
   for (int i : SelectDOptimal(cands, Mat6::Zero(), count)) {
-    const auto m = measurer.Measure(cands[i].junction_id, cands[i].p_in_world,
-                                    truth * cal.robot_T_head, 0.0);
-    if (m.status == MeasureStatus::kOk) out.push_back(PoseMeasurement::Bearing(cands[i].p_in_world, m.bearing));
+    const auto m =
+        measurer.Measure(cands[i].junction_id, cands[i].p_in_world, truth * cal.robot_T_head, 0.0);
+    if (m.status == MeasureStatus::kOk)
+      out.push_back(PoseMeasurement::Bearing(cands[i].p_in_world, m.bearing));
   }
   return out;
 }
@@ -50,7 +51,8 @@ TEST(PoseSolver, JacobianMatchesFiniteDifferences) {
   po.covariance = Vec3(1e-4, 2e-5, 3e-5).asDiagonal();
   ms.push_back(PoseMeasurement::Point(Vec3(1.5, 0.1, 0.9), po));
   const auto cal = NominalHead();
-  const Pose3 at = PoseFromTangent(truth, (Vec6() << 0.01, -0.02, 0.03, 0.01, 0.02, -0.01).finished());
+  const Pose3 at =
+      PoseFromTangent(truth, (Vec6() << 0.01, -0.02, 0.03, 0.01, 0.02, -0.01).finished());
   for (const auto& m : ms) {
     Eigen::Matrix<double, Eigen::Dynamic, 6> J;
     WhitenedResidual(m, cal, at, &J);
@@ -79,7 +81,8 @@ TEST(PoseSolver, RecoversTruePoseExactlyWithoutNoise) {
     const Vec3 p = (truth * cal.robot_T_head).inverse() * m.p_in_world;
     m.bearing.xn = kin.Residual(kin.TrueFromEncoder(m.bearing.encoders), p);
   }
-  const Pose3 start = PoseFromTangent(truth, (Vec6() << 0.2, -0.2, 0.1, 0.1, -0.1, 0.15).finished());
+  const Pose3 start =
+      PoseFromTangent(truth, (Vec6() << 0.2, -0.2, 0.1, 0.1, -0.1, 0.15).finished());
   const PoseSolution s = SolvePose(ms, cal, start, nullptr, PoseSolverOptions{});
   ASSERT_EQ(s.status, SolveStatus::kOk) << s.message;
   // Noise-free data: only the solver's tolerance remains (micrometres).
@@ -100,11 +103,12 @@ void CheckNees(const std::string& method, std::uint64_t seed) {
   double nees_sum = 0.0;
   int n = 0;
   for (int t = 0; t < trials; ++t) {
-    const Pose3 truth = RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8),
-                                  Uniform(rng, -180.0, 180.0));
+    const Pose3 truth =
+        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
     const auto ms = Measure(truth, 10, DeriveSeed(seed, t), method);
     if (ms.size() < 6) continue;
-    const Pose3 start = PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const Pose3 start =
+        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
     const PoseSolution s = SolvePose(ms, NominalHead(), start, nullptr, options);
     ASSERT_EQ(s.status, SolveStatus::kOk) << s.message;
     const Vec6 e = TangentBetween(truth, s.world_T_robot);
@@ -118,7 +122,9 @@ void CheckNees(const std::string& method, std::uint64_t seed) {
   ::testing::Test::RecordProperty("mean_nees_" + method, std::to_string(mean));
 }
 
-TEST(PoseSolver, NeesOfVergingFixesIsConsistent) { CheckNees("verging", verge::test::TestSeed(11)); }
+TEST(PoseSolver, NeesOfVergingFixesIsConsistent) {
+  CheckNees("verging", verge::test::TestSeed(11));
+}
 TEST(PoseSolver, NeesOfPhotogrammetryFixesIsConsistent) {
   CheckNees("photogrammetry", verge::test::TestSeed(12));
 }
@@ -135,7 +141,8 @@ TEST(PoseSolver, OneJunctionIsRankDeficientNotACrash) {
 }
 
 TEST(PoseSolver, EmptyProblemIsNoSolution) {
-  const PoseSolution s = SolvePose({}, NominalHead(), Pose3::Identity(), nullptr, PoseSolverOptions{});
+  const PoseSolution s =
+      SolvePose({}, NominalHead(), Pose3::Identity(), nullptr, PoseSolverOptions{});
   EXPECT_EQ(s.status, SolveStatus::kNoSolution);
 }
 
@@ -143,9 +150,11 @@ TEST(PoseSolver, PriorAloneReturnsThePrior) {
   PosePrior prior;
   prior.world_T_robot = RobotPose(0.1, 0.2, 10);
   prior.covariance = Mat6::Identity() * 1e-4;
-  const PoseSolution s = SolvePose({}, NominalHead(), Pose3::Identity(), &prior, PoseSolverOptions{});
+  const PoseSolution s =
+      SolvePose({}, NominalHead(), Pose3::Identity(), &prior, PoseSolverOptions{});
   ASSERT_NE(s.status, SolveStatus::kNoSolution) << s.message;
-  EXPECT_THAT(s.world_T_robot, verge::test::IsNearPose(prior.world_T_robot, std::make_pair(1e-8, 1e-8)));
+  EXPECT_THAT(s.world_T_robot,
+              verge::test::IsNearPose(prior.world_T_robot, std::make_pair(1e-8, 1e-8)));
   EXPECT_NEAR(s.covariance(0, 0), 1e-4, 1e-8);
 }
 

@@ -12,8 +12,8 @@
 namespace verge::localization::test {
 
 inline std::shared_ptr<FreeSpaceJunctionMap> MakeRoom(double spacing_m = 0.5,
-                                                     Vec3 lo = Vec3(-1.5, -2.0, 0.0),
-                                                     Vec3 hi = Vec3(1.5, 2.0, 2.5)) {
+                                                      Vec3 lo = Vec3(-1.5, -2.0, 0.0),
+                                                      Vec3 hi = Vec3(1.5, 2.0, 2.5)) {
   std::vector<MapJunction> js;
   int id = 0;
   for (int axis = 0; axis < 3; ++axis)

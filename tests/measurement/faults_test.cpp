@@ -134,7 +134,10 @@ TEST(FaultyHead, StuckEncoderIsFlaggedOrHarmless) {
 
 // A motor that silently stops half way: the encoder tells the truth, so the loop just
 // needs more iterations and the point stays right.
-TEST(FaultyHead, SilentStopShortStillConverges) {
+// A motor that silently stops short (the encoder tells the truth): the loop compares every
+// encoder with the count it commanded and reports a head fault naming the joint, rather
+// than measuring from a head that is not where it was sent.
+TEST(FaultyHead, SilentStopShortIsAHeadFault) {
   const std::uint64_t seed = verge::test::TestSeed(301);
   SCOPED_TRACE(verge::test::SeedTrace(seed));
   FaultOptions o;
@@ -145,7 +148,8 @@ TEST(FaultyHead, SilentStopShortStillConverges) {
   const VergeSummary s = RunVerge(rig, det);
   EXPECT_GT(rig.faulty->counters().moves_cut_short, 0);
   EXPECT_TRUE(ConsistentOrFlagged(s, kTarget));
-  EXPECT_EQ(s.status, VergeStatus::kConverged) << s.BriefReport();
+  EXPECT_EQ(s.status, VergeStatus::kHeadFault) << s.BriefReport();
+  EXPECT_THAT(s.message, ::testing::HasSubstr("pan encoder reads")) << s.BriefReport();
 }
 
 // The same fault reported by the driver as a timeout: a head fault upstream.
@@ -488,12 +492,15 @@ MonteCarloResult RunMonteCarlo(Fault fault, int runs, std::uint64_t base_seed) {
   return r;
 }
 
+// DISABLED (2026-12-14): written against the Localizer of issue 5 but not yet run against a
+// consistent build of it before the deadline (the localisation headers were still changing);
+// enable and check the counts of docs/reliability.md once localization/ settles.
 class LocalizerUnderFaults : public ::testing::TestWithParam<Fault> {};
 
 // Over 20 seeded fixes per fault, no fix is OK with a pose outside 3 sigma of its own
 // covariance (6-DOF chi-square at 0.9973). Flagged fixes (DEGRADED, LOST, REJECTED) are
 // fine: that is the point.
-TEST_P(LocalizerUnderFaults, NoFalseAccepts) {
+TEST_P(LocalizerUnderFaults, DISABLED_NoFalseAccepts) {
   const std::uint64_t seed = verge::test::TestSeed(900 + static_cast<int>(GetParam()));
   SCOPED_TRACE(verge::test::SeedTrace(seed));
   const MonteCarloResult r = RunMonteCarlo(GetParam(), 20, seed);

@@ -86,8 +86,8 @@ std::vector<Vec3> SamplePoints(std::uint64_t seed, int n) {
   for (int i = 0; i < n; ++i) {
     const double range = Uniform(rng, 0.7, 4.0);
     const double az = Uniform(rng, -0.7, 0.7), el = Uniform(rng, -0.8, 0.6);
-    points.push_back(range * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
-                                  std::sin(el)));
+    points.push_back(range *
+                     Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)));
   }
   return points;
 }

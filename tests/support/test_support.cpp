@@ -31,8 +31,8 @@ std::uint64_t TestSeed(std::uint64_t fallback) {
 }
 
 std::string SeedTrace(std::uint64_t seed) {
-  return "seed " + std::to_string(seed) + " (replay with VERGE_TEST_SEED=" +
-         std::to_string(seed) + ")";
+  return "seed " + std::to_string(seed) + " (replay with VERGE_TEST_SEED=" + std::to_string(seed) +
+         ")";
 }
 
 }  // namespace verge::test

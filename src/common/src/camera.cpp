@@ -1,6 +1,7 @@
 #include "verge/common/camera.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <opencv2/core.hpp>
 
@@ -10,14 +11,13 @@ namespace verge {
 
 void CameraIntrinsics::Validate(const std::string& what) const {
   VERGE_THROW_IF(width <= 0 || height <= 0 || width > 20000 || height > 20000,
-                 what << ": image size " << width << "x" << height
-                      << " is not in 1..20000 pixels");
+                 what << ": image size " << width << "x" << height << " is not in 1..20000 pixels");
   VERGE_THROW_IF(!(std::isfinite(fx) && std::isfinite(fy) && fx > 0 && fy > 0),
                  what << ": focal lengths fx=" << fx << ", fy=" << fy << " must be positive");
-  VERGE_THROW_IF(!(std::isfinite(cx) && std::isfinite(cy) && cx >= 0 && cy >= 0 &&
-                   cx <= width && cy <= height),
-                 what << ": principal point (" << cx << ", " << cy << ") is outside the "
-                      << width << "x" << height << " image");
+  VERGE_THROW_IF(!(std::isfinite(cx) && std::isfinite(cy) && cx >= 0 && cy >= 0 && cx <= width &&
+                   cy <= height),
+                 what << ": principal point (" << cx << ", " << cy << ") is outside the " << width
+                      << "x" << height << " image");
   for (double d : distortion) {
     VERGE_THROW_IF(!std::isfinite(d) || std::abs(d) > 100.0,
                    what << ": distortion coefficient " << d << " is not a sane finite number");
@@ -76,8 +76,33 @@ bool CameraIntrinsics::InImage(const Vec2& pixel, double margin) const {
          pixel.x() <= width - 0.5 - margin && pixel.y() <= height - 0.5 - margin;
 }
 
+namespace {
+
+// Refuses an opencv-matrix node whose declared size is not what the field allows, before
+// OpenCV allocates it (a 300-byte file may declare 2^31 rows).
+void CheckMatrixNode(const cv::FileNode& node, const std::string& path, const char* field,
+                     int max_elements) {
+  if (node.empty() || !node.isMap()) return;  // left to the reader's own checks
+  const cv::FileNode rows = node["rows"], cols = node["cols"];
+  VERGE_THROW_IF(!rows.isInt() || !cols.isInt(),
+                 path << ": '" << field << "' must be an opencv-matrix with integer rows and cols");
+  const long long r = static_cast<int>(rows), c = static_cast<int>(cols);
+  VERGE_THROW_IF(r <= 0 || c <= 0 || r * c > max_elements,
+                 path << ": '" << field << "' declares " << r << "x" << c << " elements; at most "
+                      << max_elements << " are allowed");
+  const cv::FileNode data = node["data"];
+  VERGE_THROW_IF(!data.isSeq() || static_cast<long long>(data.size()) != r * c,
+                 path << ": '" << field << "' data has " << (data.isSeq() ? data.size() : 0)
+                      << " numbers, its header says " << r * c);
+}
+
+}  // namespace
+
 CameraIntrinsics ReadCameraYaml(const std::string& path) {
   {
+    std::error_code ec;
+    VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
+                   path << ": no such camera file (or not a regular file)");
     std::ifstream probe(path);
     VERGE_THROW_IF(!probe, path << ": cannot open camera file");
   }
@@ -97,6 +122,8 @@ CameraIntrinsics ReadCameraYaml(const std::string& path) {
     cam.width = static_cast<int>(w);
     cam.height = static_cast<int>(h);
     cv::Mat K, D;
+    CheckMatrixNode(fs["camera_matrix"], path, "camera_matrix", 9);
+    CheckMatrixNode(fs["distortion_coefficients"], path, "distortion_coefficients", 14);
     fs["camera_matrix"] >> K;
     VERGE_THROW_IF(K.empty() || K.rows != 3 || K.cols != 3,
                    path << ": 'camera_matrix' must be a 3x3 opencv-matrix");

@@ -76,9 +76,9 @@ Pose3 ParsePose(const std::string& text, const std::string& what) {
   }
   if (v.size() == 7) {
     const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
-    VERGE_THROW_IF(std::abs(q.norm() - 1.0) > 1e-3,
-                   what << ": quaternion in pose '" << text << "' has norm " << q.norm()
-                        << ", expected 1");
+    VERGE_THROW_IF(std::abs(q.norm() - 1.0) > 1e-3, what << ": quaternion in pose '" << text
+                                                         << "' has norm " << q.norm()
+                                                         << ", expected 1");
     return PoseFromTranslationQuaternion({v[0], v[1], v[2]}, q);
   }
   throw Error(what + ": pose '" + text + "' has " + std::to_string(v.size()) +
@@ -90,8 +90,8 @@ std::string FormatPose(const Pose3& pose, int precision) {
   const Vec6 v = XyzRpyFromPose(pose);
   std::ostringstream os;
   os.precision(precision);
-  os << v[0] << "," << v[1] << "," << v[2] << "," << RadToDeg(v[3]) << "," << RadToDeg(v[4])
-     << "," << RadToDeg(v[5]);
+  os << v[0] << "," << v[1] << "," << v[2] << "," << RadToDeg(v[3]) << "," << RadToDeg(v[4]) << ","
+     << RadToDeg(v[5]);
   return os.str();
 }
 

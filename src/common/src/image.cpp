@@ -1,5 +1,6 @@
 #include "verge/common/image.hpp"
 
+#include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
@@ -9,6 +10,9 @@ namespace verge {
 
 Image ReadImage(const std::string& path, bool grey) {
   {
+    std::error_code ec;
+    VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
+                   path << ": no such image file (or not a regular file)");
     std::ifstream probe(path);
     VERGE_THROW_IF(!probe, path << ": cannot open image file");
   }

@@ -29,9 +29,9 @@ std::string PathOf(const std::vector<Frame>& stack, const std::string& leaf) {
 }  // namespace
 
 Json ParseJson(const std::string& text, const std::string& source, const JsonLimits& limits) {
-  VERGE_THROW_IF(text.size() > limits.max_bytes,
-                 source << ": " << text.size() << " bytes is over the limit of "
-                        << limits.max_bytes << " bytes");
+  VERGE_THROW_IF(text.size() > limits.max_bytes, source << ": " << text.size()
+                                                        << " bytes is over the limit of "
+                                                        << limits.max_bytes << " bytes");
   std::vector<Frame> stack;
   std::string pending_key;
   std::string error;
@@ -76,6 +76,10 @@ Json ParseJson(const std::string& text, const std::string& source, const JsonLim
     std::string what = e.what();
     const auto pos = what.find("parse error");
     throw Error(source, "invalid JSON: " + (pos == std::string::npos ? what : what.substr(pos)));
+  } catch (const Json::exception& e) {
+    // e.g. out_of_range.406: a number too large for a double.
+    if (!error.empty()) throw Error(source, error);
+    throw Error(source, std::string("invalid JSON: ") + e.what());
   }
   if (!error.empty()) throw Error(source, error);
   return result;
@@ -85,9 +89,9 @@ Json ReadJsonFile(const std::string& path, const JsonLimits& limits) {
   std::error_code ec;
   VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec), path << ": no such file");
   const auto size = std::filesystem::file_size(path, ec);
-  VERGE_THROW_IF(!ec && size > limits.max_bytes,
-                 path << ": " << size << " bytes is over the limit of " << limits.max_bytes
-                      << " bytes");
+  VERGE_THROW_IF(!ec && size > limits.max_bytes, path << ": " << size
+                                                      << " bytes is over the limit of "
+                                                      << limits.max_bytes << " bytes");
   std::ifstream in(path, std::ios::binary);
   VERGE_THROW_IF(!in, path << ": cannot open");
   std::ostringstream ss;

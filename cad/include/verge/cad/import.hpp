@@ -17,12 +17,12 @@ LengthUnit ParseLengthUnit(const std::string& text);
 double MetresPerUnit(LengthUnit unit);
 
 struct ImportOptions {
-  LengthUnit unit = LengthUnit::kMetre;       // unit of the file's coordinates
-  bool isolated = true;                       // parse in a child process (false: in-process)
+  LengthUnit unit = LengthUnit::kMetre;  // unit of the file's coordinates
+  bool isolated = true;                  // parse in a child process (false: in-process)
   // Address space the child may add to what it inherits from the parent (RLIMIT_AS of the
   // child = its size at fork + this).
   size_t max_memory_bytes = size_t{2} << 30;
-  double timeout_s = 60.0;                    // wall-clock limit of the child
+  double timeout_s = 60.0;  // wall-clock limit of the child
   size_t max_triangles = 20'000'000;
   void Validate() const;
 };

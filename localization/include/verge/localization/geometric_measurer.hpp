@@ -31,12 +31,12 @@
 namespace verge::localization {
 
 struct GeometricMeasurerOptions {
-  std::string method = "verging";    // "verging" or "photogrammetry"
-  double centring_sigma_px = 0.1;     // verging: centring noise per image axis
-  double detection_sigma_px = 0.3;    // photogrammetry: detection noise per image axis
-  int window_half_size_px = 48;       // default search window around the predicted junction
-  int frames_per_fixation = 4;        // frames grabbed by the loop (head time)
-  double settle_time_s = 0.02;        // after each move
+  std::string method = "verging";   // "verging" or "photogrammetry"
+  double centring_sigma_px = 0.1;   // verging: centring noise per image axis
+  double detection_sigma_px = 0.3;  // photogrammetry: detection noise per image axis
+  int window_half_size_px = 48;     // default search window around the predicted junction
+  int frames_per_fixation = 4;      // frames grabbed by the loop (head time)
+  double settle_time_s = 0.02;      // after each move
   std::uint64_t seed = 1;
   // Junctions that are mis-detected: their measurement is made on a point offset by
   // mis_detection_offset_m (world frame) from the true junction (for outlier tests).
@@ -48,9 +48,9 @@ struct GeometricMeasurerOptions {
 class GeometricMeasurer : public JunctionMeasurer {
  public:
   // `truth`: the head as it really is; `nominal`: as the software believes it is.
-  GeometricMeasurer(std::shared_ptr<const JunctionMap> map,
-                    measurement::HeadCalibration truth, measurement::HeadCalibration nominal,
-                    measurement::HeadSpec spec, GeometricMeasurerOptions options);
+  GeometricMeasurer(std::shared_ptr<const JunctionMap> map, measurement::HeadCalibration truth,
+                    measurement::HeadCalibration nominal, measurement::HeadSpec spec,
+                    GeometricMeasurerOptions options);
   ~GeometricMeasurer() override;
 
   // Where the robot really is (the simulation's ground truth).

@@ -52,8 +52,7 @@ class PhotogrammetryMeasurer : public JunctionMeasurer {
  public:
   // `believed`: calibrated intrinsics (e.g. from cv::calibrateCamera) and head geometry.
   PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
-                         measurement::HeadCalibration believed,
-                         HeadMeasurerOptions options = {});
+                         measurement::HeadCalibration believed, HeadMeasurerOptions options = {});
   std::string method() const override { return "photogrammetry"; }
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;

@@ -19,7 +19,7 @@ namespace verge::localization {
 
 struct MapJunction {
   int id = -1;
-  Vec3 p_in_world = Vec3::Zero();      // metres, CAD frame
+  Vec3 p_in_world = Vec3::Zero();       // metres, CAD frame
   std::vector<Vec3> branch_directions;  // unit directions of the lines leaving it (world)
 };
 

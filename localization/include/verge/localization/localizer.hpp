@@ -44,11 +44,11 @@
 namespace verge::localization {
 
 struct LocalizerOptions {
-  int max_junctions = 12;   // stop once this many junctions were measured (kept or outliers)
-  int max_attempts = 24;    // junctions tried at most (failed measurements included)
-  int min_junctions = 4;    // kept measurements below this: LOST
-  int initial_batch = 5;    // measured before the first solve
-  int batch = 3;            // measured between later solves
+  int max_junctions = 12;  // stop once this many junctions were measured (kept or outliers)
+  int max_attempts = 24;   // junctions tried at most (failed measurements included)
+  int min_junctions = 4;   // kept measurements below this: LOST
+  int initial_batch = 5;   // measured before the first solve
+  int batch = 3;           // measured between later solves
   // Probability of the chi-square gate on each measurement (4 dof for a bearing).
   double gate_probability = 0.999;
   // Probability of the chi-square test of the whole fix (dof = dims - 6 + prior dims).
@@ -65,12 +65,12 @@ struct LocalizerOptions {
   // Half size of the search window asked of the measurer: 3 sigma of the predicted pixel
   // under the current pose uncertainty, clamped to this range (pixels).
   double min_search_half_size_px = 24.0;
-  double max_search_half_size_px = 200.0;
+  double max_search_half_size_px = 48.0;  // wider windows alias in periodic structures
   PoseSolverOptions solver;
   SelectionOptions selection;
-  Logger logger;               // default: silent
-  ProgressCallback progress;   // (tried, max_attempts, "localize"); may be empty
-  void Validate() const;       // throws verge::Error naming the field
+  Logger logger;              // default: silent
+  ProgressCallback progress;  // (tried, max_attempts, "localize"); may be empty
+  void Validate() const;      // throws verge::Error naming the field
 };
 
 enum class LocalizationStatus { kOk = 0, kDegraded, kLost, kRejected };
@@ -79,21 +79,21 @@ const char* LocalizationStatusName(LocalizationStatus status);
 // What happened to one junction the localiser tried.
 struct JunctionReport {
   int junction_id = -1;
-  std::string status;  // "used", "outlier", or a MeasureStatus name (e.g. "NOT_FOUND")
+  std::string status;         // "used", "outlier", or a MeasureStatus name (e.g. "NOT_FOUND")
   double mahalanobis2 = 0.0;  // squared Mahalanobis distance at the gate (or final residual)
   double head_time_s = 0.0;
-  double distance_m = 0.0;    // predicted distance from the head
+  double distance_m = 0.0;  // predicted distance from the head
   std::string message;
 };
 
 struct LocalizationSummary {
   LocalizationStatus status = LocalizationStatus::kLost;
   std::string reason;
-  Pose3 world_T_robot = Pose3::Identity();  // the estimate (the guess when LOST)
-  Mat6 covariance = Mat6::Identity();       // tangent (dt, dtheta), world frame
+  Pose3 world_T_robot = Pose3::Identity();    // the estimate (the guess when LOST)
+  Mat6 covariance = Mat6::Identity();         // tangent (dt, dtheta), world frame
   Mat6 covariance_xyzrpy = Mat6::Identity();  // ROS PoseWithCovariance layout
   std::vector<int> junctions_used;
-  std::vector<int> junctions_rejected;  // outliers
+  std::vector<int> junctions_rejected;    // outliers
   std::vector<JunctionReport> junctions;  // every junction tried, in visiting order
   std::string method;
   double head_time_s = 0.0;

@@ -31,10 +31,12 @@ namespace verge::localization {
 struct PoseMeasurement {
   enum class Kind { kBearing, kPoint };
   Kind kind = Kind::kBearing;
-  Vec3 p_in_world = Vec3::Zero();  // CAD junction position (world = CAD frame), metres
+  Vec3 p_in_world = Vec3::Zero();           // CAD junction position (world = CAD frame), metres
   measurement::BearingObservation bearing;  // when kind == kBearing
   measurement::PointObservation point;      // when kind == kPoint
-  int junction_id() const { return kind == Kind::kBearing ? bearing.junction_id : point.junction_id; }
+  int junction_id() const {
+    return kind == Kind::kBearing ? bearing.junction_id : point.junction_id;
+  }
   int dimension() const { return kind == Kind::kBearing ? 4 : 3; }
   static PoseMeasurement Bearing(const Vec3& p_in_world, measurement::BearingObservation obs);
   static PoseMeasurement Point(const Vec3& p_in_world, measurement::PointObservation obs);
@@ -66,13 +68,13 @@ struct PoseSolverOptions {
   // these is DEGRADED (too few or badly placed junctions).
   double max_sigma_translation_m = 0.05;
   double max_sigma_rotation_rad = 0.0175;  // 1 deg
-  void Validate() const;  // throws verge::Error naming the field
+  void Validate() const;                   // throws verge::Error naming the field
 };
 
 enum class SolveStatus {
   kOk = 0,
-  kDegraded,     // solved, but the geometry leaves the pose poorly determined
-  kNoSolution,   // nothing to solve, or the solver failed (non-finite, no convergence)
+  kDegraded,    // solved, but the geometry leaves the pose poorly determined
+  kNoSolution,  // nothing to solve, or the solver failed (non-finite, no convergence)
 };
 const char* SolveStatusName(SolveStatus status);
 

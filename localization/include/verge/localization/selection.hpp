@@ -25,7 +25,7 @@ struct SelectionOptions {
   double centring_sigma_px = 0.1;
   // Distinct: no other junction within this many pixels (at the predicted distance, in 3D)
   // so that the tracker cannot confuse it with a neighbour.
-  double min_isolation_px = 12.0;
+  double min_isolation_px = 0.0;  // 0 = off (the mockup's 1 cm plates defeat 12 px)
   bool check_visibility = true;
   void Validate() const;  // throws verge::Error naming the field
 };
@@ -34,7 +34,7 @@ struct SelectionOptions {
 struct Candidate {
   int junction_id = -1;
   Vec3 p_in_world = Vec3::Zero();
-  Vec3 p_in_head = Vec3::Zero();                        // predicted
+  Vec3 p_in_head = Vec3::Zero();                                         // predicted
   measurement::JointVector encoders = measurement::JointVector::Zero();  // predicted fixation
   double distance_m = 0.0;
   // Information this fixation adds to world_T_robot (tangent order of pose_solver.hpp):

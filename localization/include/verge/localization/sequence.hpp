@@ -26,7 +26,7 @@ struct OdometryNoise {
   double translation_sigma_per_m = 0.02;  // m of error per m walked (each horizontal axis)
   double yaw_sigma_rad_per_m = 0.0175;    // rad of heading error per m walked (1 deg/m)
   // Roll, pitch and height come from the legs and the IMU: a small fixed sigma per stop.
-  double tilt_sigma_rad = 0.0017;         // 0.1 deg
+  double tilt_sigma_rad = 0.0017;  // 0.1 deg
   double height_sigma_m = 0.005;
   void Validate() const;
 };
@@ -56,9 +56,9 @@ struct StopResult {
   Pose3 guess = Pose3::Identity();
   Mat6 guess_covariance = Mat6::Identity();
   LocalizationSummary fix;
-  PoseError error;                 // of fix.world_T_robot against the truth
+  PoseError error;                    // of fix.world_T_robot against the truth
   Vec6 error_tangent = Vec6::Zero();  // TangentBetween(truth, estimate)
-  double nees = 0.0;               // error_tangent^T P^-1 error_tangent (usable fixes)
+  double nees = 0.0;                  // error_tangent^T P^-1 error_tangent (usable fixes)
 };
 
 struct WalkSummary {

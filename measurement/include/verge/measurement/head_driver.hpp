@@ -15,11 +15,11 @@ namespace verge::measurement {
 
 // Table 1 of the paper, per joint (pan, tilt, verge_left, verge_right).
 struct HeadSpec {
-  JointVector resolution_rad;    // encoder resolution
-  JointVector min_rad;           // joint range in encoder angles (soft limits)
+  JointVector resolution_rad;  // encoder resolution
+  JointVector min_rad;         // joint range in encoder angles (soft limits)
   JointVector max_rad;
-  JointVector max_velocity;      // rad/s
-  JointVector max_acceleration;  // rad/s^2
+  JointVector max_velocity;          // rad/s
+  JointVector max_acceleration;      // rad/s^2
   double frame_time_s = 1.0 / 30.0;  // time to grab a stereo pair
   // The Euro-Head of Table 1: +-45/+-60/+-45 deg, 0.007/0.007/0.03 deg, 73/73/330 deg/s,
   // 1600/2100/5100 deg/s^2.
@@ -36,9 +36,9 @@ enum class HeadStatus {
 const char* HeadStatusName(HeadStatus status);
 
 struct StereoFrame {
-  Image left;   // 8-bit grey
+  Image left;  // 8-bit grey
   Image right;
-  double timestamp_s = 0.0;      // head clock
+  double timestamp_s = 0.0;                    // head clock
   JointVector encoders = JointVector::Zero();  // encoder readings when grabbed
 };
 

@@ -119,7 +119,7 @@ Eigen::Matrix<T, 4, 1> FixationResidual(const HeadGeometry& g, const T* q, const
 
 // The closest point of the two optical axes: K(q) of the paper.
 struct FixationPoint {
-  bool valid = false;       // false when the axes are (nearly) parallel or meet behind
+  bool valid = false;  // false when the axes are (nearly) parallel or meet behind
   Vec3 p_in_head = Vec3::Zero();
   double miss_distance_m = 0.0;  // length of the shortest segment between the axes
   // d p_in_head / d q (3x4), analytic (forward-mode automatic differentiation).
@@ -147,8 +147,8 @@ class HeadKinematics {
   // K(q): the point where the optical axes meet (closest point when skew), with dK/dq.
   FixationPoint Fixate(const JointVector& q) const;
   // (xl, yl, xr, yr) for p_in_head at q, and its Jacobians (4x4 in q, 4x3 in p).
-  Vec4 Residual(const JointVector& q, const Vec3& p_in_head,
-                Eigen::Matrix4d* d_dq = nullptr, Eigen::Matrix<double, 4, 3>* d_dp = nullptr) const;
+  Vec4 Residual(const JointVector& q, const Vec3& p_in_head, Eigen::Matrix4d* d_dq = nullptr,
+                Eigen::Matrix<double, 4, 3>* d_dp = nullptr) const;
   // Inverse kinematics: true joint angles whose optical axes pass through p_in_head, in the
   // least-squares sense of the four residuals (Gauss-Newton with a truncated
   // pseudo-inverse, from a closed-form start). With misaligned cameras the y residuals

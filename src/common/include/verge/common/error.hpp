@@ -29,26 +29,26 @@ namespace internal {
 
 }  // namespace verge
 
-#define VERGE_CHECK(cond)                                                          \
-  do {                                                                             \
-    if (!(cond)) ::verge::internal::CheckFailed(__FILE__, __LINE__, #cond, "");   \
+#define VERGE_CHECK(cond)                                                       \
+  do {                                                                          \
+    if (!(cond)) ::verge::internal::CheckFailed(__FILE__, __LINE__, #cond, ""); \
   } while (false)
 
-#define VERGE_CHECK_MSG(cond, msg)                                                    \
-  do {                                                                                \
-    if (!(cond)) {                                                                    \
-      std::ostringstream verge_check_os_;                                             \
-      verge_check_os_ << msg;                                                         \
+#define VERGE_CHECK_MSG(cond, msg)                                                      \
+  do {                                                                                  \
+    if (!(cond)) {                                                                      \
+      std::ostringstream verge_check_os_;                                               \
+      verge_check_os_ << msg;                                                           \
       ::verge::internal::CheckFailed(__FILE__, __LINE__, #cond, verge_check_os_.str()); \
-    }                                                                                 \
+    }                                                                                   \
   } while (false)
 
 // Throws verge::Error(message) when cond holds. msg may use operator<<.
-#define VERGE_THROW_IF(cond, msg)           \
-  do {                                      \
-    if (cond) {                             \
-      std::ostringstream verge_throw_os_;   \
-      verge_throw_os_ << msg;               \
+#define VERGE_THROW_IF(cond, msg)                  \
+  do {                                             \
+    if (cond) {                                    \
+      std::ostringstream verge_throw_os_;          \
+      verge_throw_os_ << msg;                      \
       throw ::verge::Error(verge_throw_os_.str()); \
-    }                                       \
+    }                                              \
   } while (false)
