@@ -94,22 +94,11 @@ const Model& Mockup() {
   return model;
 }
 
-Pose3 LookAt(const Vec3& eye, const Vec3& target) {
-  const Vec3 z = (target - eye).normalized();
-  const Vec3 x = z.cross(Vec3(0, 0, 1)).normalized();
-  Pose3 pose = Pose3::Identity();
-  pose.linear().col(0) = x;
-  pose.linear().col(1) = z.cross(x);
-  pose.linear().col(2) = z;
-  pose.translation() = eye;
-  return pose;
-}
-
 // One per-view query: the head in the cell looking at the lower part of a long wall.
 void BM_MockupView(benchmark::State& state) {
   const Model& model = Mockup();
   const CameraIntrinsics camera;  // 640 x 480, f = 800
-  const Pose3 world_T_cam = LookAt(Vec3(0.2, -0.3, 1.2), Vec3(-1.5, -0.3, 0.4));
+  const Pose3 world_T_cam = CameraLookingAt(Vec3(0.2, -0.3, 1.2), Vec3(-1.5, -0.3, 0.4));
   size_t visible = 0;
   for (auto _ : state) {
     const ViewResult view = model.View(camera, world_T_cam);

@@ -43,24 +43,6 @@ Vec3 ParsePoint(const std::string& text, const std::string& what) {
   return p;
 }
 
-// Rotation of a camera (z forward, x right, y down) at `eye` looking at `target`, image up
-// as close to world +z as possible.
-Pose3 LookAt(const Vec3& eye, const Vec3& target) {
-  const Vec3 z = target - eye;
-  VERGE_THROW_IF(z.norm() < 1e-9, "--look-at: the target coincides with the camera position");
-  const Vec3 zc = z.normalized();
-  Vec3 up(0, 0, 1);
-  if (std::abs(zc.dot(up)) > 0.999) up = Vec3(0, 1, 0);
-  const Vec3 xc = zc.cross(up).normalized();  // right
-  const Vec3 yc = zc.cross(xc);               // down
-  Pose3 pose = Pose3::Identity();
-  pose.linear().col(0) = xc;
-  pose.linear().col(1) = yc;
-  pose.linear().col(2) = zc;
-  pose.translation() = eye;
-  return pose;
-}
-
 nlohmann::json Json2(const Vec2& v) { return nlohmann::json::array({v.x(), v.y()}); }
 
 }  // namespace
@@ -103,7 +85,8 @@ CommandJob SetupView(CLI::App& sub) {
     const CameraIntrinsics camera = ReadCameraYaml(args->camera);
     Pose3 world_T_cam = ParsePose(args->pose, "--pose");
     if (!args->look_at.empty()) {
-      world_T_cam = LookAt(world_T_cam.translation(), ParsePoint(args->look_at, "--look-at"));
+      world_T_cam =
+          CameraLookingAt(world_T_cam.translation(), ParsePoint(args->look_at, "--look-at"));
     }
     const cad::ViewResult view = model.View(camera, world_T_cam, args->view);
 

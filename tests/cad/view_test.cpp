@@ -8,19 +8,6 @@
 namespace verge::cad {
 namespace {
 
-// A camera at `eye` looking at `target`, image up along world +z (optical frame z
-// forward, x right, y down).
-Pose3 LookAt(const Vec3& eye, const Vec3& target) {
-  const Vec3 z = (target - eye).normalized();
-  const Vec3 x = z.cross(Vec3(0, 0, 1)).normalized();
-  Pose3 pose = Pose3::Identity();
-  pose.linear().col(0) = x;
-  pose.linear().col(1) = z.cross(x);
-  pose.linear().col(2) = z;
-  pose.translation() = eye;
-  return pose;
-}
-
 CameraIntrinsics Camera() {
   CameraIntrinsics c;
   c.width = 640;
@@ -35,7 +22,7 @@ CameraIntrinsics Camera() {
 // and 9 of its 12 edges are visible (the far corner and its three edges are hidden).
 TEST(View, CubeFromACornerSees7JunctionsAnd9Lines) {
   const Model cube = Model::FromMesh(MakeBox(Vec3(0, 0, 0), Vec3(1, 1, 1)));
-  const Pose3 world_T_cam = LookAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
+  const Pose3 world_T_cam = CameraLookingAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
   const CameraIntrinsics camera = Camera();
   const ViewResult view = cube.View(camera, world_T_cam);
   EXPECT_EQ(view.lines_in_image, 9);
@@ -73,7 +60,7 @@ TEST(View, CubeFromACornerSees7JunctionsAnd9Lines) {
 
 TEST(View, JunctionBehindAPlateIsHidden) {
   TriangleMesh scene = MakeBox(Vec3(0, 0, 0), Vec3(1, 1, 1));
-  const Pose3 world_T_cam = LookAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
+  const Pose3 world_T_cam = CameraLookingAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
   const Model open = Model::FromMesh(scene);
   ASSERT_EQ(open.View(Camera(), world_T_cam).junctions.size(), 7u);
   // A large plate half-way between the camera and the cube hides everything behind it.
@@ -100,7 +87,7 @@ TEST(View, PartlyHiddenLineIsSplitIntoVisiblePieces) {
   TriangleMesh scene = MakeBox(Vec3(-1, 0, 0), Vec3(1, 0.1, 0.1));
   Append(&scene, MakeBox(Vec3(-0.1, -1, -0.5), Vec3(0.1, -0.9, 0.6)));
   const Model model = Model::FromMesh(scene);
-  const Pose3 world_T_cam = LookAt(Vec3(0, -3, 0.05), Vec3(0, 0, 0.05));
+  const Pose3 world_T_cam = CameraLookingAt(Vec3(0, -3, 0.05), Vec3(0, 0, 0.05));
   const ViewResult view = model.View(Camera(), world_T_cam);
   int pieces_of_long_lines = 0;
   for (const ImageSegment& s : view.segments) {
@@ -122,7 +109,7 @@ TEST(View, DistortedPixelsAndWindowCounts) {
   const Model cube = Model::FromMesh(MakeBox(Vec3(0, 0, 0), Vec3(1, 1, 1)));
   CameraIntrinsics camera = Camera();
   camera.distortion = {-0.2, 0.05, 0.001, -0.001, 0.0};
-  const Pose3 world_T_cam = LookAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
+  const Pose3 world_T_cam = CameraLookingAt(Vec3(3.0, 2.6, 2.2), Vec3(0.5, 0.5, 0.5));
   ViewOptions options;
   options.window_half_size_px = 20;
   const ViewResult view = cube.View(camera, world_T_cam, options);
@@ -137,7 +124,7 @@ TEST(View, DistortedPixelsAndWindowCounts) {
 
 TEST(View, NothingBehindTheCamera) {
   const Model cube = Model::FromMesh(MakeBox(Vec3(0, 0, 0), Vec3(1, 1, 1)));
-  const Pose3 away = LookAt(Vec3(3.0, 2.6, 2.2), Vec3(6, 5, 4));
+  const Pose3 away = CameraLookingAt(Vec3(3.0, 2.6, 2.2), Vec3(6, 5, 4));
   const ViewResult view = cube.View(Camera(), away);
   EXPECT_TRUE(view.junctions.empty());
   EXPECT_TRUE(view.segments.empty());

@@ -95,6 +95,21 @@ std::string FormatPose(const Pose3& pose, int precision) {
   return os.str();
 }
 
+Pose3 CameraLookingAt(const Vec3& eye, const Vec3& target) {
+  const Vec3 z = target - eye;
+  VERGE_THROW_IF(!(z.norm() >= 1e-9), "look-at: the target coincides with the camera position");
+  const Vec3 zc = z.normalized();
+  Vec3 up(0, 0, 1);
+  if (std::abs(zc.dot(up)) > 0.999) up = Vec3(0, 1, 0);
+  const Vec3 xc = zc.cross(up).normalized();  // right
+  Pose3 pose = Pose3::Identity();
+  pose.linear().col(0) = xc;
+  pose.linear().col(1) = zc.cross(xc);  // down
+  pose.linear().col(2) = zc;
+  pose.translation() = eye;
+  return pose;
+}
+
 double RotationAngleBetween(const Mat3& a, const Mat3& b) {
   const Eigen::AngleAxisd aa(a.transpose() * b);
   return std::abs(aa.angle());

@@ -46,6 +46,11 @@ Pose3 ParsePose(const std::string& text, const std::string& what = "pose");
 // "x,y,z,roll,pitch,yaw" in metres and degrees, the first form ParsePose reads.
 std::string FormatPose(const Pose3& pose, int precision = 6);
 
+// world_T_cam of a camera (optical frame: z forward, x right, y down) at `eye` looking at
+// `target`, image up as close to world +z as possible (world +y when looking straight up
+// or down). Throws verge::Error when target and eye coincide.
+Pose3 CameraLookingAt(const Vec3& eye, const Vec3& target);
+
 // Angle (rad) of the rotation a^-1 * b, in [0, pi].
 double RotationAngleBetween(const Mat3& a, const Mat3& b);
 // Translation distance (m) and rotation angle (rad) between two poses.
