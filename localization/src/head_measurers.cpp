@@ -1,6 +1,7 @@
 #include "verge/localization/head_measurers.hpp"
 
 #include <cmath>
+#include <sstream>
 
 #include "verge/common/error.hpp"
 #include "verge/measurement/cad_detector.hpp"
@@ -37,6 +38,8 @@ MeasureStatus FromVergeStatus(VergeStatus s) {
       return MeasureStatus::kHeadFault;
     case VergeStatus::kNoFixation:
       return MeasureStatus::kJointLimit;
+    case VergeStatus::kStereoMismatch:
+      return MeasureStatus::kNotFound;
   }
   return MeasureStatus::kHeadFault;
 }
@@ -135,6 +138,7 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate, believed_,
                                             options_.tracker, options_.view);
   Vec2 pixel[2];
+  double sigma_px = options_.centring_sigma_px;
   for (Side side : {Side::kLeft, Side::kRight}) {
     const auto& cam = side == Side::kLeft ? believed_.left : believed_.right;
     const Vec3 p_in_cam = kin.HeadTCamera(q_believed, side).inverse() * p_in_head;
@@ -153,13 +157,25 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
       return m;
     }
     pixel[static_cast<int>(side)] = d.pixel;
+    sigma_px = std::max(sigma_px, d.sigma_px);
   }
   m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, spec.resolution_rad, pixel[0],
-                                                 pixel[1], options_.centring_sigma_px);
+                                                 pixel[1], sigma_px);
   m.bearing.junction_id = junction_id;
-  m.status = MeasureStatus::kOk;
   m.head_time_s = head_.HeadTime() - t0;
-  m.message = "photogrammetry: one stereo pair";
+  // The same stereo consistency gate as the verging loop (VergeOptions).
+  const double chi2 = measurement::BearingConsistencyChi2(believed_, m.bearing, p_in_head,
+                                                          options_.verge.calibration_sigma_px);
+  std::ostringstream os;
+  os << "photogrammetry: one stereo pair, stereo chi2 " << chi2;
+  m.message = os.str();
+  if (options_.verge.max_consistency_chi2 > 0 && !(chi2 <= options_.verge.max_consistency_chi2)) {
+    m.status = MeasureStatus::kNotFound;
+    m.message = "STEREO_MISMATCH: the left and right detections are not one point (" +
+                m.message + ")";
+    return m;
+  }
+  m.status = MeasureStatus::kOk;
   return m;
 }
 

@@ -1,3 +1,5 @@
+#include <algorithm>
+
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 #include "verge/localization/junction_map.hpp"
@@ -13,6 +15,20 @@ std::vector<MapJunction> JunctionsOf(const cad::Model& model) {
     m.id = j.id;
     m.p_in_world = j.position;
     m.branch_directions = j.branch_directions;
+    // Each branch runs from the junction to the end of its line it points to.
+    for (size_t b = 0; b < j.branch_directions.size(); ++b) {
+      double length = 0.0;
+      if (b < j.branch_line_ids.size()) {
+        const int id = j.branch_line_ids[b];
+        if (id >= 0 && id < static_cast<int>(model.lines().size()) &&
+            model.lines()[id].id == id) {
+          const cad::FeatureLine& line = model.lines()[id];
+          length = std::max((line.a - j.position).dot(j.branch_directions[b]),
+                            (line.b - j.position).dot(j.branch_directions[b]));
+        }
+      }
+      m.branch_lengths_m.push_back(std::max(0.0, length));
+    }
     out.push_back(std::move(m));
   }
   return out;

@@ -22,30 +22,44 @@ void SelectionOptions::Validate() const {
   VERGE_THROW_IF(!(min_branch_angle_rad >= 0 && min_branch_angle_rad < 1.5708),
                  "SelectionOptions.min_branch_angle_rad must be in [0, pi/2)");
   VERGE_THROW_IF(!(centring_sigma_px > 0), "SelectionOptions.centring_sigma_px must be > 0");
+  VERGE_THROW_IF(!(min_branch_px >= 0), "SelectionOptions.min_branch_px must be >= 0");
+  VERGE_THROW_IF(window_half_size_px < 4,
+                 "SelectionOptions.window_half_size_px must be >= 4, got " << window_half_size_px);
 }
 
 namespace {
 
-// Largest undirected angle between image directions of the branches in one camera, or
-// +inf when the junction has no branch information.
-bool BranchesSeparate(const MapJunction& j, const Pose3& world_T_cam, double min_angle) {
+// True when at least two branches of `j` are seen from world_T_cam as image lines at least
+// min_branch_px long inside the tracker window (pinhole with focal_px) whose undirected
+// image directions differ by at least min_branch_angle_rad. A junction without branch
+// information passes.
+bool BranchesDetectable(const MapJunction& j, const Pose3& world_T_cam, double focal_px,
+                        const SelectionOptions& options) {
   if (j.branch_directions.empty()) return true;
   const Pose3 cam_T_world = world_T_cam.inverse();
   const Vec3 c = cam_T_world * j.p_in_world;
   if (c.z() <= 0) return false;
+  const Vec2 c_px = focal_px * Vec2(c.x() / c.z(), c.y() / c.z());
+  // The window reaches this far from the junction (m, in a fronto-parallel plane): a longer
+  // branch only counts with the piece inside it.
+  const double reach_m = 1.5 * options.window_half_size_px / focal_px * c.z();
   std::vector<Vec2> dirs;
-  const double step = 0.02 * c.z();  // a short piece of each branch
-  for (const Vec3& b : j.branch_directions) {
-    const Vec3 e = cam_T_world * (j.p_in_world + step * b);
-    if (e.z() <= 0) continue;
-    const Vec2 d(e.x() / e.z() - c.x() / c.z(), e.y() / e.z() - c.y() / c.z());
-    if (d.norm() < 1e-6) continue;  // branch along the line of sight
+  for (size_t b = 0; b < j.branch_directions.size(); ++b) {
+    double length = reach_m;
+    if (b < j.branch_lengths_m.size()) length = std::min(length, j.branch_lengths_m[b]);
+    const Vec3 e = cam_T_world * (j.p_in_world + length * j.branch_directions[b]);
+    if (e.z() <= 1e-6) continue;
+    Vec2 d = focal_px * Vec2(e.x() / e.z(), e.y() / e.z()) - c_px;
+    // Inside the window only.
+    const double n_inf = d.cwiseAbs().maxCoeff();
+    if (n_inf > options.window_half_size_px) d *= options.window_half_size_px / n_inf;
+    if (d.norm() < options.min_branch_px) continue;
     dirs.push_back(d.normalized());
   }
   for (size_t a = 0; a < dirs.size(); ++a)
     for (size_t b = a + 1; b < dirs.size(); ++b) {
       const double cosang = std::min(1.0, std::abs(dirs[a].dot(dirs[b])));
-      if (std::acos(cosang) >= min_angle) return true;
+      if (std::acos(cosang) >= options.min_branch_angle_rad) return true;
     }
   return false;
 }
@@ -106,7 +120,8 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
         ok = false;
         break;
       }
-      if (!BranchesSeparate(j, world_T_cam, options.min_branch_angle_rad)) {
+      const double focal = side == Side::kLeft ? calibration.left.fx : calibration.right.fx;
+      if (!BranchesDetectable(j, world_T_cam, focal, options)) {
         ok = false;
         break;
       }

@@ -101,6 +101,12 @@ void JunctionTrackerOptions::Validate() const {
                  "JunctionTrackerOptions.extra_line_distance_px must be >= 0");
   VERGE_THROW_IF(extra_lines < 0 || extra_lines > 50,
                  "JunctionTrackerOptions.extra_lines must be in [0, 50], got " << extra_lines);
+  VERGE_THROW_IF(!(noise_threshold_multiple >= 0 && noise_threshold_multiple <= 100),
+                 "JunctionTrackerOptions.noise_threshold_multiple must be in [0, 100], got "
+                     << noise_threshold_multiple);
+  VERGE_THROW_IF(!(min_brightness_threshold >= 1 && min_brightness_threshold <= 128),
+                 "JunctionTrackerOptions.min_brightness_threshold must be in [1, 128], got "
+                     << min_brightness_threshold);
   VERGE_THROW_IF(min_edges < 2, "JunctionTrackerOptions.min_edges must be >= 2");
   VERGE_THROW_IF(!(min_line_sigma_px > 0), "JunctionTrackerOptions.min_line_sigma_px must be > 0");
 }
@@ -150,7 +156,16 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
     return det;
   }
 
-  SusanDetector susan(options.susan);
+  SusanOptions susan_options = options.susan;
+  det.noise_sigma = EstimateNoiseSigma(image, det.window);
+  if (options.noise_threshold_multiple > 0) {
+    susan_options.brightness_threshold =
+        std::clamp(options.noise_threshold_multiple * det.noise_sigma,
+                   std::min(options.min_brightness_threshold, options.susan.brightness_threshold),
+                   options.susan.brightness_threshold);
+  }
+  det.brightness_threshold = susan_options.brightness_threshold;
+  SusanDetector susan(susan_options);
   const std::vector<EdgePixel> edges = susan.Detect(image, det.window);
   det.edges = static_cast<int>(edges.size());
   if (det.edges < options.min_edges) {

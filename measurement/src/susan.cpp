@@ -50,6 +50,28 @@ PixelRect PixelRect::Intersect(const PixelRect& o) const {
   return {x0, y0, x1 - x0, y1 - y0};
 }
 
+double EstimateNoiseSigma(const Image& image, const PixelRect& roi_in) {
+  if (image.empty()) return 0.0;
+  VERGE_THROW_IF(image.channels != 1,
+                 "EstimateNoiseSigma: needs a grey image, got " << image.channels << " channels");
+  const PixelRect roi = (roi_in.empty() ? PixelRect::Full(image) : roi_in)
+                            .Intersect({1, 1, image.width - 2, image.height - 2});
+  if (roi.empty()) return 0.0;
+  std::vector<int> response;
+  response.reserve(static_cast<size_t>(roi.width) * roi.height);
+  for (int y = roi.y; y < roi.y + roi.height; ++y) {
+    for (int x = roi.x; x < roi.x + roi.width; ++x) {
+      const int v = image.at(x - 1, y - 1) - 2 * image.at(x, y - 1) + image.at(x + 1, y - 1) -
+                    2 * image.at(x - 1, y) + 4 * image.at(x, y) - 2 * image.at(x + 1, y) +
+                    image.at(x - 1, y + 1) - 2 * image.at(x, y + 1) + image.at(x + 1, y + 1);
+      response.push_back(std::abs(v));
+    }
+  }
+  auto mid = response.begin() + static_cast<std::ptrdiff_t>(response.size() / 2);
+  std::nth_element(response.begin(), mid, response.end());
+  return *mid / (0.6745 * 6.0);
+}
+
 PixelRect PixelRect::Around(const Vec2& center, int half_size) {
   const int cx = static_cast<int>(std::lround(center.x()));
   const int cy = static_cast<int>(std::lround(center.y()));

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "verge/common/error.hpp"
@@ -89,6 +90,8 @@ const char* VergeStatusName(VergeStatus status) {
       return "HEAD_FAULT";
     case VergeStatus::kNoFixation:
       return "NO_FIXATION";
+    case VergeStatus::kStereoMismatch:
+      return "STEREO_MISMATCH";
   }
   return "?";
 }
@@ -107,6 +110,12 @@ void VergeOptions::Validate() const {
       "VergeOptions.centring_sigma_px must be in (0, 100) px, got " << centring_sigma_px);
   VERGE_THROW_IF(max_lost < 0, "VergeOptions.max_lost must be >= 0");
   VERGE_THROW_IF(settle_frames < 0, "VergeOptions.settle_frames must be >= 0");
+  VERGE_THROW_IF(!(max_consistency_chi2 >= 0),
+                 "VergeOptions.max_consistency_chi2 must be >= 0 (0 disables), got "
+                     << max_consistency_chi2);
+  VERGE_THROW_IF(!(calibration_sigma_px >= 0 && calibration_sigma_px < 100),
+                 "VergeOptions.calibration_sigma_px must be in [0, 100) px, got "
+                     << calibration_sigma_px);
 }
 
 std::string VergeSummary::BriefReport() const {
@@ -114,6 +123,7 @@ std::string VergeSummary::BriefReport() const {
   os << "verge " << VergeStatusName(status) << " (" << TableSourceName(table.source) << ", "
      << VergenceModeName(table.mode) << "): " << iterations << " iterations, " << frames
      << " frames, " << head_time_s << " s head time, final error " << final_error_px << " px";
+  if (consistency_chi2 > 0) os << ", stereo chi2 " << consistency_chi2;
   if (status == VergeStatus::kConverged) {
     os << ", p_in_head (" << p_in_head.x() << ", " << p_in_head.y() << ", " << p_in_head.z()
        << ") m, depth sigma " << std::sqrt(covariance.eigenvalues().real().maxCoeff()) << " m";
@@ -171,7 +181,8 @@ double DepthSigmaLimit(double range_m, double baseline_m, double vergence_resolu
 // ---------------------------------------------------------------------------------------
 FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const HeadSpec& spec,
                                     const JointVector& encoders, const Vec2& pixel_left,
-                                    const Vec2& pixel_right, double centring_sigma_px) {
+                                    const Vec2& pixel_right, double centring_sigma_px,
+                                    double calibration_sigma_px) {
   FixationMeasurement m;
   const HeadKinematics k(calibration.geometry);
   const JointVector q = k.TrueFromEncoder(encoders);
@@ -203,8 +214,42 @@ FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const He
   m.observation.covariance = Jq * var_q.asDiagonal() * Jq.transpose();
   m.observation.covariance.diagonal() += var_e;
   m.observation.method = "verging";
-  m.valid = AllFinite(m.p_in_head) && AllFinite(m.covariance);
+  // Consistency: weighted least squares of the residual over p; what remains is the part
+  // no point explains (xn lives in 4 dimensions, p in 3).
+  Eigen::Matrix4d gate_cov = m.observation.covariance;
+  gate_cov.diagonal() += (calibration_sigma_px / f4.array()).square().matrix();
+  const Eigen::Matrix4d W = gate_cov.inverse();
+  const Vec3 dp = (Jp.transpose() * W * Jp).ldlt().solve(Jp.transpose() * W * (xn - r0));
+  const Vec4 rest = xn - r0 - Jp * dp;
+  m.consistency_chi2 = rest.dot(W * rest);
+  m.valid = AllFinite(m.p_in_head) && AllFinite(m.covariance) && std::isfinite(m.consistency_chi2);
   return m;
+}
+
+double BearingConsistencyChi2(const HeadCalibration& calibration,
+                              const BearingObservation& observation, const Vec3& p_in_head_start,
+                              double calibration_sigma_px) {
+  const HeadKinematics k(calibration.geometry);
+  const JointVector q = k.TrueFromEncoder(observation.encoders);
+  const Vec4 f4(calibration.left.fx, calibration.left.fy, calibration.right.fx,
+                calibration.right.fy);
+  Eigen::Matrix4d S = observation.covariance;
+  S.diagonal() += (calibration_sigma_px / f4.array()).square().matrix();
+  const Eigen::Matrix4d W = S.inverse();
+  Vec3 p = p_in_head_start;
+  double chi2 = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < 8; ++it) {
+    Eigen::Matrix<double, 4, 3> Jp;
+    const Vec4 r = observation.xn - k.Residual(q, p, nullptr, &Jp);
+    chi2 = r.dot(W * r);
+    const Vec3 dp = (Jp.transpose() * W * Jp).ldlt().solve(Jp.transpose() * W * r);
+    if (!AllFinite(dp)) return std::numeric_limits<double>::infinity();
+    p += dp;
+    if (dp.norm() < 1e-9 * std::max(1.0, p.norm())) break;
+  }
+  const Vec4 r = observation.xn - k.Residual(q, p);
+  chi2 = std::min(chi2, r.dot(W * r));
+  return std::isfinite(chi2) ? chi2 : std::numeric_limits<double>::infinity();
 }
 
 // ---------------------------------------------------------------------------------------
@@ -420,9 +465,18 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalib
     const bool settled_enough = options.settle_frames > 0 && settled >= options.settle_frames;
     if (counts.isZero() || settled_enough) {
       const double sigma = std::max({dl.sigma_px, dr.sigma_px, 1e-6});
-      const FixationMeasurement m = MeasureFixation(calibration, spec, enc, dl.pixel, dr.pixel,
-                                                    std::max(sigma, options.centring_sigma_px));
+      const FixationMeasurement m =
+          MeasureFixation(calibration, spec, enc, dl.pixel, dr.pixel,
+                          std::max(sigma, options.centring_sigma_px), options.calibration_sigma_px);
       if (!m.valid) return finish(VergeStatus::kNoFixation, "the optical axes do not meet");
+      sum.consistency_chi2 = m.consistency_chi2;
+      if (options.max_consistency_chi2 > 0 && m.consistency_chi2 > options.max_consistency_chi2) {
+        std::ostringstream os;
+        os << "the left and right detections are not one point: consistency chi2 "
+           << m.consistency_chi2 << " > " << options.max_consistency_chi2
+           << " (the cameras locked onto different features)";
+        return finish(VergeStatus::kStereoMismatch, os.str());
+      }
       sum.p_in_head = m.p_in_head;
       sum.covariance = m.covariance;
       sum.miss_distance_m = m.miss_distance_m;

@@ -1,14 +1,19 @@
 // verge junctions --image IMG --model MODEL --camera CAMERA.yaml --pose POSE [--json]
-//                  [--overlay OUT.png] [--unit U] [--window H]
+//                  [--overlay OUT.png] [--crops DIR] [--unit U] [--window H]
 // Predicts the junctions a camera at world_T_cam (POSE, verge::ParsePose syntax) should see
 // in the model (cad::Model::View) and looks for each in the image with the junction
 // tracker (SUSAN + normalised Hough + matching, paper section III). Prints, for each
 // predicted junction, the predicted and detected pixels or the status saying why not.
 // The overlay draws each prediction as crossed lines along its predicted line directions
 // (the paper's Fig. 4 "three crossed lines") in yellow, the detected lines through the
-// detected junction in green, and the search window in grey.
+// detected junction in green, and the search window in grey. --crops writes, per junction,
+// its window magnified 4x and contrast-stretched with the SUSAN edge pixels (red), every
+// Hough line found (blue), the predicted directions (yellow) and the detection (green):
+// the picture to look at when a junction is not found.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -42,11 +47,65 @@ void Line(cv::Mat& img, const Vec2& a, const Vec2& b, const cv::Scalar& colour, 
   cv::line(img, p(a), p(b), colour, thickness, cv::LINE_AA, kShift);
 }
 
+void WriteImage(const std::string& path, const cv::Mat& canvas) {
+  bool ok = false;
+  try {
+    ok = cv::imwrite(path, canvas);
+  } catch (const cv::Exception& e) {
+    throw Error(path, std::string("cannot write image (") + e.msg + ")");
+  }
+  VERGE_THROW_IF(!ok, path << ": cannot write image");
+}
+
+// One junction's window, magnified, with what the tracker saw (see the file comment).
+cv::Mat JunctionCrop(const Image& image, const cad::VisibleJunction& vj,
+                     const measurement::JunctionDetection& d,
+                     const measurement::SusanOptions& susan_options) {
+  constexpr int kScale = 4;
+  const measurement::PixelRect w = d.window;
+  cv::Mat canvas(std::max(1, w.height) * kScale, std::max(1, w.width) * kScale, CV_8UC3,
+                 cv::Scalar(0, 0, 0));
+  if (w.empty()) return canvas;
+  const cv::Mat grey(image.height, image.width, CV_8UC1,
+                     const_cast<std::uint8_t*>(image.pixels.data()));
+  cv::Mat roi = grey(cv::Rect(w.x, w.y, w.width, w.height)).clone(), stretched, big;
+  cv::normalize(roi, stretched, 0, 255, cv::NORM_MINMAX);
+  cv::resize(stretched, big, cv::Size(), kScale, kScale, cv::INTER_NEAREST);
+  cv::cvtColor(big, canvas, cv::COLOR_GRAY2BGR);
+  // Image pixel p (centre convention of susan.hpp) to canvas coordinates.
+  auto to_canvas = [&](const Vec2& p) {
+    return Vec2((p.x() - w.x + 0.5) * kScale, (p.y() - w.y + 0.5) * kScale);
+  };
+  measurement::SusanDetector susan(susan_options);
+  for (const measurement::EdgePixel& e : susan.Detect(image, w)) {
+    const Vec2 c = to_canvas(e.position);
+    cv::circle(canvas, cv::Point(static_cast<int>(c.x()), static_cast<int>(c.y())), 1,
+               cv::Scalar(40, 40, 230), -1);
+  }
+  for (const auto& l : d.lines) {
+    Line(canvas, to_canvas(l.end_a), to_canvas(l.end_b), cv::Scalar(230, 120, 30), 2);
+  }
+  for (const Vec2& dir : vj.branch_directions_px) {
+    Line(canvas, to_canvas(vj.pixel), to_canvas(vj.pixel + 20.0 * dir), cv::Scalar(0, 220, 255),
+         1);
+  }
+  if (d.found()) {
+    const Vec2 c = to_canvas(d.pixel);
+    cv::drawMarker(canvas, cv::Point(static_cast<int>(c.x()), static_cast<int>(c.y())),
+                   cv::Scalar(60, 220, 60), cv::MARKER_CROSS, 24, 2);
+  }
+  cv::putText(canvas,
+              std::to_string(vj.junction_id) + " " + measurement::JunctionStatusName(d.status),
+              cv::Point(4, 14), cv::FONT_HERSHEY_PLAIN, 1.0, cv::Scalar(0, 220, 255), 1,
+              cv::LINE_AA);
+  return canvas;
+}
+
 }  // namespace
 
 CommandJob SetupJunctions(CLI::App& sub) {
   struct Args {
-    std::string image, model, camera, pose, overlay;
+    std::string image, model, camera, pose, overlay, crops;
     std::string unit = "m";
     bool json = false;
     int window = 48;
@@ -67,13 +126,16 @@ CommandJob SetupJunctions(CLI::App& sub) {
   sub.add_option("--window", args->window, "Half size (px) of the search window")
       ->capture_default_str()
       ->check(CLI::Range(4, 1000));
-  sub.add_option("--brightness-threshold", args->brightness_threshold,
-                 "SUSAN brightness threshold t (grey levels); lower finds fainter edges")
-      ->capture_default_str()
-      ->check(CLI::Range(1.0, 128.0));
+  auto* threshold = sub.add_option("--brightness-threshold", args->brightness_threshold,
+                                   "Fixed SUSAN brightness threshold t (grey levels); lower finds "
+                                   "fainter edges. Default: from each window's noise, at most this")
+                        ->capture_default_str()
+                        ->check(CLI::Range(1.0, 128.0));
   sub.add_flag("--json", args->json, "Print JSON instead of a table");
   sub.add_option("--overlay", args->overlay, "Write the image with predictions and detections");
-  return [args]() -> int {
+  sub.add_option("--crops", args->crops,
+                 "Write each junction's window, magnified, with its edges and lines, to DIR");
+  return [args, threshold]() -> int {
     const Image image = ReadImage(args->image, /*grey=*/true);
     const CameraIntrinsics camera = ReadCameraYaml(args->camera);
     VERGE_THROW_IF(camera.width != image.width || camera.height != image.height,
@@ -89,6 +151,7 @@ CommandJob SetupJunctions(CLI::App& sub) {
     measurement::JunctionTrackerOptions tracker;
     tracker.window_half_size_px = args->window;
     tracker.susan.brightness_threshold = args->brightness_threshold;
+    if (threshold->count() > 0) tracker.noise_threshold_multiple = 0.0;
 
     std::vector<measurement::JunctionDetection> detections;
     int found = 0;
@@ -117,6 +180,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
         j["predicted_directions_px"] = nlohmann::json::array();
         for (const Vec2& dir : vj.branch_directions_px)
           j["predicted_directions_px"].push_back(Json2(dir));
+        j["predicted_branch_lengths_px"] = vj.branch_lengths_px;
+        j["predicted_branch_line_ids"] = vj.branch_line_ids;
         j["lines"] = nlohmann::json::array();
         for (const auto& l : d.lines) {
           j["lines"].push_back({{"end_a", Json2(l.end_a)},
@@ -184,14 +249,26 @@ CommandJob SetupJunctions(CLI::App& sub) {
         cv::putText(canvas, std::to_string(vj.junction_id), Cv(vj.pixel + Vec2(4, 12)),
                     cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);
       }
-      bool ok = false;
-      try {
-        ok = cv::imwrite(args->overlay, canvas);
-      } catch (const cv::Exception& e) {
-        throw Error(args->overlay, std::string("cannot write overlay (") + e.msg + ")");
-      }
-      VERGE_THROW_IF(!ok, args->overlay << ": cannot write overlay image");
+      WriteImage(args->overlay, canvas);
       std::fprintf(stderr, "verge junctions: overlay written to %s\n", args->overlay.c_str());
+    }
+    if (!args->crops.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(args->crops, ec);
+      VERGE_THROW_IF(ec, args->crops << ": cannot create folder (" << ec.message() << ")");
+      for (size_t i = 0; i < view.junctions.size(); ++i) {
+        const std::string path = (std::filesystem::path(args->crops) /
+                                  ("junction_" + std::to_string(view.junctions[i].junction_id) +
+                                   ".png"))
+                                     .string();
+        measurement::SusanOptions susan = tracker.susan;
+        if (detections[i].brightness_threshold > 0) {
+          susan.brightness_threshold = detections[i].brightness_threshold;
+        }
+        WriteImage(path, JunctionCrop(image, view.junctions[i], detections[i], susan));
+      }
+      std::fprintf(stderr, "verge junctions: %zu crops written to %s\n", view.junctions.size(),
+                   args->crops.c_str());
     }
     return found > 0 || view.junctions.empty() ? 0 : 1;
   };

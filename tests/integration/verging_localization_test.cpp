@@ -7,6 +7,7 @@
 #include "verge/common/units.hpp"
 #include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
+#include "verge/localization/pose_solver.hpp"
 #include "verge/localization/selection.hpp"
 #include "verge/measurement/scene.hpp"
 #include "verge/measurement/simulated_head.hpp"
@@ -35,11 +36,9 @@ Rig MakeRig() {
   return rig;
 }
 
-// DISABLED: on the rendered mockup the CAD junction tracker finds only ~3 of 24 selected
-// junctions (lines_do_not_match / too_few_lines / not visible from the predicted pose), so
-// the fix is LOST. Kept, runnable with --gtest_also_run_disabled_tests, as the acceptance
-// test of the open part of issue 5.
-TEST(VergingLocalization, DISABLED_RecoversThePoseFromRenderedImages) {
+// The acceptance test of issue 5 on rendered images: the whole chain (CAD prediction, SUSAN,
+// Hough, tracker, loop, solver) at the scene's true pose.
+TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
   Rig rig = MakeRig();
   // The software knows the head as a section II.B calibration leaves it (the truth), and
   // starts from a guess 6 cm and 1.5 deg off.
@@ -66,10 +65,13 @@ TEST(VergingLocalization, DISABLED_RecoversThePoseFromRenderedImages) {
   EXPECT_LT(e.translation_m, 0.010);
   EXPECT_LT(RadToDeg(e.rotation_rad), 0.2);
   EXPECT_GE(static_cast<int>(s.junctions_used.size()), options.min_junctions);
+  // The covariance is honest: the error within its 99.9 % ellipsoid (6 dof: 22.46).
+  const Vec6 e6 = localization::TangentBetween(truth, s.world_T_robot);
+  EXPECT_LT(e6.dot(s.covariance.ldlt().solve(e6)), 22.46);
 }
 
-// DISABLED for the same reason as above.
-TEST(VergingLocalization, DISABLED_PhotogrammetryBaselineRunsThroughTheSameSolver) {
+// The baseline through the same detector and solver.
+TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
   Rig rig = MakeRig();
   auto measurer =
       std::make_shared<localization::PhotogrammetryMeasurer>(rig.model, *rig.head, rig.scene.truth);
@@ -95,15 +97,13 @@ namespace {
 // head through HeadDriver, every attempt ends in a status (never an exception), and every
 // junction the loop reports CONVERGED agrees with the CAD model at the true pose within
 // its covariance (chi-square gate of the localiser, 4 dof at 99.9 %: 18.5).
-// DISABLED: it fails today, and that is the open bug: on the rendered mockup 2 of 12
-// candidate junctions converge and both are 6-7 cm from the CAD position (the tracker
-// locks onto a neighbouring corner or a stiffener edge). Run it with
-// --gtest_also_run_disabled_tests while working on the tracker.
-TEST(VergingLocalization, DISABLED_EveryConvergedFixationOnRenderedImagesIsConsistent) {
+// (It once failed: it compared the raw K(q) with the CAD point; with the cameras' mount
+// pitch the axes are skew and the raw K(q) of floor junctions was 5-20 cm off. The measured
+// point is K(q) refined by the last residual.)
+TEST(VergingLocalization, EveryConvergedFixationOnRenderedImagesIsConsistent) {
   Rig rig = MakeRig();
   localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
   const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
-  const measurement::HeadKinematics kin(rig.scene.truth.geometry);
   int converged = 0, tried = 0;
   localization::SelectionOptions so;
   so.min_isolation_px = 12.0;  // visible neighbours only (selection.cpp)
@@ -116,16 +116,18 @@ TEST(VergingLocalization, DISABLED_EveryConvergedFixationOnRenderedImagesIsConsi
     const auto m = measurer.Measure(j.id, j.position, world_T_head);
     if (m.status != localization::MeasureStatus::kOk) continue;
     ++converged;
-    const measurement::FixationPoint f = kin.Fixate(kin.TrueFromEncoder(m.bearing.encoders));
-    ASSERT_TRUE(f.valid);
-    // K(q) against the CAD position: within 4 sigma of the reported point covariance plus
-    // the 2 mm the tracker's sub-pixel bias on renderings may add.
-    const Vec3 err = f.p_in_head - p_in_head;
+    // The measured point (K(q) refined by the last detection's residual: with the cameras'
+    // mount pitch the axes are skew by ~0.9 deg and the symmetric loop cannot null that)
+    // against the CAD position: within 4 sigma of the reported point covariance plus the
+    // 2 mm the tracker's sub-pixel bias on renderings may add.
+    const Vec3 err = m.point.p_in_head - p_in_head;
     const double sigma = std::sqrt(m.point.covariance.trace()) + 0.002;
     EXPECT_LT(err.norm(), 4.0 * sigma + 0.01) << "junction " << j.id << ": " << m.message;
   }
   std::printf("%d of %d junctions converged\n", converged, tried);
-  EXPECT_GE(converged, 1);
+  // 5 of 13 converge today (the rest end in a status: lines not matching, not visible);
+  // fewer than 4 would starve the localiser of its dozen junctions per fix.
+  EXPECT_GE(converged, 4);
 }
 
 }  // namespace

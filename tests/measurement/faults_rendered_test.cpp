@@ -82,10 +82,9 @@ void Report(const char* fault, const VergeSummary& s, const Vec3& p_true) {
               s.status == VergeStatus::kConverged ? (s.p_in_head - p_true).norm() * 1e3 : 0.0);
 }
 
-// DISABLED (2026-12-14): on this wall-and-block scene the baseline (no fault) ends in
-// JUNCTION_NOT_FOUND with the CAD tracker, so the suite does not yet prove anything; to be
-// enabled once the baseline converges (scene or tracker options). First observations are in
-// docs/reliability.md (the render-only occluder plate gave CONVERGED 1.2 m from the truth).
+// The render-only occluder plate once gave CONVERGED 1.2 m from the truth (each camera
+// locked onto a different corner of it); the loop's stereo consistency gate now ends it in
+// STEREO_MISMATCH.
 class RenderedFaults : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { rig_ = new RenderedRig(); }
@@ -97,7 +96,7 @@ class RenderedFaults : public ::testing::Test {
 };
 RenderedRig* RenderedFaults::rig_ = nullptr;
 
-TEST_F(RenderedFaults, DISABLED_BaselineConvergesOnTheCorner) {
+TEST_F(RenderedFaults, BaselineConvergesOnTheCorner) {
   ASSERT_GE(rig_->junction_id, 0);
   SimulatedHead sim(std::make_shared<const cad::TriangleMesh>(rig_->mesh), rig_->scene);
   const VergeSummary s = rig_->Run(sim);
@@ -106,7 +105,7 @@ TEST_F(RenderedFaults, DISABLED_BaselineConvergesOnTheCorner) {
   EXPECT_TRUE(ConsistentOrFlagged(s, rig_->p_junction));
 }
 
-TEST_F(RenderedFaults, DISABLED_OccluderNotInTheModelIsFlaggedOrHarmless) {
+TEST_F(RenderedFaults, OccluderNotInTheModelIsFlaggedOrHarmless) {
   ASSERT_GE(rig_->junction_id, 0);
   // A 12 cm plate half way between the head and the corner, rendered but not in the model.
   const Vec3 eye(0.0, 0.0, 0.14);
@@ -118,7 +117,7 @@ TEST_F(RenderedFaults, DISABLED_OccluderNotInTheModelIsFlaggedOrHarmless) {
   EXPECT_TRUE(ConsistentOrFlagged(s, rig_->p_junction));
 }
 
-TEST_F(RenderedFaults, DISABLED_BlobOverTheJunctionIsFlaggedOrHarmless) {
+TEST_F(RenderedFaults, BlobOverTheJunctionIsFlaggedOrHarmless) {
   ASSERT_GE(rig_->junction_id, 0);
   SimulatedHead sim(std::make_shared<const cad::TriangleMesh>(rig_->mesh), rig_->scene);
   FaultOptions o;
@@ -134,7 +133,7 @@ TEST_F(RenderedFaults, DISABLED_BlobOverTheJunctionIsFlaggedOrHarmless) {
   EXPECT_TRUE(ConsistentOrFlagged(s, rig_->p_junction));
 }
 
-TEST_F(RenderedFaults, DISABLED_EmptyImagesAreNotFound) {
+TEST_F(RenderedFaults, EmptyImagesAreNotFound) {
   ASSERT_GE(rig_->junction_id, 0);
   SimulatedHead sim(std::make_shared<const cad::TriangleMesh>(rig_->mesh), rig_->scene);
   FaultOptions o;
@@ -146,7 +145,7 @@ TEST_F(RenderedFaults, DISABLED_EmptyImagesAreNotFound) {
   EXPECT_NE(s.status, VergeStatus::kConverged) << s.BriefReport();
 }
 
-TEST_F(RenderedFaults, DISABLED_DisplacedJunctionIsFollowed) {
+TEST_F(RenderedFaults, DisplacedJunctionIsFollowed) {
   ASSERT_GE(rig_->junction_id, 0);
   SimulatedHead sim(std::make_shared<const cad::TriangleMesh>(rig_->mesh), rig_->scene);
   FaultOptions o;

@@ -492,15 +492,12 @@ MonteCarloResult RunMonteCarlo(Fault fault, int runs, std::uint64_t base_seed) {
   return r;
 }
 
-// DISABLED (2026-12-14): written against the Localizer of issue 5 but not yet run against a
-// consistent build of it before the deadline (the localisation headers were still changing);
-// enable and check the counts of docs/reliability.md once localization/ settles.
 class LocalizerUnderFaults : public ::testing::TestWithParam<Fault> {};
 
 // Over 20 seeded fixes per fault, no fix is OK with a pose outside 3 sigma of its own
 // covariance (6-DOF chi-square at 0.9973). Flagged fixes (DEGRADED, LOST, REJECTED) are
 // fine: that is the point.
-TEST_P(LocalizerUnderFaults, DISABLED_NoFalseAccepts) {
+TEST_P(LocalizerUnderFaults, NoFalseAccepts) {
   const std::uint64_t seed = verge::test::TestSeed(900 + static_cast<int>(GetParam()));
   SCOPED_TRACE(verge::test::SeedTrace(seed));
   const MonteCarloResult r = RunMonteCarlo(GetParam(), 20, seed);

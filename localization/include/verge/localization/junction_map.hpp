@@ -21,6 +21,9 @@ struct MapJunction {
   int id = -1;
   Vec3 p_in_world = Vec3::Zero();       // metres, CAD frame
   std::vector<Vec3> branch_directions;  // unit directions of the lines leaving it (world)
+  // Length (m) of each branch, from the junction to the end of its line; empty or a
+  // missing entry means "long" (at least as long as any search window).
+  std::vector<double> branch_lengths_m;
 };
 
 class JunctionMap {

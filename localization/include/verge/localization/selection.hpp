@@ -20,6 +20,11 @@ struct SelectionOptions {
   // Detectable: at least two branches whose images (in each camera, at the fixation)
   // differ in direction by at least this much, so that two lines cross at the junction.
   double min_branch_angle_rad = 0.35;  // 20 deg
+  // ... and each of the two at least this long in the image inside the tracker's window of
+  // half size window_half_size_px (a shorter piece, such as the thickness of a plate seen
+  // from metres away, is too short for the Hough transform to find).
+  double min_branch_px = 20.0;
+  int window_half_size_px = 48;
   // Centring noise assumed for the predicted information (pixels, and the focal length in
   // pixels is taken from the calibration).
   double centring_sigma_px = 0.1;

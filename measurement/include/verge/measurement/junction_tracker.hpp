@@ -37,6 +37,13 @@ const char* JunctionStatusName(JunctionStatus status);
 struct JunctionTrackerOptions {
   int window_half_size_px = 48;  // the window is (2 h + 1)^2 around the predicted pixel
   SusanOptions susan;
+  // SUSAN's brightness threshold t from the window's noise (EstimateNoiseSigma): t =
+  // clamp(noise_threshold_multiple * sigma_n, min_brightness_threshold,
+  // susan.brightness_threshold), so that faint edges between faces lit alike are found in a
+  // clean image and noise is not taken for edges in a noisy one (Smith & Brady: t sets the
+  // smallest contrast found). 0 keeps susan.brightness_threshold everywhere.
+  double noise_threshold_multiple = 5.0;
+  double min_brightness_threshold = 6.0;
   HoughOptions hough;
   // A detected line matches a predicted direction when their undirected angle is below
   // this (covers a small camera rotation and the pose error of the prediction).
@@ -70,6 +77,8 @@ struct JunctionDetection {
   std::vector<int> matched_prediction;   // per matched line: index of the predicted line
   PixelRect window;                      // the window searched (clipped to the image)
   int edges = 0;                         // SUSAN edge pixels in the window
+  double noise_sigma = 0.0;              // grey levels, estimated in the window
+  double brightness_threshold = 0.0;     // SUSAN t used in the window
   std::string reason;                    // why not found, or a one-line description
   bool found() const { return status == JunctionStatus::kFound; }
   std::string BriefReport() const;

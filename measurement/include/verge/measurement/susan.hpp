@@ -98,6 +98,14 @@ struct SusanSummary {
 // The 37-pixel circular mask (radius 3.4): offsets (dx, dy).
 const std::array<std::array<int, 2>, 37>& SusanMask();
 
+// Robust estimate of the image noise sigma (grey levels) inside `roi` (the full image when
+// empty): the median absolute response of Immerkaer's Laplacian-difference mask
+// [1 -2 1; -2 4 -2; 1 -2 1] (whose response to white noise has sigma 6 sigma_n), divided
+// by 0.6745 * 6. The median makes it insensitive to the edges and corners that cover less
+// than half of the region, and the mask cancels linear shading. Returns 0 for a region
+// smaller than 3x3 or an empty image. Throws verge::Error on a colour image.
+double EstimateNoiseSigma(const Image& image, const PixelRect& roi = {});
+
 class SusanDetector {
  public:
   explicit SusanDetector(const SusanOptions& options = {});

@@ -115,6 +115,14 @@ struct VergeOptions {
   // reports none; and the number of consecutive lost detections tolerated.
   double centring_sigma_px = 0.1;
   int max_lost = 2;
+  // Stereo consistency at convergence: the part of the last detection's residual that no
+  // 3D point explains (the epipolar part; the symmetric loop cannot null it) must be
+  // consistent with the noise, chi2 (1 dof) below max_consistency_chi2 (10.83: 99.9 %),
+  // with the centring noise widened by calibration_sigma_px for what the calibration does
+  // not know. Beyond it the two cameras locked onto different features: STEREO_MISMATCH.
+  // 0 disables the test.
+  double max_consistency_chi2 = 10.83;
+  double calibration_sigma_px = 0.5;
   int junction_id = -1;  // copied into the observations
   Logger logger;
   void Validate() const;  // throws verge::Error naming the option
@@ -127,6 +135,7 @@ enum class VergeStatus {
   kJointLimit,        // a target was outside the joint range
   kHeadFault,         // the head reported a fault, timeout or no frame
   kNoFixation,        // the point cannot be fixated (too close, behind) or the axes do not meet
+  kStereoMismatch,    // converged, but the two detections are not images of one point
 };
 const char* VergeStatusName(VergeStatus status);
 
@@ -144,6 +153,7 @@ struct VergeSummary {
   Vec3 p_in_head = Vec3::Zero();
   Mat3 covariance = Mat3::Zero();
   double miss_distance_m = 0.0;    // of the optical axes at q (skew axes)
+  double consistency_chi2 = 0.0;   // of the last detection (see VergeOptions)
   BearingObservation observation;  // encoders + last residual, for the solver
   PointObservation point;          // p_in_head + covariance
   std::string message;
@@ -175,10 +185,23 @@ struct FixationMeasurement {
   Mat3 covariance = Mat3::Zero();
   double miss_distance_m = 0.0;
   BearingObservation observation;
+  // Stereo consistency of the two pixels: min over 3D points p of the whitened squared
+  // residual (xn - r(p)), 1 dof, with the centring variance widened by
+  // calibration_sigma_px^2 (see VergeOptions::max_consistency_chi2).
+  double consistency_chi2 = 0.0;
 };
 FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const HeadSpec& spec,
                                     const JointVector& encoders, const Vec2& pixel_left,
-                                    const Vec2& pixel_right, double centring_sigma_px);
+                                    const Vec2& pixel_right, double centring_sigma_px,
+                                    double calibration_sigma_px = 0.0);
+
+// Stereo consistency of any bearing observation (verging or photogrammetry): min over 3D
+// points p (Gauss-Newton from p_in_head_start) of (xn - r(q, p))^T S^-1 (xn - r(q, p)) with
+// S = observation.covariance + (calibration_sigma_px / f)^2 I; chi2 with 1 dof when the
+// two detections are images of one point. +inf when the Gauss-Newton fails.
+double BearingConsistencyChi2(const HeadCalibration& calibration,
+                              const BearingObservation& observation, const Vec3& p_in_head_start,
+                              double calibration_sigma_px);
 
 // The physical limit of design.md: depth sigma of a fixation at range Z (m) with baseline b,
 // vergence resolution res (rad) and centring noise sigma_px at focal f (px):
