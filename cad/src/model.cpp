@@ -160,6 +160,10 @@ void ViewOptions::Validate() const {
                  "ViewOptions.sample_spacing_px must be in (0.5, 1000], got " << sample_spacing_px);
   VERGE_THROW_IF(!(min_branch_angle_deg >= 0 && min_branch_angle_deg < 90),
                  "ViewOptions.min_branch_angle_deg must be in [0, 90)");
+  VERGE_THROW_IF(!(contrast_offset_px > 0 && contrast_offset_px <= 100),
+                 "ViewOptions.contrast_offset_px must be in (0, 100], got " << contrast_offset_px);
+  VERGE_THROW_IF(!(contrast_normal_deg >= 0 && contrast_normal_deg < 90),
+                 "ViewOptions.contrast_normal_deg must be in [0, 90), got " << contrast_normal_deg);
 }
 
 struct Model::Impl {
@@ -180,6 +184,45 @@ struct Model::Impl {
   bool SegmentBlocked(const Vec3& from, const Vec3& to) const {
     if (triangles.empty() || (to - from).squaredNorm() == 0) return false;
     return tree.do_intersect(K::Segment_3(ToPoint(from), ToPoint(to)));
+  }
+  // First hit of the ray from `origin` along `direction`: distance (m) and the unit normal
+  // of the triangle hit. False when nothing is hit.
+  bool CastWithNormal(const Vec3& origin, const Vec3& direction, double* distance,
+                      Vec3* normal) const {
+    if (triangles.empty() || direction.squaredNorm() == 0) return false;
+    const K::Ray_3 ray(ToPoint(origin), K::Vector_3(direction.x(), direction.y(), direction.z()));
+    const auto hit = tree.first_intersection(ray);
+    if (!hit) return false;
+    const Point* p = boost::get<Point>(&hit->first);
+    if (p == nullptr) return false;  // the ray lies in a triangle's plane: no contrast info
+    *distance = (Vec3(p->x(), p->y(), p->z()) - origin).norm();
+    const K::Triangle_3& t = *hit->second;
+    auto v = [&](int i) { return Vec3(t.vertex(i).x(), t.vertex(i).y(), t.vertex(i).z()); };
+    const Vec3 n = (v(1) - v(0)).cross(v(2) - v(0));
+    if (n.norm() == 0) return false;
+    *normal = n.normalized();
+    return true;
+  }
+  // True when the line piece around `p` (direction `d`, world) shows as an edge from the
+  // camera at `centre`: on its two sides, `offset_m` away in the image plane, the first
+  // surfaces hit differ (one side empty, a normal differing by more than `normal_angle`, or
+  // a step out of the other side's plane). A seam between two flush parts does not.
+  bool HasContrast(const Vec3& centre, const Vec3& p, const Vec3& d, double offset_m,
+                   double cos_normal, double plane_tol_m) const {
+    const Vec3 ray = (p - centre).normalized();
+    const Vec3 side = ray.cross(d);
+    if (side.norm() < 1e-9) return true;  // seen end-on
+    const Vec3 s = side.normalized() * offset_m;
+    double dist[2];
+    Vec3 n[2];
+    for (int k = 0; k < 2; ++k) {
+      const Vec3 q = p + (k == 0 ? s : Vec3(-s));
+      if (!CastWithNormal(centre, q - centre, &dist[k], &n[k])) return true;
+    }
+    if (std::abs(n[0].dot(n[1])) < cos_normal) return true;
+    const Vec3 h0 = centre + dist[0] * (p + s - centre).normalized();
+    const Vec3 h1 = centre + dist[1] * (p - s - centre).normalized();
+    return std::abs(n[0].dot(h1 - h0)) > plane_tol_m;
   }
   bool Visible(const Vec3& from, const Vec3& to, double eps) const {
     const Vec3 d = to - from;
@@ -648,6 +691,7 @@ ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
   };
   std::vector<double> ts;
   std::vector<char> ok;
+  const double cos_contrast = std::cos(options.contrast_normal_deg * kPi / 180.0);
   for (const FeatureLine& line : m.lines) {
     const Vec3 ca = cam_T_world * line.a, cb = cam_T_world * line.b;
     const Vec3 d = cb - ca;
@@ -702,7 +746,23 @@ ViewResult Model::View(const CameraIntrinsics& camera, const Pose3& world_T_cam,
       Vec2 pa, pb;
       const bool has_a = pixel_of(line.a + ra * (line.b - line.a), &pa);
       const bool has_b = pixel_of(line.a + rb * (line.b - line.a), &pb);
-      if (has_a && has_b) {
+      // A run with no contrast (a seam between flush parts) is not an image line: tested
+      // at a quarter, half and three quarters of it, the majority decides.
+      bool contrast = true;
+      if (has_a && has_b && options.require_contrast) {
+        int votes = 0;
+        for (double f : {0.25, 0.5, 0.75}) {
+          const Vec3 p = line.a + (ra + f * (rb - ra)) * (line.b - line.a);
+          const double depth = std::max(kNearPlaneM, (cam_T_world * p).z());
+          const double offset = options.contrast_offset_px / camera.fx * depth;
+          votes += m.HasContrast(centre, p, line.direction(), offset, cos_contrast,
+                                 std::max(eps, 2e-3 * depth))
+                       ? 1
+                       : 0;
+        }
+        contrast = votes >= 2;
+      }
+      if (has_a && has_b && contrast) {
         runs[line.id].push_back({ra, rb});
         if ((pb - pa).norm() >= options.min_segment_px) {
           result.segments.push_back({line.id, pa, pb});

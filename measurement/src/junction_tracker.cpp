@@ -3,6 +3,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -28,6 +29,35 @@ double GapBeyondExtent(const HoughLine& line, const Vec2& p) {
   const double ta = line.direction.dot(line.end_a - line.point);
   const double tb = line.direction.dot(line.end_b - line.point);
   return std::max({0.0, std::min(ta, tb) - t, t - std::max(ta, tb)});
+}
+
+// How far (px) the line's inlier extent reaches beyond p along +u and along -u.
+std::array<double, 2> ExtentFrom(const HoughLine& line, const Vec2& u, const Vec2& p) {
+  const double ta = u.dot(line.end_a - p);
+  const double tb = u.dot(line.end_b - p);
+  return {std::max(0.0, std::max(ta, tb)), std::max(0.0, -std::min(ta, tb))};
+}
+
+// The line leaves p on the predicted sides: it reaches min_branch_support_px along at least
+// one side with a branch, and at most the opposite-side tolerance along a side without.
+// Long predicted branches (`required`) must each be seen that far.
+bool BranchSidesAgree(const HoughLine& line, const Vec2& u, const std::array<bool, 2>& sides,
+                      const std::array<bool, 2>& required, const Vec2& p,
+                      const JunctionTrackerOptions& options) {
+  const std::array<double, 2> ext = ExtentFrom(line, u, p);
+  const double tol = std::max(options.max_end_gap_px,
+                              options.opposite_extent_fraction * options.window_half_size_px);
+  bool supported = false;
+  for (int k = 0; k < 2; ++k) {
+    if (sides[k]) {
+      const bool seen = ext[k] >= options.min_branch_support_px;
+      if (required[k] && !seen) return false;
+      supported = supported || seen;
+    } else if (ext[k] > tol) {
+      return false;
+    }
+  }
+  return supported;
 }
 
 // Intersection of two lines n . p = rho; false when (nearly) parallel.
@@ -107,6 +137,10 @@ void JunctionTrackerOptions::Validate() const {
   VERGE_THROW_IF(!(min_brightness_threshold >= 1 && min_brightness_threshold <= 128),
                  "JunctionTrackerOptions.min_brightness_threshold must be in [1, 128], got "
                      << min_brightness_threshold);
+  VERGE_THROW_IF(!(min_branch_support_px >= 0),
+                 "JunctionTrackerOptions.min_branch_support_px must be >= 0");
+  VERGE_THROW_IF(!(opposite_extent_fraction >= 0),
+                 "JunctionTrackerOptions.opposite_extent_fraction must be >= 0");
   VERGE_THROW_IF(min_edges < 2, "JunctionTrackerOptions.min_edges must be >= 2");
   VERGE_THROW_IF(!(min_line_sigma_px > 0), "JunctionTrackerOptions.min_line_sigma_px must be > 0");
 }
@@ -129,6 +163,18 @@ std::string JunctionDetection::BriefReport() const {
 JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
                                  const std::vector<Vec2>& branch_directions_px, int lines_in_window,
                                  const JunctionTrackerOptions& options) {
+  JunctionPrediction prediction;
+  prediction.pixel = predicted_px;
+  prediction.branch_directions_px = branch_directions_px;
+  prediction.lines_in_window = lines_in_window;
+  return DetectJunction(image, prediction, options);
+}
+
+JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& prediction,
+                                 const JunctionTrackerOptions& options) {
+  const Vec2& predicted_px = prediction.pixel;
+  const std::vector<Vec2>& branch_directions_px = prediction.branch_directions_px;
+  const int lines_in_window = prediction.lines_in_window;
   options.Validate();
   VERGE_THROW_IF(image.empty(), "DetectJunction: empty image");
   VERGE_THROW_IF(image.channels != 1,
@@ -142,13 +188,31 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
   }
   det.window = PixelRect::Around(predicted_px, options.window_half_size_px).Intersect(full);
 
-  // Distinct predicted line directions (opposite branches of a line are one line).
+  // Distinct predicted line directions (opposite branches of a line are one line), and on
+  // which side of the junction each has a branch: +1 along predicted[j], -1 against it.
   std::vector<Vec2> predicted;
-  for (const Vec2& d : branch_directions_px) {
+  std::vector<std::array<bool, 2>> sides;     // {plus, minus}
+  std::vector<std::array<bool, 2>> required;  // long predicted branches must be seen
+  for (size_t b = 0; b < branch_directions_px.size(); ++b) {
+    const Vec2& d = branch_directions_px[b];
     if (!AllFinite(d) || d.norm() < 1e-9) continue;
-    bool seen = false;
-    for (const Vec2& p : predicted) seen = seen || UndirectedAngle(p, d) < 2.0 * kDeg;
-    if (!seen) predicted.push_back(d.normalized());
+    const bool must =
+        b < prediction.branch_lengths_px.size() &&
+        prediction.branch_lengths_px[b] >= 2.0 * options.min_branch_support_px;
+    const Vec2 u = d.normalized();
+    int found = -1;
+    for (size_t j = 0; j < predicted.size(); ++j) {
+      if (UndirectedAngle(predicted[j], u) < 2.0 * kDeg) found = static_cast<int>(j);
+    }
+    if (found < 0) {
+      predicted.push_back(u);
+      sides.push_back({true, false});
+      required.push_back({must, false});
+    } else {
+      const int k = predicted[found].dot(u) > 0 ? 0 : 1;
+      sides[found][k] = true;
+      required[found][k] = required[found][k] || must;
+    }
   }
   if (predicted.size() < 2) {
     det.status = JunctionStatus::kTooFewLines;
@@ -198,7 +262,7 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
   double best_cost = std::numeric_limits<double>::infinity();
   int best_a = -1, best_b = -1, best_ja = -1, best_jb = -1;
   Vec2 best_x = Vec2::Zero();
-  bool any_match = false, any_outside = false;
+  bool any_match = false, any_outside = false, any_wrong_side = false;
   for (int a = 0; a < nl; ++a) {
     for (int b = a + 1; b < nl; ++b) {
       const double angle = UndirectedAngle(det.lines[a].direction, det.lines[b].direction);
@@ -216,6 +280,16 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
           }
           if (GapBeyondExtent(det.lines[a], x) > options.max_end_gap_px ||
               GapBeyondExtent(det.lines[b], x) > options.max_end_gap_px) {
+            continue;
+          }
+          // The lines must leave x on the sides the model predicts: an L corner and its
+          // mirror image (the top and bottom corners of a plate's end) have the same two
+          // undirected lines.
+          if (!BranchSidesAgree(det.lines[a], predicted[ja], sides[ja], required[ja], x,
+                                options) ||
+              !BranchSidesAgree(det.lines[b], predicted[jb], sides[jb], required[jb], x,
+                                options)) {
+            any_wrong_side = true;
             continue;
           }
           // Near the prediction, small angle errors, strong lines (heuristic, unitless).
@@ -240,9 +314,12 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
       det.reason = "the matching lines meet outside the window";
     } else {
       det.status = JunctionStatus::kLinesDoNotMatch;
-      det.reason = any_match ? "the lines matching the predicted directions do not meet at "
-                               "their ends"
-                             : "no two detected lines match two predicted directions";
+      det.reason = any_wrong_side
+                       ? "the matching lines meet, but leave the junction on other sides than "
+                         "the model's branches (a different corner)"
+                   : any_match ? "the lines matching the predicted directions do not meet at "
+                                 "their ends"
+                               : "no two detected lines match two predicted directions";
     }
     return det;
   }
@@ -287,16 +364,14 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
 
 JunctionDetection DetectJunction(const Image& image, const cad::VisibleJunction& junction,
                                  const JunctionTrackerOptions& options) {
-  // Branches of the same line merge by their line id (falls back to the direction test).
-  std::vector<Vec2> directions;
-  std::vector<int> ids;
-  for (size_t i = 0; i < junction.branch_directions_px.size(); ++i) {
-    const int id = i < junction.branch_line_ids.size() ? junction.branch_line_ids[i] : -1;
-    if (id >= 0 && std::find(ids.begin(), ids.end(), id) != ids.end()) continue;
-    ids.push_back(id);
-    directions.push_back(junction.branch_directions_px[i]);
-  }
-  return DetectJunction(image, junction.pixel, directions, junction.lines_in_window, options);
+  // Every branch, directed: the core merges the two branches of a line into one line and
+  // keeps on which sides of the junction it has branches.
+  JunctionPrediction prediction;
+  prediction.pixel = junction.pixel;
+  prediction.branch_directions_px = junction.branch_directions_px;
+  prediction.branch_lengths_px = junction.branch_lengths_px;
+  prediction.lines_in_window = junction.lines_in_window;
+  return DetectJunction(image, prediction, options);
 }
 
 }  // namespace verge::measurement

@@ -7,6 +7,7 @@
 #include "bench.hpp"
 #include "cli_util.hpp"
 #include "plot.hpp"
+#include "top_view.hpp"
 #include "verge/cad/model.hpp"
 #include "verge/common/units.hpp"
 #include "verge/measurement/scene.hpp"
@@ -139,89 +140,28 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     cad::ImportOptions import;
     import.unit = scene.unit;
     const cad::Model model = cad::Model::Load(scene.model_path, import);
-    Plot p;
-    p.width = 1000;
-    p.height = 800;
-    p.xlabel = "x (m, CAD frame)";
-    p.ylabel = "y (m)";
-    for (const cad::FeatureLine& l : model.lines()) {
-      // Vertical lines project to points; skip them.
-      if ((l.b - l.a).head<2>().norm() < 1e-3) continue;
-      PlotSeries s;
-      s.style = PlotSeries::Style::kLine;
-      s.color = {190, 190, 190};
-      s.thickness = 1;
-      s.x = {l.a.x(), l.b.x()};
-      s.y = {l.a.y(), l.b.y()};
-      p.series.push_back(s);
-    }
     const int trial = r.fixes.empty() ? 0 : r.fixes.front().trial;
-    PlotSeries truth;
+    TopViewTrack truth;
     truth.name = "truth (trial " + std::to_string(trial) + ")";
-    truth.color = {0, 0, 0};
     bool truth_done = false;
-    // Largest 2-sigma semi-axis, to choose a magnification that makes the ellipses visible.
-    double max_axis = 0;
-    for (const FixRecord& f : r.fixes)
-      if (f.trial == trial && f.usable()) {
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(f.covariance.topLeftCorner<2, 2>());
-        max_axis = std::max(max_axis, 2 * std::sqrt(std::max(0.0, eig.eigenvalues().maxCoeff())));
-      }
-    const Vec3 lo = model.bbox_min(), hi = model.bbox_max();
-    const double span = std::max(hi.x() - lo.x(), hi.y() - lo.y());
-    double magnify = 1;
-    if (max_axis > 0) {
-      const double want = 0.03 * span;  // the largest ellipse about 3 % of the model
-      magnify = std::max(1.0, std::pow(10.0, std::floor(std::log10(want / max_axis))));
-    }
     const std::array<int, 3> palette[] = {{200, 60, 20}, {30, 120, 220}, {40, 160, 40}};
+    std::vector<TopViewTrack> tracks;
     for (size_t mi = 0; mi < methods.size(); ++mi) {
-      PlotSeries est;
+      TopViewTrack est;
       est.name = methods[mi] + " estimate";
       est.color = palette[mi % 3];
       for (const FixRecord& f : r.fixes) {
         if (f.trial != trial || f.method != methods[mi]) continue;
-        if (!truth_done) {
-          truth.x.push_back(f.truth.translation().x());
-          truth.y.push_back(f.truth.translation().y());
-        }
+        if (!truth_done) truth.xy.push_back(f.truth.translation().head<2>());
         if (!f.usable()) continue;
-        est.x.push_back(f.estimate.translation().x());
-        est.y.push_back(f.estimate.translation().y());
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(f.covariance.topLeftCorner<2, 2>());
-        PlotSeries e;
-        e.style = PlotSeries::Style::kLine;
-        e.color = palette[mi % 3];
-        e.thickness = 1;
-        for (int k = 0; k <= 48; ++k) {
-          const double a = 2 * kPi * k / 48;
-          const Eigen::Vector2d u(std::cos(a), std::sin(a));
-          const Eigen::Vector2d d =
-              eig.eigenvectors() *
-              (2 * magnify * eig.eigenvalues().cwiseMax(0).cwiseSqrt().cwiseProduct(u));
-          e.x.push_back(f.estimate.translation().x() + d.x());
-          e.y.push_back(f.estimate.translation().y() + d.y());
-        }
-        p.series.push_back(e);
+        est.xy.push_back(f.estimate.translation().head<2>());
+        est.covariance_xy.push_back(f.covariance.topLeftCorner<2, 2>());
       }
-      if (!truth.x.empty()) truth_done = true;
-      if (!est.x.empty()) p.series.push_back(est);
+      if (!truth.xy.empty()) truth_done = true;
+      tracks.push_back(est);
     }
-    if (!truth.x.empty()) p.series.push_back(truth);
-    p.title = Format(
-        "Top view: CAD feature lines, true and estimated walk, 2-sigma x-y ellipses x%g", magnify);
-    // Equal scales on both axes: widen the shorter range to the plot's aspect ratio.
-    const double cx = 0.5 * (lo.x() + hi.x()), cy = 0.5 * (lo.y() + hi.y());
-    double wx = 1.05 * (hi.x() - lo.x()), wy = 1.05 * (hi.y() - lo.y());
-    const double aspect = static_cast<double>(p.width) / p.height;
-    if (wx / wy > aspect)
-      wy = wx / aspect;
-    else
-      wx = wy * aspect;
-    p.x_min = cx - 0.5 * wx;
-    p.x_max = cx + 0.5 * wx;
-    p.y_min = cy - 0.5 * wy;
-    p.y_max = cy + 0.5 * wy;
+    tracks.push_back(truth);
+    const Plot p = TopViewPlot(model, tracks, "Top view: CAD feature lines, true and estimated walk");
     files.push_back(dir + "/top_view.png");
     WritePlotPng(p, files.back());
   }

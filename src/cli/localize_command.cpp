@@ -1,9 +1,14 @@
 // verge localize [SEQUENCE] [--method verging|photogrammetry] [--out FILE] [--truth-out FILE]
-//                [--json] [--seed S]
+//                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
+// --simulation rendered (default): the simulated head renders the CAD model with the
+// scene's imperfections and the full chain runs on the images (CAD prediction, SUSAN,
+// Hough, junction tracker, closed loop or one stereo shot). geometric: the fixations are
+// drawn from the measurement noise model, no images (fast, for Monte Carlo).
 #include <cstdio>
+#include <functional>
 #include <fstream>
 #include <memory>
 
@@ -13,10 +18,14 @@
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
+#include "plot.hpp"
+#include "top_view.hpp"
 #include "verge/localization/geometric_measurer.hpp"
+#include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/measurement/scene.hpp"
+#include "verge/measurement/simulated_head.hpp"
 
 namespace verge::cli {
 namespace {
@@ -30,7 +39,26 @@ struct LocalizeArgs {
   bool json = false;
   long long seed = -1;
   bool quiet = false;
+  std::string simulation = "rendered";
+  std::string plot;
 };
+
+// The top view of the walk: CAD lines, true and estimated trajectories, ellipses.
+void WriteTopView(const std::string& path, const cad::Model& model, const WalkSummary& walk,
+                  const std::string& method) {
+  TopViewTrack truth, est;
+  truth.name = "truth";
+  est.name = method + " estimate";
+  est.color = {200, 60, 20};
+  for (const StopResult& s : walk.stops) {
+    truth.xy.push_back(s.truth.world_T_robot.translation().head<2>());
+    if (!s.fix.usable()) continue;
+    est.xy.push_back(s.fix.world_T_robot.translation().head<2>());
+    est.covariance_xy.push_back(s.fix.covariance.topLeftCorner<2, 2>());
+  }
+  WritePlotPng(TopViewPlot(model, {est, truth}, "verge localize: CAD lines, true and estimated walk"),
+               path);
+}
 
 void WriteTum(const std::string& path, const WalkSummary& walk, bool truth) {
   std::ofstream f(path);
@@ -88,32 +116,63 @@ int Run(const LocalizeArgs& args) {
 
   const measurement::HeadCalibration& believed =
       seq.head_calibration == "truth" ? scene.truth : scene.nominal;
-  GeometricMeasurerOptions mo;
-  mo.method = seq.method;
-  mo.centring_sigma_px = scene.centring_noise_px;
-  mo.seed = DeriveSeed(seq.seed, 2002);
-  auto measurer = std::make_shared<GeometricMeasurer>(map, scene.truth, believed, scene.spec, mo);
+  // The measurer: the full chain on rendered images, or the geometric noise model.
+  std::shared_ptr<JunctionMeasurer> measurer;
+  std::function<void(const Pose3&)> set_robot_pose;
+  std::unique_ptr<measurement::SimulatedHead> head;
+  double selection_sigma_px = scene.centring_noise_px;
+  if (args.simulation == "rendered") {
+    head = std::make_unique<measurement::SimulatedHead>(model, scene);
+    HeadMeasurerOptions ho;
+    ho.centring_sigma_px = scene.centring_noise_px;
+    if (seq.method == "verging") {
+      measurer = std::make_shared<VergingMeasurer>(model, *head, believed, ho);
+    } else {
+      measurer = std::make_shared<PhotogrammetryMeasurer>(model, *head, believed, ho);
+    }
+    measurement::SimulatedHead* h = head.get();
+    set_robot_pose = [h](const Pose3& p) { h->SetRobotPose(p); };
+  } else {
+    GeometricMeasurerOptions mo;
+    mo.method = seq.method;
+    mo.centring_sigma_px = scene.centring_noise_px;
+    mo.seed = DeriveSeed(seq.seed, 2002);
+    auto geometric =
+        std::make_shared<GeometricMeasurer>(map, scene.truth, believed, scene.spec, mo);
+    if (seq.method != "verging") selection_sigma_px = mo.detection_sigma_px;
+    set_robot_pose = [geometric](const Pose3& p) { geometric->SetRobotPose(p); };
+    measurer = geometric;
+  }
   LocalizerOptions lo;
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 2 * seq.max_junctions;
-  lo.selection.centring_sigma_px =
-      seq.method == "verging" ? mo.centring_sigma_px : mo.detection_sigma_px;
+  lo.selection.centring_sigma_px = selection_sigma_px;
+  if (getenv("ISO")) lo.selection.min_isolation_px = atof(getenv("ISO"));
+  if (getenv("OUTF")) lo.max_outlier_fraction = atof(getenv("OUTF"));
   lo.logger = StderrLogger(LogLevel::kWarning);
   Localizer localizer(map, measurer, believed, scene.spec, lo);
 
   ProgressBar bar("localize", !args.quiet);
   const WalkSummary walk = RunWalk(
-      seq, localizer, [&](const Pose3& p) { measurer->SetRobotPose(p); }, bar.Callback(),
+      seq, localizer, set_robot_pose, bar.Callback(),
       StderrLogger(LogLevel::kWarning));
   bar.Finish();
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
   if (!args.truth_out.empty()) WriteTum(args.truth_out, walk, true);
+  if (!args.plot.empty()) {
+    WriteTopView(args.plot, *model, walk, seq.method);
+    logger.Info("top view written to " + args.plot);
+  }
+  const std::string measurement_kind =
+      args.simulation == "rendered"
+          ? "rendered images, CAD junction tracker"
+          : "geometric simulation of the fixation noise model, no images";
   if (args.json) {
     Json j;
     j["sequence"] = path;
     j["method"] = seq.method;
-    j["measurement"] = "geometric simulation of the fixation noise model";
+    j["measurement"] = measurement_kind;
     j["head_calibration"] = seq.head_calibration;
     j["seed"] = seq.seed;
     Json stops = Json::array();
@@ -133,10 +192,9 @@ int Run(const LocalizeArgs& args) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     std::printf(
-        "# %s: method %s, head model %s, seed %llu (geometric simulation of the "
-        "fixation noise model)\n",
-        path.c_str(), seq.method.c_str(), seq.head_calibration.c_str(),
-        static_cast<unsigned long long>(seq.seed));
+        "# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(), seq.method.c_str(),
+        seq.head_calibration.c_str(), static_cast<unsigned long long>(seq.seed),
+        measurement_kind.c_str());
     std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %9s\n", "stop", "t_s", "status", "err_mm",
                 "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "compute_ms");
     for (size_t k = 0; k < walk.stops.size(); ++k) {
@@ -170,6 +228,13 @@ CommandJob SetupLocalize(CLI::App& sub) {
   sub.add_option("--seed", args->seed, "Seed of the odometry and measurement noise")
       ->check(CLI::NonNegativeNumber);
   sub.add_flag("-q,--quiet", args->quiet, "No progress or info messages");
+  sub.add_option("--simulation", args->simulation,
+                 "rendered: the full chain on images the simulated head renders; geometric: "
+                 "fixations drawn from the noise model, no images (fast)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"rendered", "geometric"}));
+  sub.add_option("--plot", args->plot,
+                 "Write a top view (PNG) of the CAD lines with the true and estimated walk");
   return [args]() { return Run(*args); };
 }
 

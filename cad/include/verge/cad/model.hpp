@@ -62,6 +62,13 @@ struct ViewOptions {
   // Spacing of the occlusion samples along each line (pixels); transitions between a
   // visible and a hidden sample are refined by bisection to 1/32 of this.
   double sample_spacing_px = 8.0;
+  // Only lines with contrast are image lines: on the two sides of a visible piece,
+  // contrast_offset_px away in the image, the surfaces seen must differ (nothing on one
+  // side, normals more than contrast_normal_deg apart, or a step in depth). A seam between
+  // two flush parts (a stiffener flush with a frame) is a CAD line no camera sees.
+  bool require_contrast = true;
+  double contrast_offset_px = 2.5;
+  double contrast_normal_deg = 5.0;
   void Validate() const;
 };
 

@@ -52,6 +52,12 @@ struct JunctionTrackerOptions {
   double min_intersection_angle_deg = 20.0;
   // The junction must lie on (or within this gap of) the inlier extent of each line used.
   double max_end_gap_px = 6.0;
+  // Directed branches: each line of the pair must run at least min_branch_support_px from
+  // the junction along a side where the model has a branch, and at most
+  // max(max_end_gap_px, opposite_extent_fraction * window_half_size_px) along a side where
+  // it has none (so that a corner is not taken for its mirror image).
+  double min_branch_support_px = 8.0;
+  double opposite_extent_fraction = 0.25;
   // Lines beyond the pair join the least-squares intersection when they match a predicted
   // direction and pass within this distance of the pair's intersection.
   double extra_line_distance_px = 1.5;
@@ -84,9 +90,24 @@ struct JunctionDetection {
   std::string BriefReport() const;
 };
 
+// What the model predicts of one junction in one image.
+struct JunctionPrediction {
+  Vec2 pixel = Vec2::Zero();
+  // Directed branches (see DetectJunction below) and, optionally, the visible length (px)
+  // of each: a branch predicted at least 2 min_branch_support_px long must be seen (the
+  // detected line must run along it), which tells a junction from a neighbour on the same
+  // line whose other branches look alike. Empty lengths: no such test.
+  std::vector<Vec2> branch_directions_px;
+  std::vector<double> branch_lengths_px;
+  int lines_in_window = 0;
+};
+JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& prediction,
+                                 const JunctionTrackerOptions& options = {});
+
 // Detects the junction predicted at `predicted_px` whose branches leave it along
-// `branch_directions_px` (unit image vectors; two opposite branches of one line count as one
-// line). `lines_in_window` is the number of distinct lines the model predicts in the window
+// `branch_directions_px` (image vectors, directed: a line that ends at the junction gives one
+// branch, a line through it two opposite ones; they count as one line, and the detected line
+// must leave the junction on the branches' sides). `lines_in_window` is the number of distinct lines the model predicts in the window
 // (the paper's Hough threshold); 0 means "the number of predicted directions".
 // Throws verge::Error on a colour or empty image or invalid options.
 JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
@@ -94,7 +115,7 @@ JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
                                  const JunctionTrackerOptions& options = {});
 
 // Convenience overload for a junction predicted by cad::Model::View: uses its pixel,
-// branch directions (merged per line id) and lines_in_window.
+// directed branch directions and lines_in_window.
 JunctionDetection DetectJunction(const Image& image, const cad::VisibleJunction& junction,
                                  const JunctionTrackerOptions& options = {});
 
