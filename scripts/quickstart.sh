@@ -18,7 +18,7 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 case "$mode" in
   run)
     "$BUILD_DIR/bin/verge" localize --out "$BUILD_DIR/walk_estimate.tum" \
-      --truth-out "$BUILD_DIR/walk_truth.tum"
+      --truth-out "$BUILD_DIR/walk_truth.tum" --plot "$BUILD_DIR/walk_top_view.png"
     ;;
   test)
     ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS"

@@ -171,8 +171,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   m.message = os.str();
   if (options_.verge.max_consistency_chi2 > 0 && !(chi2 <= options_.verge.max_consistency_chi2)) {
     m.status = MeasureStatus::kNotFound;
-    m.message = "STEREO_MISMATCH: the left and right detections are not one point (" +
-                m.message + ")";
+    m.message =
+        "STEREO_MISMATCH: the left and right detections are not one point (" + m.message + ")";
     return m;
   }
   m.status = MeasureStatus::kOk;

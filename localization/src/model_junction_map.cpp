@@ -20,8 +20,7 @@ std::vector<MapJunction> JunctionsOf(const cad::Model& model) {
       double length = 0.0;
       if (b < j.branch_line_ids.size()) {
         const int id = j.branch_line_ids[b];
-        if (id >= 0 && id < static_cast<int>(model.lines().size()) &&
-            model.lines()[id].id == id) {
+        if (id >= 0 && id < static_cast<int>(model.lines().size()) && model.lines()[id].id == id) {
           const cad::FeatureLine& line = model.lines()[id];
           length = std::max((line.a - j.position).dot(j.branch_directions[b]),
                             (line.b - j.position).dot(j.branch_directions[b]));

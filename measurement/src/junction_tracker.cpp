@@ -196,9 +196,8 @@ JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& p
   for (size_t b = 0; b < branch_directions_px.size(); ++b) {
     const Vec2& d = branch_directions_px[b];
     if (!AllFinite(d) || d.norm() < 1e-9) continue;
-    const bool must =
-        b < prediction.branch_lengths_px.size() &&
-        prediction.branch_lengths_px[b] >= 2.0 * options.min_branch_support_px;
+    const bool must = b < prediction.branch_lengths_px.size() &&
+                      prediction.branch_lengths_px[b] >= 2.0 * options.min_branch_support_px;
     const Vec2 u = d.normalized();
     int found = -1;
     for (size_t j = 0; j < predicted.size(); ++j) {
@@ -285,10 +284,8 @@ JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& p
           // The lines must leave x on the sides the model predicts: an L corner and its
           // mirror image (the top and bottom corners of a plate's end) have the same two
           // undirected lines.
-          if (!BranchSidesAgree(det.lines[a], predicted[ja], sides[ja], required[ja], x,
-                                options) ||
-              !BranchSidesAgree(det.lines[b], predicted[jb], sides[jb], required[jb], x,
-                                options)) {
+          if (!BranchSidesAgree(det.lines[a], predicted[ja], sides[ja], required[ja], x, options) ||
+              !BranchSidesAgree(det.lines[b], predicted[jb], sides[jb], required[jb], x, options)) {
             any_wrong_side = true;
             continue;
           }

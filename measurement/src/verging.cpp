@@ -110,12 +110,12 @@ void VergeOptions::Validate() const {
       "VergeOptions.centring_sigma_px must be in (0, 100) px, got " << centring_sigma_px);
   VERGE_THROW_IF(max_lost < 0, "VergeOptions.max_lost must be >= 0");
   VERGE_THROW_IF(settle_frames < 0, "VergeOptions.settle_frames must be >= 0");
-  VERGE_THROW_IF(!(max_consistency_chi2 >= 0),
-                 "VergeOptions.max_consistency_chi2 must be >= 0 (0 disables), got "
-                     << max_consistency_chi2);
-  VERGE_THROW_IF(!(calibration_sigma_px >= 0 && calibration_sigma_px < 100),
-                 "VergeOptions.calibration_sigma_px must be in [0, 100) px, got "
-                     << calibration_sigma_px);
+  VERGE_THROW_IF(
+      !(max_consistency_chi2 >= 0),
+      "VergeOptions.max_consistency_chi2 must be >= 0 (0 disables), got " << max_consistency_chi2);
+  VERGE_THROW_IF(
+      !(calibration_sigma_px >= 0 && calibration_sigma_px < 100),
+      "VergeOptions.calibration_sigma_px must be in [0, 100) px, got " << calibration_sigma_px);
 }
 
 std::string VergeSummary::BriefReport() const {

@@ -161,7 +161,8 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
       tracks.push_back(est);
     }
     tracks.push_back(truth);
-    const Plot p = TopViewPlot(model, tracks, "Top view: CAD feature lines, true and estimated walk");
+    const Plot p =
+        TopViewPlot(model, tracks, "Top view: CAD feature lines, true and estimated walk");
     files.push_back(dir + "/top_view.png");
     WritePlotPng(p, files.back());
   }

@@ -86,18 +86,16 @@ cv::Mat JunctionCrop(const Image& image, const cad::VisibleJunction& vj,
     Line(canvas, to_canvas(l.end_a), to_canvas(l.end_b), cv::Scalar(230, 120, 30), 2);
   }
   for (const Vec2& dir : vj.branch_directions_px) {
-    Line(canvas, to_canvas(vj.pixel), to_canvas(vj.pixel + 20.0 * dir), cv::Scalar(0, 220, 255),
-         1);
+    Line(canvas, to_canvas(vj.pixel), to_canvas(vj.pixel + 20.0 * dir), cv::Scalar(0, 220, 255), 1);
   }
   if (d.found()) {
     const Vec2 c = to_canvas(d.pixel);
     cv::drawMarker(canvas, cv::Point(static_cast<int>(c.x()), static_cast<int>(c.y())),
                    cv::Scalar(60, 220, 60), cv::MARKER_CROSS, 24, 2);
   }
-  cv::putText(canvas,
-              std::to_string(vj.junction_id) + " " + measurement::JunctionStatusName(d.status),
-              cv::Point(4, 14), cv::FONT_HERSHEY_PLAIN, 1.0, cv::Scalar(0, 220, 255), 1,
-              cv::LINE_AA);
+  cv::putText(
+      canvas, std::to_string(vj.junction_id) + " " + measurement::JunctionStatusName(d.status),
+      cv::Point(4, 14), cv::FONT_HERSHEY_PLAIN, 1.0, cv::Scalar(0, 220, 255), 1, cv::LINE_AA);
   return canvas;
 }
 
@@ -257,10 +255,10 @@ CommandJob SetupJunctions(CLI::App& sub) {
       std::filesystem::create_directories(args->crops, ec);
       VERGE_THROW_IF(ec, args->crops << ": cannot create folder (" << ec.message() << ")");
       for (size_t i = 0; i < view.junctions.size(); ++i) {
-        const std::string path = (std::filesystem::path(args->crops) /
-                                  ("junction_" + std::to_string(view.junctions[i].junction_id) +
-                                   ".png"))
-                                     .string();
+        const std::string path =
+            (std::filesystem::path(args->crops) /
+             ("junction_" + std::to_string(view.junctions[i].junction_id) + ".png"))
+                .string();
         measurement::SusanOptions susan = tracker.susan;
         if (detections[i].brightness_threshold > 0) {
           susan.brightness_threshold = detections[i].brightness_threshold;

@@ -8,18 +8,18 @@
 // Hough, junction tracker, closed loop or one stereo shot). geometric: the fixations are
 // drawn from the measurement noise model, no images (fast, for Monte Carlo).
 #include <cstdio>
-#include <functional>
 #include <fstream>
+#include <functional>
 #include <memory>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
+#include "plot.hpp"
+#include "top_view.hpp"
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
-#include "plot.hpp"
-#include "top_view.hpp"
 #include "verge/localization/geometric_measurer.hpp"
 #include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
@@ -56,8 +56,8 @@ void WriteTopView(const std::string& path, const cad::Model& model, const WalkSu
     est.xy.push_back(s.fix.world_T_robot.translation().head<2>());
     est.covariance_xy.push_back(s.fix.covariance.topLeftCorner<2, 2>());
   }
-  WritePlotPng(TopViewPlot(model, {est, truth}, "verge localize: CAD lines, true and estimated walk"),
-               path);
+  WritePlotPng(
+      TopViewPlot(model, {est, truth}, "verge localize: CAD lines, true and estimated walk"), path);
 }
 
 void WriteTum(const std::string& path, const WalkSummary& walk, bool truth) {
@@ -91,7 +91,8 @@ Json StopJson(const StopResult& s) {
                      {"status", r.status},
                      {"d2", r.mahalanobis2},
                      {"head_time_s", r.head_time_s},
-                     {"distance_m", r.distance_m}});
+                     {"distance_m", r.distance_m},
+                     {"message", r.message}});
   j["junctions"] = tried;
   j["head_time_s"] = s.fix.head_time_s;
   j["compute_time_s"] = s.fix.compute_time_s;
@@ -145,7 +146,7 @@ int Run(const LocalizeArgs& args) {
   }
   LocalizerOptions lo;
   lo.max_junctions = seq.max_junctions;
-  lo.max_attempts = 2 * seq.max_junctions;
+  lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = selection_sigma_px;
   if (getenv("ISO")) lo.selection.min_isolation_px = atof(getenv("ISO"));
   if (getenv("OUTF")) lo.max_outlier_fraction = atof(getenv("OUTF"));
@@ -153,9 +154,8 @@ int Run(const LocalizeArgs& args) {
   Localizer localizer(map, measurer, believed, scene.spec, lo);
 
   ProgressBar bar("localize", !args.quiet);
-  const WalkSummary walk = RunWalk(
-      seq, localizer, set_robot_pose, bar.Callback(),
-      StderrLogger(LogLevel::kWarning));
+  const WalkSummary walk =
+      RunWalk(seq, localizer, set_robot_pose, bar.Callback(), StderrLogger(LogLevel::kWarning));
   bar.Finish();
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
@@ -165,9 +165,8 @@ int Run(const LocalizeArgs& args) {
     logger.Info("top view written to " + args.plot);
   }
   const std::string measurement_kind =
-      args.simulation == "rendered"
-          ? "rendered images, CAD junction tracker"
-          : "geometric simulation of the fixation noise model, no images";
+      args.simulation == "rendered" ? "rendered images, CAD junction tracker"
+                                    : "geometric simulation of the fixation noise model, no images";
   if (args.json) {
     Json j;
     j["sequence"] = path;
@@ -191,10 +190,9 @@ int Run(const LocalizeArgs& args) {
                     {"compute_time_s", walk.compute_time_s}};
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf(
-        "# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(), seq.method.c_str(),
-        seq.head_calibration.c_str(), static_cast<unsigned long long>(seq.seed),
-        measurement_kind.c_str());
+    std::printf("# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(),
+                seq.method.c_str(), seq.head_calibration.c_str(),
+                static_cast<unsigned long long>(seq.seed), measurement_kind.c_str());
     std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %9s\n", "stop", "t_s", "status", "err_mm",
                 "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "compute_ms");
     for (size_t k = 0; k < walk.stops.size(); ++k) {

@@ -107,9 +107,9 @@ JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& p
 // Detects the junction predicted at `predicted_px` whose branches leave it along
 // `branch_directions_px` (image vectors, directed: a line that ends at the junction gives one
 // branch, a line through it two opposite ones; they count as one line, and the detected line
-// must leave the junction on the branches' sides). `lines_in_window` is the number of distinct lines the model predicts in the window
-// (the paper's Hough threshold); 0 means "the number of predicted directions".
-// Throws verge::Error on a colour or empty image or invalid options.
+// must leave the junction on the branches' sides). `lines_in_window` is the number of distinct
+// lines the model predicts in the window (the paper's Hough threshold); 0 means "the number of
+// predicted directions". Throws verge::Error on a colour or empty image or invalid options.
 JunctionDetection DetectJunction(const Image& image, const Vec2& predicted_px,
                                  const std::vector<Vec2>& branch_directions_px, int lines_in_window,
                                  const JunctionTrackerOptions& options = {});
