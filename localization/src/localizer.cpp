@@ -103,6 +103,9 @@ struct Localizer::Impl {
   measurement::HeadCalibration calibration;
   measurement::HeadSpec spec;
   LocalizerOptions options;
+  bool has_estimate = false;
+  Pose3 estimate = Pose3::Identity();
+  Mat6 estimate_covariance = Mat6::Identity();
 };
 
 Localizer::Localizer(std::shared_ptr<const JunctionMap> map,
@@ -121,6 +124,60 @@ Localizer::Localizer(std::shared_ptr<const JunctionMap> map,
 Localizer::~Localizer() = default;
 Localizer::Localizer(Localizer&&) noexcept = default;
 Localizer& Localizer::operator=(Localizer&&) noexcept = default;
+void ComposeOdometry(const Pose3& world_T_previous, const Mat6& previous_covariance,
+                     const Pose3& previous_T_current, const Mat6& odometry_covariance,
+                     Pose3* world_T_current, Mat6* current_covariance) {
+  VERGE_THROW_IF(!AllFinite(previous_T_current.matrix()) || !AllFinite(odometry_covariance),
+                 "ComposeOdometry: odometry pose or covariance is not finite");
+  const Pose3 current = world_T_previous * previous_T_current;
+  // The previous error moves the end point by -[R t_delta]x dtheta; the odometry noise
+  // rotates into the world by R_previous (translation) and R_current (rotation).
+  Mat6 A = Mat6::Identity();
+  A.block<3, 3>(0, 3) = -Skew(world_T_previous.linear() * previous_T_current.translation());
+  Mat6 B = Mat6::Zero();
+  B.block<3, 3>(0, 0) = world_T_previous.linear();
+  B.block<3, 3>(3, 3) = current.linear();
+  Mat6 P = A * previous_covariance * A.transpose() + B * odometry_covariance * B.transpose();
+  *current_covariance = 0.5 * (P + P.transpose());
+  *world_T_current = current;
+}
+
+void Localizer::SetEstimate(const Pose3& world_T_robot, const Mat6& covariance) {
+  VERGE_THROW_IF(!AllFinite(world_T_robot.matrix()) || !AllFinite(covariance),
+                 "Localizer::SetEstimate: pose or covariance is not finite");
+  impl_->estimate = world_T_robot;
+  impl_->estimate_covariance = 0.5 * (covariance + covariance.transpose());
+  impl_->has_estimate = true;
+}
+
+void Localizer::AddOdometry(const Pose3& previous_T_current, const Mat6& odometry_covariance) {
+  VERGE_THROW_IF(!impl_->has_estimate,
+                 "Localizer::AddOdometry: no estimate yet (call SetEstimate first)");
+  ComposeOdometry(impl_->estimate, impl_->estimate_covariance, previous_T_current,
+                  odometry_covariance, &impl_->estimate, &impl_->estimate_covariance);
+}
+
+LocalizationSummary Localizer::LocalizeTracked() {
+  if (!impl_->has_estimate) {
+    LocalizationSummary out;
+    out.status = LocalizationStatus::kLost;
+    out.reason = "no estimate to start from: call SetEstimate with a first guess";
+    return out;
+  }
+  LocalizationSummary out = Localize(impl_->estimate, impl_->estimate_covariance);
+  if (out.usable()) {
+    impl_->estimate = out.world_T_robot;
+    impl_->estimate_covariance = out.covariance;
+  }
+  return out;
+}
+
+bool Localizer::has_estimate() const { return impl_->has_estimate; }
+Pose3 Localizer::estimate() const {
+  return impl_->has_estimate ? impl_->estimate : Pose3::Identity();
+}
+Mat6 Localizer::estimate_covariance() const { return impl_->estimate_covariance; }
+
 const LocalizerOptions& Localizer::options() const { return impl_->options; }
 const measurement::HeadCalibration& Localizer::calibration() const { return impl_->calibration; }
 

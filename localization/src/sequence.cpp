@@ -139,17 +139,8 @@ WalkSummary RunWalk(const Sequence& sequence, Localizer& localizer,
       Pose3 noisy = delta;
       noisy.translation() += n.head<3>();
       noisy.linear() = delta.linear() * ExpSO3(n.tail<3>());
-      res.guess = estimate * noisy;
-      // Covariance propagation in the world tangent: the previous error moves the end
-      // point by -[R t_delta]x dtheta; the odometry noise rotates into the world by R_k.
-      Mat6 A = Mat6::Identity();
-      A.block<3, 3>(0, 3) = -Skew(estimate.linear() * noisy.translation());
-      Mat6 B = Mat6::Zero();
-      B.block<3, 3>(0, 0) = estimate.linear();
-      B.block<3, 3>(3, 3) = res.guess.linear();
       const Mat6 Q = sig.array().square().matrix().asDiagonal();
-      res.guess_covariance = A * P * A.transpose() + B * Q * B.transpose();
-      res.guess_covariance = 0.5 * (res.guess_covariance + res.guess_covariance.transpose());
+      ComposeOdometry(estimate, P, noisy, Q, &res.guess, &res.guess_covariance);
     }
     if (set_robot_pose) set_robot_pose(stop.world_T_robot);
     res.fix = localizer.Localize(res.guess, res.guess_covariance);

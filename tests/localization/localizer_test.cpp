@@ -2,6 +2,7 @@
 // guess, outlier rejection, LOST/REJECTED far from the basin, DEGRADED geometry.
 #include "verge/localization/localizer.hpp"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <sstream>
@@ -181,6 +182,79 @@ TEST(Localizer, SameSeedSameResult) {
   const auto b = MakeRig(truth, 5).localizer->Localize(guess);
   EXPECT_TRUE(a.world_T_robot.isApprox(b.world_T_robot, 0.0));
   EXPECT_EQ(a.junctions_used, b.junctions_used);
+}
+
+}  // namespace
+}  // namespace verge::localization
+
+namespace verge::localization {
+namespace {
+
+// Tracking API (issue 7): SetEstimate, AddOdometry, LocalizeTracked.
+TEST(LocalizerTracking, WithoutAnEstimateIsLostNotAnException) {
+  Rig rig = MakeRig(RobotPose(0.3, -0.5, 35.0), verge::test::TestSeed(71));
+  EXPECT_FALSE(rig.localizer->has_estimate());
+  const LocalizationSummary s = rig.localizer->LocalizeTracked();
+  EXPECT_EQ(s.status, LocalizationStatus::kLost);
+  EXPECT_NE(s.reason.find("SetEstimate"), std::string::npos) << s.reason;
+  EXPECT_THROW(rig.localizer->AddOdometry(Pose3::Identity(), Mat6::Identity()), Error);
+}
+
+TEST(LocalizerTracking, FollowsTheRobotThroughOdometry) {
+  const std::uint64_t seed = verge::test::TestSeed(72);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const Pose3 start = RobotPose(0.3, -0.5, 35.0);
+  Rig rig = MakeRig(start, seed);
+  rig.localizer->SetEstimate(
+      PoseFromTangent(start, (Vec6() << 0.03, -0.02, 0.0, 0.0, 0.0, DegToRad(1.0)).finished()),
+      DiagonalCovariance(0.05, DegToRad(2.0)));
+  const LocalizationSummary s0 = rig.localizer->LocalizeTracked();
+  ASSERT_TRUE(s0.usable()) << s0.BriefReport();
+  EXPECT_THAT(rig.localizer->estimate(),
+              verge::test::IsNearPose(s0.world_T_robot, std::make_pair(1e-12, 1e-12)));
+  // The robot walks 0.4 m and turns 15 deg; odometry reports it exactly, with 2 cm / 1 deg.
+  const Pose3 delta = PoseFromXyzRpy({0.4, 0.05, 0.0}, {0, 0, DegToRad(15.0)});
+  const Pose3 next = start * delta;
+  rig.measurer->SetRobotPose(next);
+  rig.localizer->AddOdometry(delta, DiagonalCovariance(0.02, DegToRad(1.0)));
+  // The prediction is the last fix composed with the odometry, and more uncertain.
+  EXPECT_THAT(rig.localizer->estimate(),
+              verge::test::IsNearPose(s0.world_T_robot * delta, std::make_pair(1e-9, 1e-9)));
+  EXPECT_GT(rig.localizer->estimate_covariance().trace(), s0.covariance.trace());
+  const LocalizationSummary s1 = rig.localizer->LocalizeTracked();
+  ASSERT_EQ(s1.status, LocalizationStatus::kOk) << Dump(s1);
+  const Vec6 e = TangentBetween(next, s1.world_T_robot);
+  // Within the 99.9 % ellipsoid of its own covariance (6 dof: 22.46).
+  EXPECT_LT(e.dot(s1.covariance.ldlt().solve(e)), 22.46);
+}
+
+// First-order covariance of ComposeOdometry against a seeded Monte Carlo of the same
+// perturbation model (previous error in the world tangent, odometry error as documented).
+TEST(LocalizerTracking, ComposeOdometryCovarianceMatchesMonteCarlo) {
+  const Pose3 prev = PoseFromXyzRpy({1.0, -2.0, 0.3}, {0.05, -0.02, 0.7});
+  const Pose3 delta = PoseFromXyzRpy({0.5, 0.1, 0.0}, {0.0, 0.0, 0.3});
+  const Mat6 P = DiagonalCovariance(0.01, 0.01);
+  // Anisotropic odometry noise, so that the frame it is expressed in matters.
+  const Vec6 q_sigma = (Vec6() << 0.02, 0.005, 0.01, 0.03, 0.005, 0.015).finished();
+  const Mat6 Q = q_sigma.array().square().matrix().asDiagonal();
+  Pose3 mean;
+  Mat6 C;
+  ComposeOdometry(prev, P, delta, Q, &mean, &C);
+  Rng rng(verge::test::TestSeed(73));
+  const int n = 20000;
+  Mat6 mc = Mat6::Zero();
+  for (int i = 0; i < n; ++i) {
+    Vec6 a, b;
+    for (int k = 0; k < 6; ++k) a[k] = 0.01 * StandardNormal(rng);
+    for (int k = 0; k < 6; ++k) b[k] = q_sigma[k] * StandardNormal(rng);
+    Pose3 d = delta;
+    d.translation() += b.head<3>();
+    d.linear() = delta.linear() * ExpSO3(b.tail<3>());
+    const Vec6 e = TangentBetween(mean, PoseFromTangent(prev, a) * d);
+    mc += e * e.transpose() / n;
+  }
+  // 20000 samples: a variance to ~1 % (sqrt(2/n)); first order costs a few % at these sizes.
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(mc(k, k), C(k, k), 0.05 * C(k, k)) << "axis " << k;
 }
 
 }  // namespace

@@ -124,6 +124,20 @@ class Localizer {
   // Same, with the default guess uncertainty of the options.
   LocalizationSummary Localize(const Pose3& world_T_robot_guess);
 
+  // Tracking, as a navigation stack uses it: the localiser keeps an estimate of
+  // world_T_robot (map_T_base_link) with its 6x6 tangent covariance. SetEstimate starts or
+  // resets it (a first guess); AddOdometry composes a motion measured by odometry
+  // (previous_T_current: base_link at the last call to base_link now, as the odometry
+  // frame gives it) with its covariance (see ComposeOdometry); LocalizeTracked fixes from
+  // the tracked estimate and, when the fix is usable, replaces the estimate by it.
+  // LocalizeTracked without an estimate is LOST with a reason, never an exception.
+  void SetEstimate(const Pose3& world_T_robot, const Mat6& covariance);
+  void AddOdometry(const Pose3& previous_T_current, const Mat6& odometry_covariance);
+  LocalizationSummary LocalizeTracked();
+  bool has_estimate() const;
+  Pose3 estimate() const;  // Identity when there is none
+  Mat6 estimate_covariance() const;
+
   const LocalizerOptions& options() const;
   const measurement::HeadCalibration& calibration() const;
 
@@ -131,6 +145,15 @@ class Localizer {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// world_T_current = world_T_previous * previous_T_current with first-order covariance in the
+// tangent of pose_solver.hpp (world-frame dt, dtheta). `odometry_covariance` is over
+// (dt in the previous robot frame, dtheta on the right, in the current robot frame), the
+// order of nav_msgs/Odometry twist increments: previous_T_current perturbed as
+// (R Exp(dtheta), t + dt).
+void ComposeOdometry(const Pose3& world_T_previous, const Mat6& previous_covariance,
+                     const Pose3& previous_T_current, const Mat6& odometry_covariance,
+                     Pose3* world_T_current, Mat6* current_covariance);
 
 // Diagonal tangent covariance from per-axis sigmas.
 Mat6 DiagonalCovariance(double sigma_translation_m, double sigma_rotation_rad);
