@@ -97,6 +97,8 @@ Json StopJson(const StopResult& s) {
   j["head_time_s"] = s.fix.head_time_s;
   j["compute_time_s"] = s.fix.compute_time_s;
   j["solver_iterations"] = s.fix.solver_iterations;
+  j["chi2"] = s.fix.chi2;
+  j["dof"] = s.fix.dof;
   return j;
 }
 

@@ -28,9 +28,10 @@ struct SelectionOptions {
   // Centring noise assumed for the predicted information (pixels, and the focal length in
   // pixels is taken from the calibration).
   double centring_sigma_px = 0.1;
-  // Distinct: no other junction within this many pixels (at the predicted distance, in 3D)
-  // so that the tracker cannot confuse it with a neighbour.
-  double min_isolation_px = 0.0;  // 0 = off (the mockup's 1 cm plates defeat 12 px)
+  // Distinct: no other junction the head can see within this many pixels (at the predicted
+  // distance, in 3D), so that the tracker cannot confuse it with a neighbour (the twin
+  // corner of a thin plate's other face, when it is in view). 0 = off.
+  double min_isolation_px = 12.0;
   bool check_visibility = true;
   void Validate() const;  // throws verge::Error naming the field
 };
