@@ -24,6 +24,19 @@ void HeadMeasurerOptions::Validate() const {
 
 namespace {
 
+std::unique_ptr<measurement::JunctionDetector> MakeDetector(
+    const HeadMeasurerOptions& options, const std::shared_ptr<const cad::Model>& model,
+    int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate,
+    const measurement::HeadCalibration& believed) {
+  if (options.detector_factory) {
+    auto d = options.detector_factory(junction_id, p_in_world, world_T_head_estimate);
+    VERGE_THROW_IF(!d, "HeadMeasurerOptions.detector_factory returned no detector");
+    return d;
+  }
+  return std::make_unique<measurement::CadJunctionDetector>(
+      model, junction_id, world_T_head_estimate, believed, options.tracker, options.view);
+}
+
 MeasureStatus FromVergeStatus(VergeStatus s) {
   switch (s) {
     case VergeStatus::kConverged:
@@ -62,18 +75,19 @@ JointVector VergingMeasurer::CurrentEncoders() const { return head_.ReadEncoders
 JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                              const Pose3& world_T_head_estimate) {
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
-  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate, believed_,
-                                            options_.tracker, options_.view);
+  const std::unique_ptr<measurement::JunctionDetector> detector =
+      MakeDetector(options_, model_, junction_id, p_in_world, world_T_head_estimate, believed_);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
-  last_ = measurement::Verge(head_, detector, believed_, p_in_head, vo);
+  last_ = measurement::Verge(head_, *detector, believed_, p_in_head, vo);
   JunctionMeasurement m;
   m.status = FromVergeStatus(last_.status);
   m.message = last_.BriefReport();
   m.kind = PoseMeasurement::Kind::kBearing;
   m.bearing = last_.observation;
   m.bearing.junction_id = junction_id;
+  m.bearing.method = "verging";
   m.point = last_.point;
   m.point.junction_id = junction_id;
   m.head_time_s = last_.head_time_s;
@@ -135,8 +149,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   }
   const JointVector encoders = frame.encoders;
   const JointVector q_believed = kin.TrueFromEncoder(encoders);
-  measurement::CadJunctionDetector detector(model_, junction_id, world_T_head_estimate, believed_,
-                                            options_.tracker, options_.view);
+  const std::unique_ptr<measurement::JunctionDetector> detector =
+      MakeDetector(options_, model_, junction_id, p_in_world, world_T_head_estimate, believed_);
   Vec2 pixel[2];
   double sigma_px = options_.centring_sigma_px;
   for (Side side : {Side::kLeft, Side::kRight}) {
@@ -149,7 +163,7 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
       m.head_time_s = head_.HeadTime() - t0;
       return m;
     }
-    const measurement::PixelDetection d = detector.Detect(frame, side, *predicted, q_believed);
+    const measurement::PixelDetection d = detector->Detect(frame, side, *predicted, q_believed);
     if (!d.found) {
       m.status = MeasureStatus::kNotFound;
       m.message = std::string(side == Side::kLeft ? "left" : "right") + ": " + d.reason;

@@ -3,6 +3,7 @@
 #include "verge/common/error.hpp"
 #include "verge/common/random.hpp"
 #include "verge/localization/geometric_measurer.hpp"
+#include "verge/localization/head_measurers.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/simulation_rig.hpp"
@@ -65,92 +66,6 @@ HeadCalibration Believe(SimulationRig& rig, const measurement::Scene& scene,
   return belief;
 }
 
-// The real measurement code behind the localiser's interface: the closed verging loop, or a
-// photogrammetry shot at the parallel setting, on the rig's head.
-class LoopMeasurer : public localization::JunctionMeasurer {
- public:
-  LoopMeasurer(SimulationRig* rig, std::string method, HeadCalibration belief, double sigma_px,
-               std::uint64_t seed)
-      : rig_(rig),
-        method_(std::move(method)),
-        belief_(std::move(belief)),
-        sigma_px_(sigma_px),
-        seed_(seed) {}
-  std::string method() const override { return method_; }
-  JointVector CurrentEncoders() const override { return rig_->head().ReadEncoders(); }
-
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override {
-    JunctionMeasurement out;
-    const double t0 = rig_->head().HeadTime();
-    const Vec3 p_pred = world_T_head_estimate.inverse() * p_in_world;
-    std::unique_ptr<measurement::JunctionDetector> det = rig_->MakeJunctionDetector(
-        junction_id, p_in_world, world_T_head_estimate, belief_, DeriveSeed(seed_, counter_++));
-    if (method_ == "verging") {
-      measurement::VergeOptions vo;
-      vo.junction_id = junction_id;
-      vo.centring_sigma_px = sigma_px_;
-      const measurement::VergeSummary vs =
-          measurement::Verge(rig_->head(), *det, belief_, p_pred, vo);
-      out.iterations = vs.iterations;
-      out.message = vs.message;
-      switch (vs.status) {
-        case measurement::VergeStatus::kConverged:
-          out.status = MeasureStatus::kOk;
-          break;
-        case measurement::VergeStatus::kNotConverged:
-          out.status = MeasureStatus::kNotConverged;
-          break;
-        case measurement::VergeStatus::kJointLimit:
-          out.status = MeasureStatus::kJointLimit;
-          break;
-        case measurement::VergeStatus::kHeadFault:
-          out.status = MeasureStatus::kHeadFault;
-          break;
-        default:
-          out.status = MeasureStatus::kNotFound;
-          break;
-      }
-      if (out.status == MeasureStatus::kOk) {
-        out.kind = localization::PoseMeasurement::Kind::kBearing;
-        out.bearing = vs.observation;
-        out.bearing.junction_id = junction_id;
-        out.bearing.method = method_;
-      }
-    } else {
-      Vec2 pl, pr;
-      JointVector enc;
-      std::string message;
-      const Vec2 parallel = Vec2::Zero();  // the setting the cameras were calibrated at
-      if (rig_->ShootParallel(*det, belief_, p_pred, parallel, &pl, &pr, &enc, &message)) {
-        out.status = MeasureStatus::kOk;
-        out.kind = localization::PoseMeasurement::Kind::kBearing;
-        out.bearing = measurement::PhotogrammetryBearing(
-            belief_, enc, rig_->head().spec().resolution_rad, pl, pr, sigma_px_);
-        out.bearing.junction_id = junction_id;
-        out.bearing.method = method_;
-        out.iterations = 1;
-      } else {
-        out.message = message;
-        out.status = message.find("JOINT_LIMIT") != std::string::npos ? MeasureStatus::kJointLimit
-                     : message.find("not found") != std::string::npos ? MeasureStatus::kNotFound
-                     : message.find("aimed") != std::string::npos     ? MeasureStatus::kNotFound
-                                                                      : MeasureStatus::kHeadFault;
-      }
-    }
-    out.head_time_s = rig_->head().HeadTime() - t0;
-    return out;
-  }
-
- private:
-  SimulationRig* rig_;
-  std::string method_;
-  HeadCalibration belief_;
-  double sigma_px_;
-  std::uint64_t seed_;
-  std::uint64_t counter_ = 0;
-};
-
 class GeometricTrial : public TrialMeasurer {
  public:
   GeometricTrial(const std::string& method, const BenchEnvironment& env,
@@ -183,10 +98,27 @@ class LoopTrial : public TrialMeasurer {
             const Logger& logger)
       : rig_(env.model, scene, observer, DeriveSeed(seed, 1)) {
     belief_ = Believe(rig_, scene, mode, method, DeriveSeed(seed, 2), logger);
-    // Photogrammetry detects the junction once per shot; verging centres it over several
-    // frames: both use the scene's centring noise as the detector's accuracy.
-    measurer_ = std::make_shared<LoopMeasurer>(&rig_, method, belief_, scene.centring_noise_px,
-                                               DeriveSeed(seed, 3));
+    // The library's head measurers (the closed loop, or one photogrammetry shot) on the
+    // rig's head, with the rig's detector (synthetic or the CAD tracker on renderings).
+    // Both use the scene's centring noise as the detector's accuracy.
+    localization::HeadMeasurerOptions ho;
+    ho.centring_sigma_px = scene.centring_noise_px;
+    SimulationRig* rig = &rig_;
+    const HeadCalibration belief = belief_;
+    const std::uint64_t detector_seed = DeriveSeed(seed, 3);
+    auto counter = std::make_shared<std::uint64_t>(0);
+    ho.detector_factory = [rig, belief, detector_seed, counter](int id, const Vec3& p_in_world,
+                                                                const Pose3& world_T_head) {
+      return rig->MakeJunctionDetector(id, p_in_world, world_T_head, belief,
+                                       DeriveSeed(detector_seed, (*counter)++));
+    };
+    if (method == "verging") {
+      measurer_ = std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(),
+                                                                  belief_, ho);
+    } else {
+      measurer_ = std::make_shared<localization::PhotogrammetryMeasurer>(env.model, rig_.head(),
+                                                                         belief_, ho);
+    }
   }
   std::shared_ptr<localization::JunctionMeasurer> measurer() override { return measurer_; }
   void SetRobotPose(const Pose3& world_T_robot) override { rig_.SetRobotPose(world_T_robot); }
@@ -195,7 +127,7 @@ class LoopTrial : public TrialMeasurer {
  private:
   SimulationRig rig_;
   HeadCalibration belief_;
-  std::shared_ptr<LoopMeasurer> measurer_;
+  std::shared_ptr<localization::JunctionMeasurer> measurer_;
 };
 
 }  // namespace

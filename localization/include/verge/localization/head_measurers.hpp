@@ -8,6 +8,7 @@
 // Thread safety: one measurer drives one head from one thread at a time.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -24,6 +25,12 @@ struct HeadMeasurerOptions {
   measurement::JunctionTrackerOptions tracker;  // junction tracker
   cad::ViewOptions view;                        // CAD predictions per view
   double centring_sigma_px = 0.1;  // detector accuracy used in the covariance (1 sigma)
+  // Where the junction detector comes from. Empty (the default): the CAD junction tracker
+  // on the images (measurement::CadJunctionDetector with `tracker` and `view`). Tests and
+  // benchmarks may plug in another detector (a synthetic one on a geometric head).
+  std::function<std::unique_ptr<measurement::JunctionDetector>(
+      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate)>
+      detector_factory;
   void Validate() const;
 };
 
