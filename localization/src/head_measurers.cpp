@@ -131,6 +131,15 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   for (int j = 0; j < 4; ++j) {
     target[j] = std::round(target[j] / spec.resolution_rad[j]) * spec.resolution_rad[j];
   }
+  {
+    const JointVector before = head_.ReadEncoders();
+    for (int v : {measurement::kVergeLeft, measurement::kVergeRight}) {
+      if (std::abs(before[v] - target[v]) > 0.5 * spec.resolution_rad[v]) {
+        ++vergence_group_;  // the vergence joints move: their in-count errors are new
+        break;
+      }
+    }
+  }
   const HeadStatus move = head_.MoveTo(target);
   if (move != HeadStatus::kOk) {
     m.status =
@@ -173,8 +182,18 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
     pixel[static_cast<int>(side)] = d.pixel;
     sigma_px = std::max(sigma_px, d.sigma_px);
   }
-  m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, spec.resolution_rad, pixel[0],
+  // The vergence joints' quantisation is common to every shot of the group: it is not in
+  // the shot's covariance but in the shared offset the solver estimates.
+  JointVector resolution = spec.resolution_rad;
+  resolution[measurement::kVergeLeft] = 0.0;
+  resolution[measurement::kVergeRight] = 0.0;
+  m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, resolution, pixel[0],
                                                  pixel[1], sigma_px);
+  m.bearing.vergence_group = vergence_group_;
+  m.bearing.vergence_group_sigma_rad =
+      Eigen::Vector2d(spec.resolution_rad[measurement::kVergeLeft],
+                      spec.resolution_rad[measurement::kVergeRight]) /
+      std::sqrt(12.0);
   m.bearing.junction_id = junction_id;
   m.head_time_s = head_.HeadTime() - t0;
   // The same stereo consistency gate as the verging loop (VergeOptions).

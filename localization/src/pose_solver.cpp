@@ -4,9 +4,11 @@
 #include <ceres/rotation.h>
 #include <Eigen/Eigenvalues>
 
+#include <array>
 #include <boost/math/distributions/chi_squared.hpp>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <sstream>
 
@@ -69,6 +71,35 @@ struct BearingCost {
         measurement::FixationResidual<T>(geometry, q, T(geometry.baseline_m), p_in_head);
     Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
     r = sqrt_information.cast<T>() * (predicted - xn.cast<T>());
+    return true;
+  }
+};
+
+// A bearing whose vergence joints carry a shared unknown offset dv (rad), a second
+// parameter block (see BearingObservation::vergence_group).
+struct GroupedBearingCost {
+  BearingCost bearing;
+  template <typename T>
+  bool operator()(const T* x, const T* dv, T* residual) const {
+    const Eigen::Matrix<T, 3, 1> p_in_head =
+        HeadPoint<T>(x, bearing.head_T_robot, bearing.p_in_world);
+    const T q[4] = {T(bearing.q_true[0]), T(bearing.q_true[1]), T(bearing.q_true[2]) + dv[0],
+                    T(bearing.q_true[3]) + dv[1]};
+    const Eigen::Matrix<T, 4, 1> predicted = measurement::FixationResidual<T>(
+        bearing.geometry, q, T(bearing.geometry.baseline_m), p_in_head);
+    Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
+    r = bearing.sqrt_information.cast<T>() * (predicted - bearing.xn.cast<T>());
+    return true;
+  }
+};
+
+// Prior of a shared vergence offset: dv / sigma.
+struct VergenceOffsetPrior {
+  Eigen::Vector2d sigma;
+  template <typename T>
+  bool operator()(const T* dv, T* residual) const {
+    residual[0] = dv[0] / T(sigma[0]);
+    residual[1] = dv[1] / T(sigma[1]);
     return true;
   }
 };
@@ -307,8 +338,33 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
 
   int measurement_dims = 0;
   int skipped = 0;
+  // Shared vergence offsets, one 2-vector per group (std::map: stable addresses).
+  std::map<int, std::array<double, 2>> vergence_offsets;
+  auto grouped = [](const PoseMeasurement& m) {
+    return m.kind == PoseMeasurement::Kind::kBearing && m.bearing.vergence_group >= 0 &&
+           m.bearing.vergence_group_sigma_rad.minCoeff() > 0 &&
+           AllFinite(m.bearing.vergence_group_sigma_rad);
+  };
   for (const PoseMeasurement& m : measurements) {
-    ceres::CostFunction* cost = MakeCost(m, calibration);
+    if (!grouped(m) || vergence_offsets.count(m.bearing.vergence_group)) continue;
+    double* dv = vergence_offsets[m.bearing.vergence_group].data();
+    dv[0] = dv[1] = 0.0;
+    problem.AddParameterBlock(dv, 2);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<VergenceOffsetPrior, 2, 2>(
+                                 new VergenceOffsetPrior{m.bearing.vergence_group_sigma_rad}),
+                             nullptr, dv);
+  }
+  auto make_grouped_cost = [&](const PoseMeasurement& m) -> ceres::CostFunction* {
+    Eigen::MatrixXd L;
+    if (!SqrtInformation(m.bearing.covariance, &L)) return nullptr;
+    auto* functor = new GroupedBearingCost{
+        BearingCost{calibration.geometry, calibration.robot_T_head.inverse(), m.p_in_world,
+                    m.bearing.encoders - calibration.geometry.joint_zero, m.bearing.xn, L}};
+    return new ceres::AutoDiffCostFunction<GroupedBearingCost, 4, kPoseSize, 2>(functor);
+  };
+  for (const PoseMeasurement& m : measurements) {
+    const bool in_group = grouped(m);
+    ceres::CostFunction* cost = in_group ? make_grouped_cost(m) : MakeCost(m, calibration);
     if (!cost) {
       ++skipped;
       continue;
@@ -324,7 +380,11 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
         loss = new ceres::CauchyLoss(options.loss_scale);
         break;
     }
-    problem.AddResidualBlock(cost, loss, x);
+    if (in_group) {
+      problem.AddResidualBlock(cost, loss, x, vergence_offsets[m.bearing.vergence_group].data());
+    } else {
+      problem.AddResidualBlock(cost, loss, x);
+    }
     measurement_dims += m.dimension();
   }
   int prior_dims = 0;
@@ -370,10 +430,31 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   out.residual_chi2.reserve(measurements.size());
   out.chi2 = 0.0;
   for (const PoseMeasurement& m : measurements) {
-    const Eigen::VectorXd r = WhitenedResidual(m, calibration, out.world_T_robot);
-    const double c = AllFinite(r) ? r.squaredNorm() : std::numeric_limits<double>::quiet_NaN();
+    double c = std::numeric_limits<double>::quiet_NaN();
+    if (grouped(m)) {
+      // With the estimated shared offset; its prior joins the chi2 below (2 residuals for
+      // 2 parameters: the dof do not change).
+      std::unique_ptr<ceres::CostFunction> cost(make_grouped_cost(m));
+      if (cost) {
+        Vec4 r;
+        const double* params[2] = {x, vergence_offsets[m.bearing.vergence_group].data()};
+        if (cost->Evaluate(params, r.data(), nullptr) && AllFinite(r)) c = r.squaredNorm();
+      }
+    } else {
+      const Eigen::VectorXd r = WhitenedResidual(m, calibration, out.world_T_robot);
+      if (AllFinite(r)) c = r.squaredNorm();
+    }
     out.residual_chi2.push_back(c);
     if (std::isfinite(c)) out.chi2 += c;
+  }
+  for (const auto& [group, dv] : vergence_offsets) {
+    for (const PoseMeasurement& m : measurements) {
+      if (grouped(m) && m.bearing.vergence_group == group) {
+        const Eigen::Vector2d sigma = m.bearing.vergence_group_sigma_rad;
+        out.chi2 += std::pow(dv[0] / sigma[0], 2) + std::pow(dv[1] / sigma[1], 2);
+        break;
+      }
+    }
   }
   out.dof = measurement_dims + prior_dims - 6;
 
@@ -404,7 +485,17 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   for (int row = 0; row < crs.num_rows; ++row)
     for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k) J(row, crs.cols[k]) = crs.values[k];
   const Mat6 T_inv = CeresToTangent().inverse();
-  const Mat6 information = T_inv.transpose() * Mat6(J.transpose() * J) * T_inv;
+  // The pose block comes first; shared vergence offsets (if any) are marginalised out by
+  // the Schur complement (their priors make their block positive definite).
+  const Eigen::MatrixXd JtJ = J.transpose() * J;
+  Mat6 pose_information = JtJ.topLeftCorner<6, 6>();
+  if (JtJ.cols() > 6) {
+    const int nv = static_cast<int>(JtJ.cols()) - 6;
+    const Eigen::MatrixXd Ipv = JtJ.topRightCorner(6, nv);
+    const Eigen::MatrixXd Ivv = JtJ.bottomRightCorner(nv, nv);
+    pose_information -= Ipv * Ivv.ldlt().solve(Ipv.transpose());
+  }
+  const Mat6 information = T_inv.transpose() * pose_information * T_inv;
   Eigen::SelfAdjointEigenSolver<Mat6> eig(information);
   const double largest = std::max(eig.eigenvalues().maxCoeff(), 0.0);
   int rank = 0;

@@ -129,6 +129,59 @@ TEST(PoseSolver, NeesOfPhotogrammetryFixesIsConsistent) {
   CheckNees("photogrammetry", verge::test::TestSeed(12));
 }
 
+// Photogrammetry shots at one vergence setting share the vergence joints' error (their true
+// angles inside the count do not change between shots). Injected as one offset per fix:
+// grouped (BearingObservation::vergence_group) the solver estimates it and the NEES is
+// consistent; treated as independent noise the fix is overconfident.
+double MeanNeesWithSharedVergenceError(bool grouped, std::uint64_t seed, int* fixes) {
+  const int trials = 150;
+  const double sigma = 4e-4;  // rad (0.023 deg) per vergence joint, common to the fix
+  Rng rng(seed);
+  PoseSolverOptions options;
+  options.loss = RobustLoss::kNone;
+  double nees_sum = 0.0;
+  int n = 0;
+  for (int t = 0; t < trials; ++t) {
+    const Pose3 truth =
+        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+    auto ms = Measure(truth, 10, DeriveSeed(seed, t), "photogrammetry");
+    if (ms.size() < 6) continue;
+    const Eigen::Vector2d dv(sigma * StandardNormal(rng), sigma * StandardNormal(rng));
+    for (PoseMeasurement& m : ms) {
+      m.bearing.encoders[measurement::kVergeLeft] -= dv[0];
+      m.bearing.encoders[measurement::kVergeRight] -= dv[1];
+      m.bearing.vergence_group = grouped ? 0 : -1;
+      m.bearing.vergence_group_sigma_rad = Eigen::Vector2d::Constant(sigma);
+    }
+    const Pose3 start =
+        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const PoseSolution s = SolvePose(ms, NominalHead(), start, nullptr, options);
+    EXPECT_EQ(s.status, SolveStatus::kOk) << s.message;
+    if (s.status != SolveStatus::kOk) continue;
+    const Vec6 e = TangentBetween(truth, s.world_T_robot);
+    nees_sum += e.dot(s.covariance.ldlt().solve(e));
+    ++n;
+  }
+  *fixes = n;
+  return n > 0 ? nees_sum / n : 0.0;
+}
+
+TEST(PoseSolver, SharedVergenceOffsetKeepsPhotogrammetryNeesConsistent) {
+  const std::uint64_t seed = verge::test::TestSeed(13);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  int n = 0;
+  const double grouped = MeanNeesWithSharedVergenceError(true, seed, &n);
+  ASSERT_GE(n, 135);
+  EXPECT_GT(grouped, ChiSquareQuantile(0.025, 6 * n) / n);
+  EXPECT_LT(grouped, ChiSquareQuantile(0.975, 6 * n) / n);
+  // The same data with the error taken for independent noise: overconfident (this is
+  // what the photogrammetry bench showed before the groups: mean NEES 10.45).
+  const double independent = MeanNeesWithSharedVergenceError(false, seed, &n);
+  EXPECT_GT(independent, ChiSquareQuantile(0.975, 6 * n) / n) << "grouped " << grouped;
+  ::testing::Test::RecordProperty("mean_nees_grouped", std::to_string(grouped));
+  ::testing::Test::RecordProperty("mean_nees_independent", std::to_string(independent));
+}
+
 TEST(PoseSolver, OneJunctionIsRankDeficientNotACrash) {
   const Pose3 truth = RobotPose(0.0, 0.0, 0.0);
   auto ms = Measure(truth, 1, 5);

@@ -70,6 +70,9 @@ class PhotogrammetryMeasurer : public JunctionMeasurer {
   measurement::HeadDriver& head_;
   measurement::HeadCalibration believed_;
   HeadMeasurerOptions options_;
+  // Shots between two vergence moves share the vergence joints' true angles inside their
+  // counts (BearingObservation::vergence_group); a move starts a new group.
+  int vergence_group_ = 0;
 };
 
 }  // namespace verge::localization

@@ -21,6 +21,13 @@ struct BearingObservation {
   Vec4 xn = Vec4::Zero();                      // (xl, yl, xr, yr)
   Eigen::Matrix4d covariance = Eigen::Matrix4d::Identity();
   std::string method;  // "verging" or "photogrammetry"
+  // Shots taken without moving the vergence joints share their true angles inside the
+  // encoder count: an error common to all of them, which `covariance` must not hold. Shots
+  // with the same group id >= 0 share one unknown offset of (verge_left, verge_right) with
+  // this sigma (rad, 1 sigma: resolution / sqrt(12)); the pose solver estimates it with
+  // the pose. -1: no shared offset (the vergence moved for this shot, as when verging).
+  int vergence_group = -1;
+  Eigen::Vector2d vergence_group_sigma_rad = Eigen::Vector2d::Zero();
 };
 
 // A junction as a 3D point in the head frame with its covariance (formula (1) of the
