@@ -113,8 +113,8 @@ class LoopTrial : public TrialMeasurer {
                                        DeriveSeed(detector_seed, (*counter)++));
     };
     if (method == "verging") {
-      measurer_ = std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(),
-                                                                  belief_, ho);
+      measurer_ =
+          std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(), belief_, ho);
     } else {
       measurer_ = std::make_shared<localization::PhotogrammetryMeasurer>(env.model, rig_.head(),
                                                                          belief_, ho);
