@@ -12,5 +12,6 @@ verge_add_library(localization
     src/model_junction_map.cpp
     src/sequence.cpp
     src/head_measurers.cpp
+    src/coarse.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common
   PRIVATE_LINK Ceres::ceres)

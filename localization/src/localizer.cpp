@@ -81,6 +81,7 @@ void LocalizerOptions::Validate() const {
       "LocalizerOptions: need 0 < min_search_half_size_px <= max_search_half_size_px");
   solver.Validate();
   selection.Validate();
+  coarse.Validate();
 }
 
 std::string LocalizationSummary::BriefReport() const {
@@ -106,6 +107,20 @@ struct Localizer::Impl {
   bool has_estimate = false;
   Pose3 estimate = Pose3::Identity();
   Mat6 estimate_covariance = Mat6::Identity();
+
+  // 3-sigma radius (px) of the predicted pixel of candidate c under pose covariance P.
+  double PredictedRadiusPx(const Candidate& c, const Pose3& world_T_robot, const Mat6& P) const {
+    measurement::BearingObservation probe;
+    probe.encoders = c.encoders;
+    probe.covariance = Eigen::Matrix4d::Identity();  // unwhitened Jacobian
+    Eigen::Matrix<double, Eigen::Dynamic, 6> J;
+    WhitenedResidual(PoseMeasurement::Bearing(c.p_in_world, probe), calibration, world_T_robot, &J);
+    const Eigen::Matrix4d S = J * P * J.transpose();
+    return 3.0 * std::sqrt(std::max(S.diagonal().maxCoeff(), 0.0)) * calibration.left.fx;
+  }
+  // The fine stage (the sequential loop), from `guess`, skipping the junctions in `tried`.
+  LocalizationSummary Fine(const Pose3& guess, const Mat6& guess_covariance, std::set<int> tried,
+                           int attempted) const;
 };
 
 Localizer::Localizer(std::shared_ptr<const JunctionMap> map,
@@ -189,6 +204,98 @@ LocalizationSummary Localizer::Localize(const Pose3& world_T_robot_guess) {
 LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_covariance) {
   const Impl& s = *impl_;
   const LocalizerOptions& o = s.options;
+  VERGE_THROW_IF(!AllFinite(guess.matrix()), "Localizer::Localize: non-finite guess");
+  Eigen::MatrixXd check;
+  VERGE_THROW_IF(!SqrtInformation(guess_covariance, &check),
+                 "Localizer::Localize: the guess covariance is not symmetric positive definite");
+  // The fine stage first: from a good guess it is all there is to do.
+  LocalizationSummary fine = s.Fine(guess, guess_covariance, {}, 0);
+  if (fine.usable() || !o.coarse.enabled) return fine;
+  // The coarse stage when the fine one failed and the guess is too poor for its windows:
+  // the median predicted 3-sigma radius of the candidates beyond the largest window.
+  const std::vector<Candidate> candidates =
+      PredictCandidates(*s.map, s.calibration, s.spec, guess, o.selection, {});
+  std::vector<double> radii;
+  for (const Candidate& c : candidates) {
+    radii.push_back(s.PredictedRadiusPx(c, guess, guess_covariance));
+  }
+  if (radii.empty()) return fine;
+  std::nth_element(radii.begin(), radii.begin() + static_cast<long>(radii.size() / 2), radii.end());
+  if (radii[radii.size() / 2] <= o.max_search_half_size_px) return fine;
+  const auto t_start = Clock::now();
+  Clock::duration measuring{0};
+  Eigen::MatrixXd prior_sqrt;
+  SqrtInformation(guess_covariance, &prior_sqrt);
+  const std::vector<int> order =
+      OrderVisits(candidates,
+                  SelectDOptimal(candidates, prior_sqrt.transpose() * prior_sqrt,
+                                 std::min(o.coarse.junctions, o.max_attempts)),
+                  s.measurer->CurrentEncoders(), s.spec);
+  std::vector<CoarsePoint> points;
+  std::vector<JunctionReport> reports;
+  double head_time = 0.0;
+  const Pose3 world_T_head = guess * s.calibration.robot_T_head;
+  int done = 0;
+  for (int idx : order) {
+    const Candidate& c = candidates[idx];
+    const auto t0 = Clock::now();
+    const JunctionMeasurement m =
+        s.measurer->Measure(c.junction_id, c.p_in_world, world_T_head, o.max_search_half_size_px);
+    measuring += Clock::now() - t0;
+    head_time += m.head_time_s;
+    JunctionReport rep;
+    rep.junction_id = c.junction_id;
+    rep.head_time_s = m.head_time_s;
+    rep.distance_m = c.distance_m;
+    rep.message = m.message;
+    rep.status = std::string("coarse_") + MeasureStatusName(m.status);
+    if (o.progress) o.progress(static_cast<size_t>(++done), order.size(), "localize (coarse)");
+    if (m.status == MeasureStatus::kOk) {
+      Vec3 p_in_head = Vec3::Zero();
+      bool ok = false;
+      if (m.kind == PoseMeasurement::Kind::kPoint) {
+        p_in_head = m.point.p_in_head;
+        ok = AllFinite(p_in_head);
+      } else {
+        ok = TriangulateBearing(s.calibration, m.bearing, c.p_in_head, &p_in_head);
+      }
+      if (ok) points.push_back({s.calibration.robot_T_head * p_in_head, p_in_head.norm()});
+    }
+    reports.push_back(rep);
+  }
+  const CoarseResult coarse = AlignPoints(*s.map, points, guess, guess_covariance, o.coarse);
+  const double coarse_compute = Seconds(Clock::now() - t_start - measuring);
+  o.logger.Info("localize: " + coarse.message);
+  LocalizationSummary out = fine;
+  if (coarse.ok) {
+    out = s.Fine(coarse.world_T_robot, coarse.covariance, {}, 0);
+    // The second fine stage's prior is the coarse pose; the fix must also lie within the
+    // first guess's own uncertainty, or it is a consistent mis-association.
+    const Vec6 moved = TangentBetween(guess, out.world_T_robot);
+    if (out.usable() &&
+        moved.dot(guess_covariance.inverse() * moved) > ChiSquareQuantile(0.999, 6)) {
+      out.status = LocalizationStatus::kRejected;
+      out.reason = "the fix lies outside the first guess's stated uncertainty (" + out.reason + ")";
+    }
+    out.junctions.insert(out.junctions.begin(), reports.begin(), reports.end());
+    out.junctions.insert(out.junctions.begin(), fine.junctions.begin(), fine.junctions.end());
+    out.head_time_s += fine.head_time_s;
+    out.compute_time_s += fine.compute_time_s;
+    out.reason =
+        "fine stage from the guess: " + fine.reason + "; " + coarse.message + "; " + out.reason;
+  } else {
+    out.junctions.insert(out.junctions.end(), reports.begin(), reports.end());
+    out.reason = fine.reason + "; " + coarse.message;
+  }
+  out.head_time_s += head_time;
+  out.compute_time_s += coarse_compute;
+  return out;
+}
+
+LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_covariance,
+                                          std::set<int> tried, int attempted) const {
+  const Impl& s = *this;
+  const LocalizerOptions& o = s.options;
   const Logger& log = o.logger;
   LocalizationSummary out;
   out.method = s.measurer->method();
@@ -210,8 +317,6 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   std::vector<size_t> kept_report;     // index into out.junctions
   std::vector<PoseMeasurement> gated;  // rejected at the gate (may be re-examined)
   std::vector<size_t> gated_report;
-  std::set<int> tried;
-  int attempted = 0;
   bool solved = false;
   PoseSolution solution;
 
@@ -310,19 +415,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
       ++attempted;
       const auto t0 = Clock::now();
       // Search window: 3 sigma of the predicted pixel under the current uncertainty.
-      double search_px = 0.0;
-      {
-        measurement::BearingObservation probe;
-        probe.encoders = c.encoders;
-        probe.covariance = Eigen::Matrix4d::Identity();  // unwhitened Jacobian
-        Eigen::Matrix<double, Eigen::Dynamic, 6> J;
-        WhitenedResidual(PoseMeasurement::Bearing(c.p_in_world, probe), s.calibration, estimate,
-                         &J);
-        const Eigen::Matrix4d S = J * P * J.transpose();
-        const double sigma = std::sqrt(std::max(S.diagonal().maxCoeff(), 0.0));
-        search_px = std::clamp(3.0 * sigma * s.calibration.left.fx, o.min_search_half_size_px,
-                               o.max_search_half_size_px);
-      }
+      const double search_px = std::clamp(s.PredictedRadiusPx(c, estimate, P),
+                                          o.min_search_half_size_px, o.max_search_half_size_px);
       const JunctionMeasurement m = s.measurer->Measure(
           c.junction_id, c.p_in_world, estimate * s.calibration.robot_T_head, search_px);
       measuring += Clock::now() - t0;

@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "verge/common/log.hpp"
+#include "verge/localization/coarse.hpp"
 #include "verge/localization/junction_map.hpp"
 #include "verge/localization/measurer.hpp"
 #include "verge/localization/pose_solver.hpp"
@@ -68,6 +69,8 @@ struct LocalizerOptions {
   double max_search_half_size_px = 48.0;  // wider windows alias in periodic structures
   PoseSolverOptions solver;
   SelectionOptions selection;
+  // The coarse stage for a guess too poor for the fine windows (coarse.hpp).
+  CoarseOptions coarse;
   Logger logger;              // default: silent
   ProgressCallback progress;  // (tried, max_attempts, "localize"); may be empty
   void Validate() const;      // throws verge::Error naming the field

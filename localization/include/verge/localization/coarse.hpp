@@ -1,0 +1,71 @@
+// Coarse stage of the localiser (issue 5): from a guess too poor for the fine loop (its
+// predicted pixels lie beyond the tracker's search window), verge on whatever junction each
+// window holds, ignore which junction that was meant to be, and find the pose by
+// associating the measured 3D points with the CAD junctions: for triples of measured
+// points, every triple of CAD junctions near the guess (the map's junction index) at the
+// same mutual distances gives a pose (Eigen::umeyama); the pose that puts most measured
+// points on CAD junctions wins, unless a distinct pose does as well (ambiguous). The fine stage
+// then starts from it. Deterministic: every draw comes from CoarseOptions::seed. Thread safety:
+// free functions without shared state.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "verge/common/geometry.hpp"
+#include "verge/localization/junction_map.hpp"
+#include "verge/measurement/kinematics.hpp"
+#include "verge/measurement/observation.hpp"
+
+namespace verge::localization {
+
+struct CoarseOptions {
+  // The coarse stage runs when the median 3-sigma predicted pixel radius of the candidates
+  // exceeds the fine stage's largest search window (LocalizerOptions).
+  bool enabled = true;
+  int junctions = 8;       // measured by the coarse stage
+  int min_inliers = 4;     // points on a CAD junction for a hypothesis to count
+  int iterations = 20000;  // pose hypotheses scored at most
+  std::uint64_t seed = 1;
+  // A point is on a junction when within base + per_m2 * range^2 (m): the verging depth
+  // sigma grows with the square of the range (design.md).
+  double inlier_base_m = 0.02;
+  double inlier_per_m2 = 0.004;
+  // Uncertainty (1 sigma) handed to the fine stage with the coarse pose.
+  double sigma_translation_m = 0.02;
+  double sigma_rotation_rad = 0.0087;  // 0.5 deg
+  void Validate() const;               // throws verge::Error naming the field
+};
+
+// A measured junction in the robot frame (which junction it is, is not known).
+struct CoarsePoint {
+  Vec3 p_in_robot = Vec3::Zero();
+  double range_m = 0.0;  // from the head
+};
+
+struct CoarseResult {
+  bool ok = false;
+  Pose3 world_T_robot = Pose3::Identity();
+  Mat6 covariance = Mat6::Identity();
+  int points = 0;
+  int inliers = 0;
+  int runner_up_inliers = 0;  // best hypothesis more than 3 sigma away from the winner
+  std::string message;
+};
+
+// Aligns `points` to the junctions of `map` near world_T_robot_guess. Hypotheses outside
+// the guess's 99.9 % ellipsoid (guess_covariance, tangent of pose_solver.hpp) are refused.
+// Not ok (with a message) when fewer than min_inliers points agree or when two distinct
+// hypotheses explain the points equally well (a periodic structure).
+CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>& points,
+                         const Pose3& world_T_robot_guess, const Mat6& guess_covariance,
+                         const CoarseOptions& options);
+
+// The 3D point (head frame) a bearing observation sees: Gauss-Newton on the residual of
+// HeadKinematics from p_in_head_start. False when it does not converge.
+bool TriangulateBearing(const measurement::HeadCalibration& calibration,
+                        const measurement::BearingObservation& observation,
+                        const Vec3& p_in_head_start, Vec3* p_in_head);
+
+}  // namespace verge::localization
