@@ -25,23 +25,23 @@ int main(int argc, char** argv) {
     cad::ImportOptions import;
     import.unit = scene.unit;
     auto model = std::make_shared<const cad::Model>(cad::Model::Load(scene.model_path, import));
-    auto map = std::make_shared<localization::ModelJunctionMap>(model);
 
     // The head: any measurement::HeadDriver. The simulated one needs the true robot pose.
     measurement::SimulatedHead head(model, scene);
     head.SetRobotPose(scene.world_T_robot);
 
-    auto measurer = std::make_shared<localization::VergingMeasurer>(model, head, scene.truth);
     localization::LocalizerOptions options;
     options.max_junctions = 6;
     options.max_attempts = 8;
     options.logger.sink = [](LogLevel level, const std::string& message) {
       std::fprintf(stderr, "[%s] %s\n", LogLevelName(level), message.c_str());
     };
-    localization::Localizer localizer(map, measurer, scene.truth, scene.spec, options);
+    // Model + head + calibration -> localiser (verging with the CAD junction tracker).
+    const std::unique_ptr<localization::Localizer> localizer =
+        localization::MakeLocalizer(model, head, scene.truth, options);
 
     const Pose3 guess = PoseFromXyzRpy({0.03, -0.02, 0.0}, {0, 0, 0.02}) * scene.world_T_robot;
-    const localization::LocalizationSummary s = localizer.Localize(guess);
+    const localization::LocalizationSummary s = localizer->Localize(guess);
     std::printf("%s\n", s.BriefReport().c_str());
     std::printf("map_T_base_link: %s\n", FormatPose(s.world_T_robot).c_str());
     const auto cov = ToPoseWithCovarianceArray(s.covariance_xyzrpy);

@@ -212,4 +212,23 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   return m;
 }
 
+std::unique_ptr<Localizer> MakeLocalizer(std::shared_ptr<const cad::Model> model,
+                                         measurement::HeadDriver& head,
+                                         const measurement::HeadCalibration& calibration,
+                                         LocalizerOptions options, const std::string& method,
+                                         HeadMeasurerOptions measurer_options) {
+  VERGE_THROW_IF(!model, "MakeLocalizer: model is null");
+  std::shared_ptr<JunctionMeasurer> measurer;
+  if (method == "verging") {
+    measurer = std::make_shared<VergingMeasurer>(model, head, calibration, measurer_options);
+  } else if (method == "photogrammetry") {
+    measurer = std::make_shared<PhotogrammetryMeasurer>(model, head, calibration, measurer_options);
+  } else {
+    throw Error("MakeLocalizer: unknown method '" + method + "' (verging or photogrammetry)");
+  }
+  auto map = std::make_shared<ModelJunctionMap>(std::move(model));
+  return std::make_unique<Localizer>(std::move(map), std::move(measurer), calibration, head.spec(),
+                                     std::move(options));
+}
+
 }  // namespace verge::localization

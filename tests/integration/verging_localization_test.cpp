@@ -4,6 +4,7 @@
 
 #include "support/test_support.hpp"
 #include "verge/cad/model.hpp"
+#include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 #include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
@@ -73,9 +74,10 @@ TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
 // The baseline through the same detector and solver.
 TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
   Rig rig = MakeRig();
-  auto measurer =
-      std::make_shared<localization::PhotogrammetryMeasurer>(rig.model, *rig.head, rig.scene.truth);
-  localization::Localizer localizer(rig.map, measurer, rig.scene.truth, rig.scene.spec);
+  // Wired by the one-call factory a navigation stack uses (head_measurers.hpp).
+  const std::unique_ptr<localization::Localizer> made =
+      localization::MakeLocalizer(rig.model, *rig.head, rig.scene.truth, {}, "photogrammetry");
+  localization::Localizer& localizer = *made;
   const Pose3 truth = rig.scene.world_T_robot;
   const Pose3 guess = PoseFromXyzRpy({0.04, 0.04, 0.0}, {0, 0, DegToRad(-1.5)}) * truth;
   const localization::LocalizationSummary s = localizer.Localize(guess);
@@ -128,6 +130,23 @@ TEST(VergingLocalization, EveryConvergedFixationOnRenderedImagesIsConsistent) {
   // 5 of 13 converge today (the rest end in a status: lines not matching, not visible);
   // fewer than 4 would starve the localiser of its dozen junctions per fix.
   EXPECT_GE(converged, 4);
+}
+
+}  // namespace
+}  // namespace verge
+
+namespace verge {
+namespace {
+
+TEST(MakeLocalizer, RefusesAnUnknownMethodAndANullModel) {
+  Rig rig = MakeRig();
+  try {
+    localization::MakeLocalizer(rig.model, *rig.head, rig.scene.truth, {}, "triangulation");
+    FAIL() << "no exception";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("triangulation"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(localization::MakeLocalizer(nullptr, *rig.head, rig.scene.truth), Error);
 }
 
 }  // namespace

@@ -113,6 +113,11 @@ CameraIntrinsics ReadCameraYaml(const std::string& path) {
     }
   } catch (const cv::Exception& e) {
     throw Error(path, std::string("not an OpenCV FileStorage YAML camera file (") + e.msg + ")");
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    // OpenCV 4.6's YAML parser throws std::length_error on an empty key (" : 3").
+    throw Error(path, std::string("not an OpenCV FileStorage YAML camera file (") + e.what() + ")");
   }
   CameraIntrinsics cam;
   try {
@@ -156,6 +161,10 @@ CameraIntrinsics ReadCameraYaml(const std::string& path) {
     }
   } catch (const cv::Exception& e) {
     throw Error(path, std::string("malformed camera file (") + e.msg + ")");
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error(path, std::string("malformed camera file (") + e.what() + ")");
   }
   cam.Validate(path);
   return cam;

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "verge/cad/model.hpp"
+#include "verge/localization/localizer.hpp"
 #include "verge/localization/measurer.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/junction_tracker.hpp"
@@ -74,5 +75,16 @@ class PhotogrammetryMeasurer : public JunctionMeasurer {
   // counts (BearingObservation::vergence_group); a move starts a new group.
   int vergence_group_ = 0;
 };
+
+// One call from a CAD model and a head to a localiser: a ModelJunctionMap of the model, a
+// VergingMeasurer ("verging") or PhotogrammetryMeasurer ("photogrammetry") on `head`, and a
+// Localizer with head.spec(). The head must outlive the localiser. Throws verge::Error on a
+// null model, an unknown method or invalid options.
+std::unique_ptr<Localizer> MakeLocalizer(std::shared_ptr<const cad::Model> model,
+                                         measurement::HeadDriver& head,
+                                         const measurement::HeadCalibration& calibration,
+                                         LocalizerOptions options = {},
+                                         const std::string& method = "verging",
+                                         HeadMeasurerOptions measurer_options = {});
 
 }  // namespace verge::localization
