@@ -20,10 +20,10 @@ mode="${1:-all}"
 case "$mode" in all | --regressions) ;; *) echo "usage: scripts/fuzz.sh [--regressions]" >&2; exit 2 ;; esac
 
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (apt-get install clang)" >&2; exit 1; }
-if [ ! -f "$BUILD_DIR/build.ninja" ]; then
-  CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=OFF -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF
-fi
+# Configured every time (cheap): tests/fuzz/CMakeLists.txt adds a harness only when the
+# module it fuzzes exists, which a stale configuration would not notice.
+CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=OFF -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF >/dev/null
 cmake --build "$BUILD_DIR" -j "$JOBS" --target verge_fuzzers
 
 corpus="$BUILD_DIR/fuzz-corpus"
@@ -38,9 +38,19 @@ export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 
 failed=0
 summary=""
+# Every harness of tests/fuzz must have been built: a harness skipped by the configuration
+# would otherwise pass silently.
+for src in tests/fuzz/*_fuzzer.cpp; do
+  exe="$BUILD_DIR/fuzz/$(basename "$src" .cpp)"
+  if [ ! -x "$exe" ]; then
+    summary+="$(basename "$src" .cpp): NOT BUILT ($exe missing)"$'\n'
+    failed=1
+  fi
+done
 for exe in "$BUILD_DIR"/fuzz/*_fuzzer; do
   [ -x "$exe" ] || continue
   name="$(basename "$exe" _fuzzer)"
+  rm -f "$artifacts/$name-"*  # only this run's findings are reported
   # Harness-specific libFuzzer timeout: the isolated import has its own wall-clock limit.
   timeout_s=10
   [ "$name" = import ] && timeout_s=30
@@ -68,7 +78,14 @@ for exe in "$BUILD_DIR"/fuzz/*_fuzzer; do
     summary+="$name: ${FUZZ_TIME} s, $runs executions, $cov, corpus $(ls "$corpus/$name" | wc -l) files: ok"$'\n'
   else
     summary+="$name: FAILED (exit $rc) after $runs executions; input in $artifacts, log $logs/$name.log"$'\n'
-    grep -m 5 -E 'ERROR|exception other|SUMMARY' "$logs/$name.log" >&2 || true
+    grep -m 5 -E 'ERROR|exception other|accepted an invalid|SUMMARY' "$logs/$name.log" >&2 || true
+    # The input itself, so that a finding on a CI machine can be reproduced from its log
+    # (base64 -d > file; then: $exe file).
+    for a in "$artifacts/$name-"*; do
+      [ -f "$a" ] || continue
+      echo "fuzz.sh: $(basename "$a") ($(wc -c <"$a") bytes), base64:" >&2
+      head -c 4096 "$a" | base64 >&2
+    done
     failed=1
   fi
 done

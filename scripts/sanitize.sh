@@ -29,4 +29,12 @@ export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppre
 export OPENCV_LOG_LEVEL=ERROR
 label_args=(-LE slow)
 [ "${SANITIZE_ALL:-0}" = 1 ] && label_args=()
-ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" "${label_args[@]}" "$@"
+# Import.OutOfMemoryFileHitsTheMemoryLimit cannot hold under ASan: GCC defines
+# __SANITIZE_ADDRESS__, so the import child sets no RLIMIT_AS (cad/src/import.cpp), and
+# ASan's throwing operator new aborts on a refused allocation instead of throwing
+# std::bad_alloc whatever allocator_may_return_null says, so the child can never send its
+# "memory limit" reply (the parent still raises verge::Error "ended without a complete
+# reply"). The same file is in import_fuzzer's seed corpus (scripts/fuzz.sh), and
+# Import.EveryInvalidFileIsAClearErrorInBoundedTime still imports it here.
+exclude_args=(-E '^Import\.OutOfMemoryFileHitsTheMemoryLimit$')
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" "${label_args[@]}" "${exclude_args[@]}" "$@"
