@@ -340,6 +340,7 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   int skipped = 0;
   // Shared vergence offsets, one 2-vector per group (std::map: stable addresses).
   std::map<int, std::array<double, 2>> vergence_offsets;
+  std::map<int, Eigen::Vector2d> vergence_sigmas;  // the prior of each group's offset
   auto grouped = [](const PoseMeasurement& m) {
     return m.kind == PoseMeasurement::Kind::kBearing && m.bearing.vergence_group >= 0 &&
            m.bearing.vergence_group_sigma_rad.minCoeff() > 0 &&
@@ -348,6 +349,7 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   for (const PoseMeasurement& m : measurements) {
     if (!grouped(m) || vergence_offsets.count(m.bearing.vergence_group)) continue;
     double* dv = vergence_offsets[m.bearing.vergence_group].data();
+    vergence_sigmas[m.bearing.vergence_group] = m.bearing.vergence_group_sigma_rad;
     dv[0] = dv[1] = 0.0;
     problem.AddParameterBlock(dv, 2);
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<VergenceOffsetPrior, 2, 2>(
@@ -448,13 +450,8 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
     if (std::isfinite(c)) out.chi2 += c;
   }
   for (const auto& [group, dv] : vergence_offsets) {
-    for (const PoseMeasurement& m : measurements) {
-      if (grouped(m) && m.bearing.vergence_group == group) {
-        const Eigen::Vector2d sigma = m.bearing.vergence_group_sigma_rad;
-        out.chi2 += std::pow(dv[0] / sigma[0], 2) + std::pow(dv[1] / sigma[1], 2);
-        break;
-      }
-    }
+    const Eigen::Vector2d& sigma = vergence_sigmas[group];
+    out.chi2 += std::pow(dv[0] / sigma[0], 2) + std::pow(dv[1] / sigma[1], 2);
   }
   out.dof = measurement_dims + prior_dims - 6;
 
