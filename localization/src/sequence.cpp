@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 
 #include "verge/common/error.hpp"
@@ -23,9 +24,11 @@ void Sequence::Validate() const {
   VERGE_THROW_IF(stops.empty(), where << ": no stops");
   VERGE_THROW_IF(method != "verging" && method != "photogrammetry",
                  where << ": method must be verging or photogrammetry, got '" << method << "'");
-  VERGE_THROW_IF(
-      head_calibration != "truth" && head_calibration != "nominal",
-      where << ": head_calibration must be truth or nominal, got '" << head_calibration << "'");
+  VERGE_THROW_IF(head_calibration != "truth" && head_calibration != "nominal" &&
+                     !std::filesystem::is_regular_file(head_calibration),
+                 where << ": head_calibration must be truth, nominal or a calibrated head file "
+                          "(verge calibrate --out), got '"
+                       << head_calibration << "' (no such file)");
   VERGE_THROW_IF(!(initial_sigma_translation_m > 0) || !(initial_sigma_rotation_rad > 0),
                  where << ": initial_guess sigmas must be positive");
   VERGE_THROW_IF(max_junctions < 4, where << ": max_junctions must be >= 4");
@@ -45,6 +48,9 @@ Sequence LoadSequence(const std::string& path) {
   s.scene_path = ResolveRelativePath(r.String("scene"), path);
   s.method = r.String("method", s.method);
   s.head_calibration = r.String("head_calibration", s.head_calibration);
+  if (s.head_calibration != "truth" && s.head_calibration != "nominal") {
+    s.head_calibration = ResolveRelativePath(s.head_calibration, path);
+  }
   s.seed = static_cast<std::uint64_t>(r.Integer("seed", 1));
   s.max_junctions = r.Integer("max_junctions", s.max_junctions);
   if (r.Has("odometry")) {

@@ -330,6 +330,7 @@ std::string HeadCalibrationSummary::BriefReport() const {
      << RadToDeg(calibrated.geometry.joint_zero[kVergeRight]) << "; cross distances "
      << vergence.distance_left_m << " / " << vergence.distance_right_m << " m; " << vergence.frames
      << " frames, " << head_time_s << " s head time";
+  if (mounts.views > 0 || !mounts.message.empty()) os << "; " << mounts.BriefReport();
   if (!message.empty()) os << "; " << message;
   return os.str();
 }
@@ -382,6 +383,10 @@ void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
                              RadToDeg(g.left_mount_ypr[2])};
   j["right_mount_ypr_deg"] = {RadToDeg(g.right_mount_ypr[0]), RadToDeg(g.right_mount_ypr[1]),
                               RadToDeg(g.right_mount_ypr[2])};
+  j["left_mount_offset_m"] = {g.left_mount_offset_m.x(), g.left_mount_offset_m.y(),
+                              g.left_mount_offset_m.z()};
+  j["right_mount_offset_m"] = {g.right_mount_offset_m.x(), g.right_mount_offset_m.y(),
+                               g.right_mount_offset_m.z()};
   j["robot_T_head"] = PoseToJson(c.robot_T_head);
   j["left_camera"] = left_yaml;
   j["right_camera"] = right_yaml;
@@ -393,7 +398,8 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
   const JsonReader r(j, path);
   r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m", "camera_forward_m",
                        "camera_up_m", "joint_zero_deg", "left_mount_ypr_deg", "right_mount_ypr_deg",
-                       "robot_T_head", "left_camera", "right_camera", "comment"});
+                       "left_mount_offset_m", "right_mount_offset_m", "robot_T_head", "left_camera",
+                       "right_camera", "comment"});
   if (r.String("format") != "verge-head-calibration") {
     r.Fail("format", "must be \"verge-head-calibration\"");
   }
@@ -415,6 +421,13 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
   for (int i = 0; i < 3; ++i) {
     g.left_mount_ypr[i] = DegToRad(l[i]);
     g.right_mount_ypr[i] = DegToRad(rr[i]);
+  }
+  g.left_mount_offset_m = r.Vector3("left_mount_offset_m", Vec3::Zero());
+  g.right_mount_offset_m = r.Vector3("right_mount_offset_m", Vec3::Zero());
+  for (const char* key : {"left_mount_offset_m", "right_mount_offset_m"}) {
+    const Vec3& off =
+        std::string(key) == "left_mount_offset_m" ? g.left_mount_offset_m : g.right_mount_offset_m;
+    if (!(off.cwiseAbs().maxCoeff() < 0.1)) r.Fail(key, "offsets must be within +-0.1 m");
   }
   c.robot_T_head = r.Pose("robot_T_head", Pose3::Identity());
   c.left = ReadCameraYaml(ResolveRelativePath(r.String("left_camera"), path));

@@ -2,6 +2,7 @@
 
 #include <ceres/jet.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace verge::measurement {
@@ -33,6 +34,13 @@ bool AxesClosestPoint(const HeadGeometry& g, const T* q, Eigen::Matrix<T, 3, 1>*
 }
 
 }  // namespace
+
+Vec3 MountYprFromRotation(const Mat3& verge_R_cam) {
+  const Mat3 N = MountRotation<double>(Vec3::Zero());
+  const Mat3 M = verge_R_cam * N.transpose();  // Rz(yaw) Ry(-pitch) Rx(roll)
+  const double b = std::asin(std::clamp(-M(2, 0), -1.0, 1.0));
+  return Vec3(std::atan2(M(1, 0), M(0, 0)), -b, std::atan2(M(2, 1), M(2, 2)));
+}
 
 Eigen::Matrix4d PseudoInverse(const Eigen::Matrix4d& J, double relative_threshold) {
   const Eigen::JacobiSVD<Eigen::Matrix4d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);

@@ -5,31 +5,17 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "opencv_convert.hpp"
 #include "verge/common/error.hpp"
 
 namespace verge::measurement {
 
 namespace {
 
-cv::Mat CameraMatrix(const CameraIntrinsics& c) {
-  return (cv::Mat_<double>(3, 3) << c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
-}
-cv::Mat DistortionVector(const CameraIntrinsics& c) {
-  cv::Mat d(1, 5, CV_64F);
-  for (int i = 0; i < 5; ++i) d.at<double>(0, i) = c.distortion[i];
-  return d;
-}
-CameraIntrinsics FromCv(const cv::Mat& K, const cv::Mat& D, int width, int height) {
-  CameraIntrinsics c;
-  c.width = width;
-  c.height = height;
-  c.fx = K.at<double>(0, 0);
-  c.fy = K.at<double>(1, 1);
-  c.cx = K.at<double>(0, 2);
-  c.cy = K.at<double>(1, 2);
-  for (int i = 0; i < 5 && i < static_cast<int>(D.total()); ++i) c.distortion[i] = D.at<double>(i);
-  return c;
-}
+using internal::CameraMatrix;
+using internal::DistortionVector;
+using internal::FromCv;
+
 std::vector<std::vector<cv::Point2f>> ToCv(const std::vector<std::vector<Vec2>>& views) {
   std::vector<std::vector<cv::Point2f>> out;
   for (const auto& v : views) {

@@ -198,6 +198,57 @@ HeadCalibrationSummary SimulationRig::CalibrateHead(const HeadCalibration& belie
   return s;
 }
 
+MountCalibrationSummary SimulationRig::CalibrateMounts(const HeadCalibration& believed,
+                                                       MountCalibrationOptions options) {
+  auto board = std::make_shared<PlanarTarget>();
+  board->kind = PlanarTarget::Kind::kCheckerboard;
+  if (options.board_points.empty()) options.board_points = board->FeaturePoints();
+  // The board a person props up in front of the head at each placement: straight ahead at
+  // the cameras' height, its centre a little off the middle, turned by a few degrees.
+  const double cam_z = believed.geometry.tilt_axis_height_m + believed.geometry.camera_up_m;
+  const Vec3 centre_in_board(0.5 * (board->cols - 1) * board->square_m,
+                             0.5 * (board->rows - 1) * board->square_m, 0);
+  const PlaceBoard place = [&](int k) {
+    const double turn = k % 2 == 0 ? 1.0 : -1.0;
+    const Mat3 R =
+        FacingHead() * RotationFromRpy(DegToRad(8 * turn), DegToRad(-12 * turn), DegToRad(3));
+    board->world_T_target = Pose3::Identity();
+    board->world_T_target.linear() = R;
+    board->world_T_target.translation() =
+        Vec3(options.board_distances_guess_m[k], 0.02 * turn, cam_z + 0.01) - R * centre_in_board;
+    PlaceTargets({*board});
+    return true;
+  };
+  std::unique_ptr<BoardDetector> det;
+  if (sim_) {
+    det = std::make_unique<ImageBoardDetector>(board->rows, board->cols);
+  } else {
+    det = std::make_unique<SyntheticBoardDetector>(
+        [this, board](Side side) { return ProjectTarget(*geo_, *board, side, 8); },
+        options_.corner_sigma_px, DeriveSeed(seed_, 6));
+  }
+  MountCalibrationSummary s = CalibrateCameraMounts(head(), *det, believed, options, place);
+  PlaceTargets({});
+  return s;
+}
+
+HeadCalibrationSummary SimulationRig::CalibrateHead(const HeadCalibration& believed,
+                                                    const VergenceCalibrationOptions& options,
+                                                    const MountCalibrationOptions& mount_options) {
+  const double t0 = head().HeadTime();
+  HeadCalibrationSummary s = CalibrateHead(believed, options);
+  if (!s.ok) return s;
+  s.mounts = CalibrateMounts(s.calibrated, mount_options);
+  s.head_time_s = head().HeadTime() - t0;
+  if (!s.mounts.ok) {
+    s.ok = false;
+    s.message = "camera mounts: " + s.mounts.message;
+    return s;
+  }
+  s.calibrated = s.mounts.calibrated;
+  return s;
+}
+
 std::unique_ptr<JunctionDetector> SimulationRig::MakeJunctionDetector(
     int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_believed,
     const HeadCalibration& believed, std::uint64_t seed) {

@@ -458,7 +458,17 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalib
               : p_in_head_predicted;
       sum.table = ModelBehaviourTable(calibration, q, p, options.mode);
     }
-    JointVector dq = sum.table.M * sum.final_error;
+    // Mount pitch and roll (in the calibration) can keep the optical axes from meeting: at
+    // the best fixation each camera then sees the point off its centre, where the model
+    // projects K(q) (about +-half the skew angle vertically). Servo to those pixels, not to
+    // the centres, which no joint setting reaches (the loop would dither on the remainder).
+    Vec4 target = Vec4::Zero();
+    if (const FixationPoint f = k.Fixate(q); f.valid) {
+      const auto tl = PredictPixel(calibration, k, q, f.p_in_head, Side::kLeft);
+      const auto tr = PredictPixel(calibration, k, q, f.p_in_head, Side::kRight);
+      if (tl && tr) target = ErrorFromPixels(calibration, *tl, *tr);
+    }
+    JointVector dq = sum.table.M * (sum.final_error - target);
     Eigen::Matrix<double, 4, 1> counts;
     for (int j = 0; j < 4; ++j) counts[j] = std::round(dq[j] / spec.resolution_rad[j]);
     settled = counts.cwiseAbs().maxCoeff() <= 1.0 ? settled + 1 : 0;

@@ -51,10 +51,17 @@ HeadCalibration Believe(SimulationRig& rig, const measurement::Scene& scene,
   } else {
     logger.Warning("camera calibration failed (" + cs.message + "); nominal intrinsics");
   }
+  // Verging also measures the camera mounts (checkerboard, mount_calibration.hpp): section
+  // II.B alone biases the vergence zeros by ~0.5 deg per mm of optical-centre offset.
+  measurement::MountCalibrationOptions mounts;
+  mounts.seed = DeriveSeed(seed, 7);
   const measurement::HeadCalibrationSummary hs =
-      rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{});
+      method == "verging"
+          ? rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{}, mounts)
+          : rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{});
   if (!hs.ok) {
-    logger.Warning("head calibration failed (" + hs.message + "); the trial uses the nominal head");
+    logger.Warning("head calibration failed (" + hs.BriefReport() +
+                   "); the trial uses the nominal head");
     return believed;
   }
   if (method == "verging") return hs.calibrated;

@@ -3,7 +3,10 @@
 //  1. cameras: checkerboard views in front of the head, cv::calibrateCamera per camera and
 //     cv::stereoCalibrate (the photogrammetry baseline's "well-calibrated cameras");
 //  2. head (paper section II.B): pan/tilt zeros from the hard stops, vergence zeros from the
-//     three-crosses plate, with the calibrated intrinsics.
+//     three-crosses plate, with the calibrated intrinsics;
+//  3. camera mounts (mount_calibration.hpp, unless --skip-mounts): a checkerboard in front of
+//     the head, the head moved through --mount-views settings, bundle adjustment of each
+//     camera's vergence zero, mount pitch, roll and optical-centre offset.
 // Prints the results beside the scene's truth (stdout) and writes left.yaml, right.yaml
 // (OpenCV format) and head.json (docs/measurement.md, "Calibrated head file") into DIR.
 #include <cmath>
@@ -50,6 +53,8 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     bool seed_set = false;
     bool json = false;
     int views = 12;
+    int mount_views = 32;
+    bool skip_mounts = false;
   };
   auto args = std::make_shared<Args>();
   sub.add_option("scene", args->scene, "Scene file (JSON); default: the bundled mockup scene");
@@ -61,6 +66,11 @@ CommandJob SetupCalibrate(CLI::App& sub) {
   sub.add_option("--seed", args->seed, "Seed (default: the scene's)")
       ->each([args](const std::string&) { args->seed_set = true; });
   sub.add_option("--views", args->views, "Checkerboard views")->check(CLI::Range(3, 200));
+  sub.add_option("--mount-views", args->mount_views, "Head settings of the mount calibration")
+      ->check(CLI::Range(6, 500));
+  sub.add_flag("--skip-mounts", args->skip_mounts,
+               "Section II.B only: no mount calibration (the optical centres are taken to lie "
+               "on the vergence axes)");
   sub.add_flag("--json", args->json, "Print the results as JSON");
   return [args]() -> int {
     const std::string scene_path = args->scene.empty() ? DefaultScenePath() : args->scene;
@@ -91,7 +101,18 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     // The optical centres' distance from the stereo calibration (see docs/measurement.md).
     believed.geometry.baseline_m = cams.stereo.right_T_left.translation().norm();
     log.Info("head calibration: hard stops and the three-crosses plate");
-    const HeadCalibrationSummary head = rig.CalibrateHead(believed, VergenceCalibrationOptions{});
+    MountCalibrationOptions mount_options;
+    mount_options.views = args->mount_views;
+    mount_options.seed = DeriveSeed(seed, 12);
+    mount_options.logger = log;
+    if (!args->skip_mounts) {
+      log.Info("then the camera mounts: a checkerboard, " + std::to_string(args->mount_views) +
+               " head settings");
+    }
+    const HeadCalibrationSummary head =
+        args->skip_mounts
+            ? rig.CalibrateHead(believed, VergenceCalibrationOptions{})
+            : rig.CalibrateHead(believed, VergenceCalibrationOptions{}, mount_options);
     if (!head.ok) {
       std::fprintf(stderr, "verge calibrate: %s\n", head.BriefReport().c_str());
       return 1;
@@ -129,7 +150,35 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     j["verge_right_zero_deg"] = {RadToDeg(g.joint_zero[kVergeRight]), RadToDeg(zr)};
     j["cross_distances_m"] = {head.vergence.distance_left_m, head.vergence.distance_right_m};
     j["head_time_s"] = head.head_time_s;
-    j["frames"] = head.vergence.frames;
+    j["frames"] = head.vergence.frames + head.mounts.frames;
+    // The truth as the mount step writes its answer: mount yaw in the vergence zero.
+    auto mount_json = [&](Side side) {
+      const bool left = side == Side::kLeft;
+      const CameraMountEstimate& e = left ? head.mounts.left : head.mounts.right;
+      const Vec3& ypr = left ? t.left_mount_ypr : t.right_mount_ypr;
+      const Vec3 off = Eigen::AngleAxisd(-ypr.x(), Vec3::UnitZ()) *
+                       (left ? t.left_mount_offset_m : t.right_mount_offset_m);
+      Json m;
+      m["pitch_deg"] = {RadToDeg(e.pitch_rad), RadToDeg(ypr.y()), RadToDeg(e.sigma_pitch_rad)};
+      m["roll_deg"] = {RadToDeg(e.roll_rad), RadToDeg(ypr.z()), RadToDeg(e.sigma_roll_rad)};
+      m["offset_mm"] = {
+          Json{1e3 * e.offset_m.x(), 1e3 * e.offset_m.y(), 1e3 * e.offset_m.z()},
+          Json{1e3 * off.x(), 1e3 * off.y(), 1e3 * off.z()},
+          Json{1e3 * e.sigma_offset_m.x(), 1e3 * e.sigma_offset_m.y(), 1e3 * e.sigma_offset_m.z()}};
+      m["sigma_zero_deg"] = RadToDeg(e.sigma_zero_rad);
+      m["rms_px"] = e.rms_px;
+      return m;
+    };
+    if (head.mounts.ok) {
+      j["section_ii_b_zero_deg"] = {RadToDeg(head.calibrated.geometry.joint_zero[kVergeLeft] -
+                                             head.mounts.left.zero_change_rad),
+                                    RadToDeg(head.calibrated.geometry.joint_zero[kVergeRight] -
+                                             head.mounts.right.zero_change_rad)};
+      j["left_mount"] = mount_json(Side::kLeft);
+      j["right_mount"] = mount_json(Side::kRight);
+      j["mount_views"] = head.mounts.views;
+      j["corner_sigma_px"] = head.mounts.corner_sigma_px;
+    }
 
     if (args->json) {
       std::printf("%s\n", j.dump(2).c_str());
@@ -150,7 +199,8 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       }
       std::printf("  stereo: rms %.3f px, baseline %.4f m (%d views)\n", cams.stereo.rms_px,
                   cams.stereo.right_T_left.translation().norm(), cams.stereo.views);
-      std::printf("head calibration (section II.B):\n");
+      std::printf("head calibration (section II.B%s):\n",
+                  head.mounts.ok ? ", then the camera mounts" : "");
       std::printf("  %-12s %12s %12s %12s %10s\n", "joint", "estimate", "truth", "error", "counts");
       const char* names[4] = {"pan", "tilt", "verge_left", "verge_right"};
       const double truth_zero[4] = {t.joint_zero[kPan], t.joint_zero[kTilt], zl, zr};
@@ -163,9 +213,41 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       std::printf(
           "  (vergence truth = joint zero +- mount yaw +- principal point error / f: the "
           "setting with the optical axis parallel to the head's forward direction)\n");
+      if (head.mounts.ok) {
+        std::printf(
+            "  section II.B alone: verge_left %.4f deg, verge_right %.4f deg (error "
+            "%.4f / %.4f deg)\n",
+            RadToDeg(g.joint_zero[kVergeLeft] - head.mounts.left.zero_change_rad),
+            RadToDeg(g.joint_zero[kVergeRight] - head.mounts.right.zero_change_rad),
+            RadToDeg(g.joint_zero[kVergeLeft] - head.mounts.left.zero_change_rad - zl),
+            RadToDeg(g.joint_zero[kVergeRight] - head.mounts.right.zero_change_rad - zr));
+        std::printf("camera mounts (%d views, corner sigma %.3f px), estimate / truth / sigma:\n",
+                    head.mounts.views, head.mounts.corner_sigma_px);
+        for (Side side : {Side::kLeft, Side::kRight}) {
+          const Json m = mount_json(side);
+          const Json& o = m["offset_mm"];
+          std::printf(
+              "  %-6s pitch %.3f / %.3f / %.3f deg, roll %.3f / %.3f / %.3f deg, "
+              "zero sigma %.4f deg, rms %.3f px\n",
+              side == Side::kLeft ? "left" : "right", m["pitch_deg"][0].get<double>(),
+              m["pitch_deg"][1].get<double>(), m["pitch_deg"][2].get<double>(),
+              m["roll_deg"][0].get<double>(), m["roll_deg"][1].get<double>(),
+              m["roll_deg"][2].get<double>(), m["sigma_zero_deg"].get<double>(),
+              m["rms_px"].get<double>());
+          std::printf(
+              "         offset (%.2f, %.2f, %.2f) / (%.2f, %.2f, %.2f) / (%.2f, %.2f, "
+              "%.2f) mm\n",
+              o[0][0].get<double>(), o[0][1].get<double>(), o[0][2].get<double>(),
+              o[1][0].get<double>(), o[1][1].get<double>(), o[1][2].get<double>(),
+              o[2][0].get<double>(), o[2][1].get<double>(), o[2][2].get<double>());
+        }
+        std::printf(
+            "  (pitch and zero truth exclude the principal point error of the "
+            "calibrated intrinsics, which the mounts absorb)\n");
+      }
       std::printf("  cross distances %.4f / %.4f m; %d frames, %.1f s head time\n",
                   head.vergence.distance_left_m, head.vergence.distance_right_m,
-                  head.vergence.frames, head.head_time_s);
+                  head.vergence.frames + head.mounts.frames, head.head_time_s);
     }
     if (!args->out.empty()) {
       std::error_code ec;

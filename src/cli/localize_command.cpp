@@ -24,6 +24,7 @@
 #include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/sequence.hpp"
+#include "verge/measurement/calibration.hpp"
 #include "verge/measurement/scene.hpp"
 #include "verge/measurement/simulated_head.hpp"
 
@@ -41,6 +42,7 @@ struct LocalizeArgs {
   bool quiet = false;
   std::string simulation = "rendered";
   std::string plot;
+  std::string head_calibration;  // empty: the sequence's
 };
 
 // The top view of the walk: CAD lines, true and estimated trajectories, ellipses.
@@ -107,6 +109,7 @@ int Run(const LocalizeArgs& args) {
   Sequence seq = LoadSequence(path);
   if (!args.method.empty()) seq.method = args.method;
   if (args.seed >= 0) seq.seed = static_cast<std::uint64_t>(args.seed);
+  if (!args.head_calibration.empty()) seq.head_calibration = args.head_calibration;
   seq.Validate();
   const Logger logger = StderrLogger(args.quiet ? LogLevel::kWarning : LogLevel::kInfo);
   const measurement::Scene scene = measurement::LoadScene(seq.scene_path);
@@ -117,8 +120,13 @@ int Run(const LocalizeArgs& args) {
   auto map = std::make_shared<const ModelJunctionMap>(model);
   logger.Info(Format("%zu junctions, %zu lines", model->junctions().size(), model->lines().size()));
 
-  const measurement::HeadCalibration& believed =
-      seq.head_calibration == "truth" ? scene.truth : scene.nominal;
+  const measurement::HeadCalibration believed =
+      seq.head_calibration == "truth"     ? scene.truth
+      : seq.head_calibration == "nominal" ? scene.nominal
+                                          : measurement::ReadHeadCalibration(seq.head_calibration);
+  if (seq.head_calibration != "truth" && seq.head_calibration != "nominal") {
+    logger.Info("head calibration from " + seq.head_calibration);
+  }
   // The measurer: the full chain on rendered images, or the geometric noise model.
   std::shared_ptr<JunctionMeasurer> measurer;
   std::function<void(const Pose3&)> set_robot_pose;
@@ -233,6 +241,10 @@ CommandJob SetupLocalize(CLI::App& sub) {
                  "fixations drawn from the noise model, no images (fast)")
       ->capture_default_str()
       ->check(CLI::IsMember({"rendered", "geometric"}));
+  sub.add_option("--head-calibration", args->head_calibration,
+                 "What the software believes about the head: truth, nominal, or a calibrated "
+                 "head file from `verge calibrate --out DIR` (DIR/head.json); default: the "
+                 "sequence's");
   sub.add_option("--plot", args->plot,
                  "Write a top view (PNG) of the CAD lines with the true and estimated walk");
   return [args]() { return Run(*args); };

@@ -3,6 +3,7 @@
 // Measures single junctions of the scene's CAD model by each method, on the simulated head:
 //   verging-model   closed loop (paper III) with M from the head model, calibrated head
 //   verging-probe   closed loop with M from probing moves
+//   verging-iib     closed loop, head calibrated by section II.B alone (no mount step)
 //   verging-stale   closed loop with the head calibration made BEFORE the misalignment
 //   formula1        photogrammetry, formula (1): calibrated intrinsics, cameras assumed
 //                   parallel at the vergence setting calibrated before the misalignment
@@ -13,10 +14,12 @@
 // (images + junction tracker) at a few distances, end to end.
 // stdout: the table (or JSON); stderr: progress; DIR: measure.csv, plots (PNG).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -73,6 +76,38 @@ struct Placement {
 
 // A robot pose inside the model's bounding box from which the head sees junction j at
 // range ~Z from both cameras, fixatable within the joint limits.
+// A CSV field's text with its double quotes doubled (RFC 4180).
+std::string CsvQuoted(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c == '\n' ? ' ' : c;
+  }
+  return out;
+}
+
+// A junction the tracker can find, by the localiser's selection rules (selection.hpp): two
+// visible branches of 20 px or more in clearly different directions, and no other visible
+// junction within 12 px (twin corners converge on the wrong one).
+bool Detectable(const cad::ViewResult& view, int junction_id) {
+  const cad::VisibleJunction* me = nullptr;
+  for (const auto& vj : view.junctions) {
+    if (vj.junction_id == junction_id) me = &vj;
+  }
+  if (me == nullptr) return false;
+  for (const auto& vj : view.junctions) {
+    if (vj.junction_id != junction_id && (vj.pixel - me->pixel).norm() < 12.0) return false;
+  }
+  for (size_t a = 0; a < me->branch_lengths_px.size(); ++a) {
+    for (size_t b = a + 1; b < me->branch_lengths_px.size(); ++b) {
+      if (me->branch_lengths_px[a] < 20.0 || me->branch_lengths_px[b] < 20.0) continue;
+      const double c = me->branch_directions_px[a].dot(me->branch_directions_px[b]);
+      if (std::abs(c) < std::cos(DegToRad(20))) return true;
+    }
+  }
+  return false;
+}
+
 bool FindPlacement(const cad::Model& model, const Scene& scene, double range, Rng& rng,
                    Placement* out) {
   const auto& junctions = model.junctions();
@@ -114,9 +149,7 @@ bool FindPlacement(const cad::Model& model, const Scene& scene, double range, Rn
     for (Side s : {Side::kLeft, Side::kRight}) {
       const CameraIntrinsics& cam = s == Side::kLeft ? scene.truth.left : scene.truth.right;
       const cad::ViewResult v = model.View(cam, world_T_head * truth.HeadTCamera(*q, s));
-      bool found = false;
-      for (const auto& vj : v.junctions) found |= vj.junction_id == j.id;
-      seen &= found;
+      seen &= Detectable(v, j.id);
     }
     if (!seen) continue;
     out->junction_id = j.id;
@@ -132,6 +165,7 @@ struct Row {
   double distance_m = 0, range_m = 0, misalignment_deg = 0;
   int trial = 0;
   std::string status;
+  std::string message;  // why, when not ok
   bool ok = false;
   int iterations = 0, frames = 0;
   double head_time_s = 0;
@@ -139,7 +173,8 @@ struct Row {
 };
 
 struct Calibrated {
-  HeadCalibration head;          // intrinsics + head calibration
+  HeadCalibration head;          // intrinsics + head calibration (section II.B + mounts)
+  HeadCalibration ii_b;          // intrinsics + section II.B alone (no mount step)
   CameraCalibrationSet stereo;   // at the parallel setting of `head`
   Vec2 parallel = Vec2::Zero();  // vergence encoders believed parallel
   bool ok = false;
@@ -161,12 +196,21 @@ Calibrated CalibrateAll(SimulationRig& rig, const Scene& scene, std::uint64_t se
   // triangle and K(q) both need it (a 1 mm error biases the range by ~0.6 % x Z (1 - Z/D0)
   // away from the plate distance D0).
   believed.geometry.baseline_m = cams.stereo.right_T_left.translation().norm();
-  const HeadCalibrationSummary h = rig.CalibrateHead(believed, VergenceCalibrationOptions{});
+  MountCalibrationOptions mounts;
+  mounts.seed = DeriveSeed(seed, 4);
+  const HeadCalibrationSummary h =
+      rig.CalibrateHead(believed, VergenceCalibrationOptions{}, mounts);
   if (!h.ok) {
     c.message = h.BriefReport();
     return c;
   }
   c.head = h.calibrated;
+  c.ii_b = h.calibrated;
+  c.ii_b.geometry = believed.geometry;
+  c.ii_b.geometry.joint_zero = h.hard_stops.joint_zero;
+  c.ii_b.geometry.joint_zero[kVergeLeft] = h.vergence.zero_left_rad;
+  c.ii_b.geometry.joint_zero[kVergeRight] = h.vergence.zero_right_rad;
+  c.ii_b.geometry.left_mount_ypr.x() = c.ii_b.geometry.right_mount_ypr.x() = 0.0;
   c.parallel =
       Vec2(c.head.geometry.joint_zero[kVergeLeft], c.head.geometry.joint_zero[kVergeRight]);
   c.stereo = rig.CalibrateCameras(c.head, c.parallel, DeriveSeed(seed, 2));
@@ -229,22 +273,28 @@ void MeasureOne(SimulationRig& rig, const Scene& scene, const Calibrated& curren
   struct V {
     const char* name;
     TableSource table;
-    const Calibrated* cal;
+    const HeadCalibration* head;
   };
-  std::vector<V> vergings = {{"verging-model", TableSource::kModel, &current},
-                             {"verging-probe", TableSource::kProbe, &current}};
-  if (with_stale) vergings.push_back({"verging-stale", TableSource::kModel, &stale});
+  std::vector<V> vergings = {{"verging-model", TableSource::kModel, &current.head},
+                             {"verging-probe", TableSource::kProbe, &current.head},
+                             {"verging-iib", TableSource::kModel, &current.ii_b}};
+  if (with_stale) vergings.push_back({"verging-stale", TableSource::kModel, &stale.head});
   int k = 0;
   for (const V& v : vergings) {
     Row r = base_row(v.name);
-    auto det = rig.MakeJunctionDetector(place.junction_id, place.p_in_world, guess, v.cal->head,
+    auto det = rig.MakeJunctionDetector(place.junction_id, place.p_in_world, guess, *v.head,
                                         DeriveSeed(seed, 10 + k++));
     VergeOptions o;
     o.table = v.table;
     o.junction_id = place.junction_id;
     o.centring_sigma_px = scene.centring_noise_px;
-    const VergeSummary s = Verge(rig.head(), *det, v.cal->head, p_pred, o);
+    // Section II.B alone does not model the mount pitch: the rows of the two cameras
+    // disagree by the pitch difference (~0.9 deg on the bundled scene) and the loop's stereo
+    // gate calls every fixation STEREO_MISMATCH. The comparison is about the range: gate off.
+    if (v.head == &current.ii_b) o.max_consistency_chi2 = std::numeric_limits<double>::infinity();
+    const VergeSummary s = Verge(rig.head(), *det, *v.head, p_pred, o);
     r.status = VergeStatusName(s.status);
+    if (!s.usable()) r.message = s.message;
     r.iterations = s.iterations;
     r.frames = s.frames;
     r.head_time_s = s.head_time_s;
@@ -264,6 +314,7 @@ void MeasureOne(SimulationRig& rig, const Scene& scene, const Calibrated& curren
     std::string message;
     if (!rig.ShootParallel(*det, cal.head, p_pred, cal.parallel, &pl, &pr, &enc, &message)) {
       r.status = "JUNCTION_NOT_FOUND";
+      r.message = message;
       r.head_time_s = rig.head().HeadTime() - t0;
       rows->push_back(r);
       continue;
@@ -316,8 +367,8 @@ struct Stat {
   double Limit() const { return ok ? sum_limit / ok : NAN; }
 };
 
-const std::vector<std::string> kMethods = {"verging-model", "verging-probe", "verging-stale",
-                                           "formula1", "triangulation"};
+const std::vector<std::string> kMethods = {"verging-model", "verging-probe", "verging-iib",
+                                           "verging-stale", "formula1",      "triangulation"};
 
 }  // namespace
 
@@ -513,7 +564,47 @@ CommandJob SetupMeasure(CLI::App& sub) {
           st.ok ? st.sum_it / st.ok : NAN, st.ok ? st.sum_t / st.ok : NAN,
           paper(method, dist).c_str());
     }
-    if (args->json) std::printf("%s\n", out_json.dump(2).c_str());
+    // Pooled over the distance sweep: the RMS of (range error / limit) and the mean 3-D
+    // error in percent, per observer and method (the "within 1.5 times the limit").
+    // n, ok, sum (range error / limit)^2, sum 3-D %, sum (3-D error / limit)^2
+    std::map<std::pair<std::string, std::string>, std::array<double, 5>> pooled;
+    for (const Row& r : rows) {
+      if (r.sweep != "distance") continue;
+      auto& a = pooled[{r.observer, r.method}];
+      a[0] += 1;
+      if (!r.ok) continue;
+      a[1] += 1;
+      a[2] += std::pow(r.range_err_m / r.limit_m, 2);
+      a[3] += 100.0 * r.err3d_m / r.range_m;
+      a[4] += std::pow(r.err3d_m / r.limit_m, 2);
+    }
+    Json pooled_json = Json::array();
+    if (!args->json && !pooled.empty()) {
+      std::printf("\n[distance sweep pooled: RMS of range error / limit over every fixation]\n");
+      std::printf("%-10s %-14s %9s %14s %14s %10s\n", "observer", "method", "ok", "range / limit",
+                  "3-D / limit", "3d mean %");
+    }
+    for (const auto& [key, a] : pooled) {
+      const double ratio = a[1] > 0 ? std::sqrt(a[2] / a[1]) : NAN;
+      const double pct = a[1] > 0 ? a[3] / a[1] : NAN;
+      const double ratio3d = a[1] > 0 ? std::sqrt(a[4] / a[1]) : NAN;
+      pooled_json.push_back({{"observer", key.first},
+                             {"method", key.second},
+                             {"n", static_cast<int>(a[0])},
+                             {"ok", static_cast<int>(a[1])},
+                             {"range_rms_over_limit", ratio},
+                             {"err3d_rms_over_limit", ratio3d},
+                             {"err3d_percent", pct}});
+      if (!args->json) {
+        std::printf("%-10s %-14s %4d/%-4d %14.2f %14.2f %10.2f\n", key.first.c_str(),
+                    key.second.c_str(), static_cast<int>(a[1]), static_cast<int>(a[0]), ratio,
+                    ratio3d, pct);
+      }
+    }
+    Json all;
+    all["cells"] = out_json;
+    all["pooled"] = pooled_json;
+    if (args->json) std::printf("%s\n", all.dump(2).c_str());
 
     if (!args->out.empty()) {
       std::error_code ec;
@@ -523,16 +614,16 @@ CommandJob SetupMeasure(CLI::App& sub) {
         std::ofstream csv(args->out + "/measure.csv");
         VERGE_THROW_IF(!csv, args->out << "/measure.csv: cannot write");
         csv << "sweep,observer,method,distance_m,range_m,misalignment_deg,trial,status,ok,"
-               "iterations,frames,head_time_s,err3d_m,range_err_m,sigma_m,limit_m\n";
+               "iterations,frames,head_time_s,err3d_m,range_err_m,sigma_m,limit_m,message\n";
         for (const Row& r : rows) {
           csv << r.sweep << ',' << r.observer << ',' << r.method << ',' << r.distance_m << ','
               << r.range_m << ',' << r.misalignment_deg << ',' << r.trial << ',' << r.status << ','
               << (r.ok ? 1 : 0) << ',' << r.iterations << ',' << r.frames << ',' << r.head_time_s
               << ',' << r.err3d_m << ',' << r.range_err_m << ',' << r.sigma_m << ',' << r.limit_m
-              << '\n';
+              << ",\"" << CsvQuoted(r.message) << "\"\n";
         }
       }
-      WriteJsonFile(args->out + "/measure.json", out_json);
+      WriteJsonFile(args->out + "/measure.json", all);
       // Plot 1: range RMS error vs distance, per method, with the limit.
       for (const std::string observer : {"synthetic", "rendered"}) {
         Plot p;

@@ -1,8 +1,15 @@
 #include "verge/measurement/calibration.hpp"
 
+#include <fstream>
+#include <limits>
+#include <memory>
+
 #include "measurement/verging_fakes.hpp"
 #include "support/test_support.hpp"
+#include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
+#include "verge/measurement/mount_calibration.hpp"
+#include "verge/measurement/renderer.hpp"
 #include "verge/measurement/verging.hpp"
 
 namespace verge::measurement {
@@ -112,6 +119,273 @@ TEST(ThreeCrosses, AfterCalibrationTheYawNoLongerBiasesVerging) {
       EXPECT_GT(err, 30 * limit) << s.BriefReport();
     }
   }
+}
+
+// A head whose cameras sit about a millimetre off their vergence axes, pitched and rolled
+// by fractions of a degree: what section II.B does not model (the scene file's figures).
+HeadCalibration MountedHead() {
+  HeadCalibration c = TrueHead(0.6, -0.7);
+  c.geometry.left_mount_ypr.tail<2>() = Vec2(DegToRad(-0.4), DegToRad(0.8));
+  c.geometry.right_mount_ypr.tail<2>() = Vec2(DegToRad(0.5), DegToRad(-0.6));
+  c.geometry.left_mount_offset_m = Vec3(0.001, -0.0005, 0.0008);
+  c.geometry.right_mount_offset_m = Vec3(-0.0008, 0.0006, -0.0005);
+  return c;
+}
+
+// The 9 x 6 board of the rig, `distance` ahead at the cameras' height, turned a little.
+PlanarTarget BoardInHead(const HeadCalibration& truth, double distance, double turn = 1.0) {
+  PlanarTarget board;
+  Mat3 facing;
+  facing.col(0) = -Vec3::UnitY();
+  facing.col(1) = -Vec3::UnitZ();
+  facing.col(2) = Vec3::UnitX();
+  const Mat3 R = facing * RotationFromRpy(DegToRad(8 * turn), DegToRad(-12 * turn), DegToRad(3));
+  const Vec3 centre(0.5 * (board.cols - 1) * board.square_m,
+                    0.5 * (board.rows - 1) * board.square_m, 0);
+  board.world_T_target = Pose3::Identity();
+  board.world_T_target.linear() = R;
+  board.world_T_target.translation() =
+      Vec3(distance, 0.02 * turn, truth.geometry.tilt_axis_height_m + truth.geometry.camera_up_m) -
+      R * centre;
+  return board;
+}
+
+// Projects *board (which the placement callback moves) through the fake's truth.
+SyntheticBoardDetector BoardDetectorFor(const FakeHead& head,
+                                        std::shared_ptr<const PlanarTarget*> board, double sigma_px,
+                                        std::uint64_t seed) {
+  return SyntheticBoardDetector(
+      [&head, board](Side s) -> std::optional<std::vector<Vec2>> {
+        std::vector<Vec2> px;
+        for (const Vec3& p : (*board)->FeaturePoints()) {
+          const auto q = head.TruePixel((*board)->world_T_target * p, s);
+          if (!q || !head.truth().left.InImage(*q, 8)) return std::nullopt;
+          px.push_back(*q);
+        }
+        return px;
+      },
+      sigma_px, seed);
+}
+
+// Section II.B (hard stops, three crosses) on `head` with `nominal`, then the mount step with
+// the board at 0.7 and 1.6 m.
+struct TwoStep {
+  HeadCalibrationSummary ii_b;
+  MountCalibrationSummary mounts;
+};
+TwoStep CalibrateBoth(FakeHead& head, std::uint64_t seed, HeadCalibration nominal = {}) {
+  const HeadCalibration& truth = head.truth();
+  const Vec3 plate(0.72, 0.04, truth.geometry.tilt_axis_height_m + truth.geometry.camera_up_m);
+  SyntheticCrossDetector crosses = CrossesDetector(head, plate, 0.2, 0.05, DeriveSeed(seed, 2));
+  nominal.geometry.camera_forward_m = truth.geometry.camera_forward_m;
+  TwoStep out;
+  out.ii_b = CalibrateHead(head, crosses, nominal, VergenceCalibrationOptions{});
+  if (!out.ii_b.ok) return out;
+  MountCalibrationOptions o;
+  const PlanarTarget boards[2] = {BoardInHead(truth, o.board_distances_guess_m[0], 1.0),
+                                  BoardInHead(truth, o.board_distances_guess_m[1], -1.0)};
+  auto current = std::make_shared<const PlanarTarget*>(&boards[0]);
+  SyntheticBoardDetector det = BoardDetectorFor(head, current, 0.05, DeriveSeed(seed, 3));
+  o.board_points = boards[0].FeaturePoints();
+  o.seed = DeriveSeed(seed, 4);
+  out.mounts = CalibrateCameraMounts(head, det, out.ii_b.calibrated, o, [&](int k) {
+    *current = &boards[k];
+    return true;
+  });
+  return out;
+}
+
+// The truth written as the mount step writes its answer: mount yaw folded into the
+// vergence zero, the offset turned with it.
+HeadGeometry TruthWithYawInZeros(HeadGeometry g) {
+  for (Side s : {Side::kLeft, Side::kRight}) {
+    Vec3& ypr = s == Side::kLeft ? g.left_mount_ypr : g.right_mount_ypr;
+    Vec3& off = s == Side::kLeft ? g.left_mount_offset_m : g.right_mount_offset_m;
+    g.joint_zero[s == Side::kLeft ? kVergeLeft : kVergeRight] +=
+        s == Side::kLeft ? ypr.x() : -ypr.x();
+    off = Eigen::AngleAxisd(-ypr.x(), Vec3::UnitZ()) * off;
+    ypr.x() = 0;
+  }
+  return g;
+}
+
+TEST(MountCalibration, RecoversZerosPitchRollAndOffsetsWithinTheirSigmas) {
+  const std::uint64_t seed = verge::test::TestSeed(21);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  FakeHead head(MountedHead(), DeriveSeed(seed, 1));
+  const TwoStep cal = CalibrateBoth(head, seed);
+  ASSERT_TRUE(cal.ii_b.ok) << cal.ii_b.BriefReport();
+  ASSERT_TRUE(cal.mounts.ok) << cal.mounts.BriefReport();
+  const HeadGeometry want = TruthWithYawInZeros(head.truth().geometry);
+  const HeadGeometry& got = cal.mounts.calibrated.geometry;
+  const HeadGeometry& ii_b = cal.ii_b.calibrated.geometry;
+  EXPECT_GE(cal.mounts.views, 12);
+  for (Side s : {Side::kLeft, Side::kRight}) {
+    SCOPED_TRACE(s == Side::kLeft ? "left" : "right");
+    const bool left = s == Side::kLeft;
+    const CameraMountEstimate& e = left ? cal.mounts.left : cal.mounts.right;
+    const int j = left ? kVergeLeft : kVergeRight;
+    // 4 sigma: a false alarm once in ~16000 per quantity.
+    EXPECT_NEAR(got.joint_zero[j], want.joint_zero[j], 4 * e.sigma_zero_rad)
+        << cal.mounts.BriefReport();
+    // Section II.B alone is tens of counts off.
+    EXPECT_GT(std::abs(ii_b.joint_zero[j] - want.joint_zero[j]),
+              10 * std::abs(got.joint_zero[j] - want.joint_zero[j]));
+    const Vec3& ypr = left ? got.left_mount_ypr : got.right_mount_ypr;
+    const Vec3& ypr_true = left ? want.left_mount_ypr : want.right_mount_ypr;
+    EXPECT_NEAR(ypr.y(), ypr_true.y(), 4 * e.sigma_pitch_rad);
+    EXPECT_NEAR(ypr.z(), ypr_true.z(), 4 * e.sigma_roll_rad);
+    const Vec3& off = left ? got.left_mount_offset_m : got.right_mount_offset_m;
+    const Vec3& off_true = left ? want.left_mount_offset_m : want.right_mount_offset_m;
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(off[i], off_true[i], 4 * e.sigma_offset_m[i]) << "offset " << i;
+    }
+    // 0.05 px corners: the fit's RMS is that noise (plus the encoder quantisation).
+    EXPECT_LT(e.rms_px, 0.1);
+  }
+  EXPECT_NEAR(cal.mounts.corner_sigma_px, 0.05, 0.02);
+  // The sum of the zeros sets the verged range: a quarter of an encoder count (one
+  // fixation's vergence sum has sqrt(2) x 0.0113 deg of noise at 0.1 px centring); the
+  // difference turns points about the head like a pan zero error: 0.75 count (0.4 mm at
+  // 1 m; it trades with the principal points, which the fit estimates too).
+  const double res = HeadSpec::EuroHead().resolution_rad[kVergeLeft];
+  EXPECT_LT(cal.mounts.sigma_zero_sum_rad, 0.25 * res) << cal.mounts.BriefReport();
+  EXPECT_LT(cal.mounts.sigma_zero_difference_rad, 0.75 * res) << cal.mounts.BriefReport();
+  const double sum_err = (got.joint_zero[kVergeLeft] + got.joint_zero[kVergeRight]) -
+                         (want.joint_zero[kVergeLeft] + want.joint_zero[kVergeRight]);
+  EXPECT_LT(std::abs(sum_err), 4 * cal.mounts.sigma_zero_sum_rad);
+}
+
+TEST(MountCalibration, AfterItVergingIsWithinTheAccuracyLimit) {
+  // Verging on 24 points at 1 to 3.5 m: the error over the physical depth limit of
+  // design.md, RMS over the points. The issue asks for 1.5; with 24 points the RMS of an
+  // estimator AT the limit stays under 1.4 with 3-sigma confidence. Section II.B alone is
+  // biased by the centre offsets (~0.5 deg of zero per mm).
+  const std::uint64_t seed = verge::test::TestSeed(23);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  FakeHead head(MountedHead(), DeriveSeed(seed, 1));
+  const TwoStep cal = CalibrateBoth(head, seed);
+  ASSERT_TRUE(cal.mounts.ok) << cal.ii_b.BriefReport() << "; " << cal.mounts.BriefReport();
+  Rng rng(DeriveSeed(seed, 5));
+  double ss[2] = {0, 0};
+  int used[2] = {0, 0};
+  const int n = 24;
+  for (int i = 0; i < n; ++i) {
+    const double range = Uniform(rng, 1.0, 3.5);
+    const double az = DegToRad(Uniform(rng, -25, 25)), el = DegToRad(Uniform(rng, -15, 15));
+    const Vec3 p_true = Vec3(0, 0, 0.14) + range * Vec3(std::cos(el) * std::cos(az),
+                                                        std::cos(el) * std::sin(az), std::sin(el));
+    const double limit =
+        DepthSigmaLimit(range, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
+    for (int m = 0; m < 2; ++m) {
+      const HeadCalibration& belief = m == 0 ? cal.ii_b.calibrated : cal.mounts.calibrated;
+      SyntheticDetector det = PointDetector(head, p_true, 0.1, DeriveSeed(seed, 100 + i));
+      // Section II.B does not model the mount pitch: the two cameras' rows disagree by
+      // ~0.9 deg, which the loop's stereo gate would (rightly) call STEREO_MISMATCH; the
+      // comparison is about the range, so the gate is off for it.
+      VergeOptions vo;
+      if (m == 0) vo.max_consistency_chi2 = std::numeric_limits<double>::infinity();
+      const VergeSummary s = Verge(head, det, belief, p_true, vo);
+      if (m == 0 && !s.usable()) continue;  // the unmodelled pitch can stall the 3-DOF loop
+      ASSERT_EQ(s.status, VergeStatus::kConverged)
+          << s.BriefReport() << " at " << p_true.transpose() << "; " << cal.mounts.BriefReport();
+      ss[m] += std::pow((s.p_in_head - p_true).norm() / limit, 2);
+      ++used[m];
+    }
+  }
+  ASSERT_GE(used[0], n / 2);
+  const double ratio_ii_b = std::sqrt(ss[0] / used[0]), ratio_mounts = std::sqrt(ss[1] / used[1]);
+  EXPECT_LT(ratio_mounts, 1.5) << "section II.B alone: " << ratio_ii_b << "; "
+                               << cal.mounts.BriefReport();
+  EXPECT_GT(ratio_ii_b, 2.0 * ratio_mounts);
+}
+
+TEST(MountCalibration, ABoardOutOfViewIsAStatusNotAnError) {
+  FakeHead head(MountedHead(), 3);
+  PlanarTarget board = BoardInHead(head.truth(), 0.7);
+  board.world_T_target.translation().y() += 2.0;  // far to the left of both cameras
+  SyntheticBoardDetector det =
+      BoardDetectorFor(head, std::make_shared<const PlanarTarget*>(&board), 0.05, 4);
+  MountCalibrationOptions o;
+  o.board_points = board.FeaturePoints();
+  o.board_distances_guess_m = {0.7};
+  const MountCalibrationSummary s = CalibrateCameraMounts(head, det, head.truth(), o);
+  EXPECT_FALSE(s.ok);
+  EXPECT_THAT(s.message, ::testing::HasSubstr("board placement 1 of 1"));
+  EXPECT_THAT(s.message, ::testing::HasSubstr("not seen by both cameras"));
+  EXPECT_THAT(s.message, ::testing::HasSubstr("board not wholly in view"));
+  // An aborted placement is a status too; two placements need the callback.
+  o.board_distances_guess_m = {0.7, 1.6};
+  const MountCalibrationSummary aborted =
+      CalibrateCameraMounts(head, det, head.truth(), o, [](int) { return false; });
+  EXPECT_THAT(aborted.message, ::testing::HasSubstr("aborted"));
+  EXPECT_THAT([&] { CalibrateCameraMounts(head, det, head.truth(), o); },
+              ::testing::ThrowsMessage<verge::Error>(::testing::HasSubstr("place_board")));
+  o.board_points.resize(3);
+  EXPECT_THAT([&] { CalibrateCameraMounts(head, det, head.truth(), o); },
+              ::testing::ThrowsMessage<verge::Error>(::testing::HasSubstr("board_points")));
+}
+
+TEST(MountCalibration, APrincipalPointErrorIsAbsorbedAsATurnNotAnOffset) {
+  // Believed principal points 1 px off (left -1, right +1: both cameras seem turned
+  // outwards, the range-setting mode). The verging loop centres targets on the believed
+  // point, so the mounts must take the error as a turn (0.07 deg); at one board distance a
+  // lateral offset of ~1 mm looks the same, at two it does not. Verging from 1 to 3.5 m
+  // then stays within the limit.
+  const std::uint64_t seed = verge::test::TestSeed(25);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  FakeHead head(MountedHead(), DeriveSeed(seed, 1));
+  HeadCalibration nominal;
+  nominal.left.cx -= 1.0;
+  nominal.right.cx += 1.0;
+  const TwoStep cal = CalibrateBoth(head, seed, nominal);
+  ASSERT_TRUE(cal.mounts.ok) << cal.ii_b.BriefReport() << "; " << cal.mounts.BriefReport();
+  Rng rng(DeriveSeed(seed, 5));
+  double ss = 0;
+  const int n = 24;
+  for (int i = 0; i < n; ++i) {
+    const double range = Uniform(rng, 1.0, 3.5);
+    const double az = DegToRad(Uniform(rng, -25, 25)), el = DegToRad(Uniform(rng, -15, 15));
+    const Vec3 p_true = Vec3(0, 0, 0.14) + range * Vec3(std::cos(el) * std::cos(az),
+                                                        std::cos(el) * std::sin(az), std::sin(el));
+    const double limit =
+        DepthSigmaLimit(range, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
+    SyntheticDetector det = PointDetector(head, p_true, 0.1, DeriveSeed(seed, 100 + i));
+    const VergeSummary s = Verge(head, det, cal.mounts.calibrated, p_true, VergeOptions{});
+    ASSERT_EQ(s.status, VergeStatus::kConverged) << s.BriefReport();
+    ss += std::pow((s.p_in_head - p_true).norm() / limit, 2);
+  }
+  EXPECT_LT(std::sqrt(ss / n), 1.5) << cal.mounts.BriefReport();
+}
+
+TEST(HeadCalibrationFile, RoundTripsTheMountsAndNamesTheFieldOfAnError) {
+  const std::string dir = verge::test::MakeTempDir("head_file");
+  HeadCalibration c = MountedHead();
+  c.robot_T_head = PoseFromXyzRpy(Vec3(0.1, 0, 0.6), Vec3(0, 0, 0.2));
+  WriteCameraYaml(dir + "/left.yaml", c.left);
+  WriteCameraYaml(dir + "/right.yaml", c.right);
+  WriteHeadCalibration(dir + "/head.json", c, "left.yaml", "right.yaml");
+  const HeadCalibration r = ReadHeadCalibration(dir + "/head.json");
+  EXPECT_THAT(r.geometry.joint_zero, verge::test::IsNearVector(c.geometry.joint_zero, 1e-12));
+  EXPECT_THAT(r.geometry.left_mount_ypr,
+              verge::test::IsNearVector(c.geometry.left_mount_ypr, 1e-12));
+  EXPECT_THAT(r.geometry.right_mount_offset_m,
+              verge::test::IsNearVector(c.geometry.right_mount_offset_m, 1e-15));
+  EXPECT_THAT(r.geometry.left_mount_offset_m,
+              verge::test::IsNearVector(c.geometry.left_mount_offset_m, 1e-15));
+  EXPECT_THAT(r.robot_T_head,
+              verge::test::IsNearPose(c.robot_T_head, std::make_pair(1e-12, 1e-12)));
+  // An offset of a metre is a unit mistake: the error names the file and the field.
+  {
+    std::ofstream(dir + "/bad.json")
+        << R"({"format": "verge-head-calibration", "version": 1, "baseline_m": 0.18,
+              "tilt_axis_height_m": 0.1, "camera_forward_m": 0, "camera_up_m": 0.04,
+              "joint_zero_deg": [0, 0, 0, 0], "left_mount_offset_m": [1.0, 0, 0],
+              "left_camera": "left.yaml", "right_camera": "right.yaml"})";
+  }
+  EXPECT_THAT([&] { ReadHeadCalibration(dir + "/bad.json"); },
+              ::testing::ThrowsMessage<verge::Error>(::testing::AllOf(
+                  ::testing::HasSubstr("bad.json"), ::testing::HasSubstr("left_mount_offset_m"))));
 }
 
 }  // namespace

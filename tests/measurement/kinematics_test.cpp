@@ -26,6 +26,17 @@ TEST(Kinematics, ParallelAxesLookForwardAtZero) {
   EXPECT_FALSE(k.Fixate(JointVector::Zero()).valid);  // parallel axes never meet
 }
 
+TEST(Kinematics, MountYprRoundTripsThroughTheRotation) {
+  // Mount angles of a few degrees (the mechanical tolerance) and one of 40 deg: the
+  // decomposition must return the same three angles to rounding.
+  for (const Vec3& ypr :
+       std::vector<Vec3>{Vec3(DegToRad(0.8), DegToRad(-0.5), DegToRad(1.2)),
+                         Vec3(DegToRad(-3), DegToRad(2.5), DegToRad(-4)),
+                         Vec3(DegToRad(40), DegToRad(-20), DegToRad(10)), Vec3(Vec3::Zero())}) {
+    EXPECT_THAT(MountYprFromRotation(MountRotation<double>(ypr)), test::IsNearVector(ypr, 1e-12));
+  }
+}
+
 TEST(Kinematics, SymmetricVergenceMeetsOnTheMidline) {
   const HeadGeometry g;
   const HeadKinematics k{g};

@@ -35,8 +35,9 @@ struct Sequence {
   std::string source;      // the sequence file
   std::string scene_path;  // resolved relative to the sequence file
   std::string method = "verging";
-  // Which head model the software uses: "truth" (as after a perfect section II.B
-  // calibration) or "nominal" (uncalibrated: the scene's nominal head).
+  // Which head model the software uses: "truth" (a perfect calibration), "nominal"
+  // (uncalibrated: the scene's nominal head) or a calibrated head file written by
+  // `verge calibrate --out DIR` (DIR/head.json; in the file, relative to the sequence file).
   std::string head_calibration = "truth";
   std::uint64_t seed = 1;
   OdometryNoise odometry;

@@ -24,6 +24,7 @@
 #include "verge/common/random.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/kinematics.hpp"
+#include "verge/measurement/mount_calibration.hpp"
 
 namespace verge::measurement {
 
@@ -117,6 +118,10 @@ struct HeadCalibrationSummary {
   // The calibrated head: `nominal` with joint_zero from the calibration and the mount yaws
   // set to zero (absorbed into the vergence zeros).
   HeadCalibration calibrated;
+  // The camera mounts (mount_calibration.hpp), when that step ran after section II.B
+  // (SimulationRig::CalibrateHead with a MountCalibrationOptions, `verge calibrate`); then
+  // `calibrated` is mounts.calibrated. mounts.views == 0 and an empty message: not run.
+  MountCalibrationSummary mounts;
   double head_time_s = 0.0;
   std::string message;
   std::string BriefReport() const;

@@ -55,25 +55,35 @@ struct HeadCalibration {
 };
 
 // Rotation of the optical frame in the vergence frame for a mounting misalignment
-// (yaw, pitch, roll): R = R_nominal * Rz_cam(roll)... see kinematics.cpp; templated for
-// automatic differentiation.
+// (yaw, pitch, roll): R = Rz(yaw) * N * Rx(pitch) * Rz(roll), N the nominal optical frame
+// (columns: optical x, y, z in the verge frame). Yaw turns about the (vertical) vergence
+// axis, pitch and roll in the camera frame. Templated on the scalar (ceres::Jet) so that a
+// solver can estimate the angles (MountYprFromRotation is the inverse).
 template <typename T>
-Eigen::Matrix<T, 3, 3> MountRotation(const Vec3& ypr) {
-  // Nominal optical frame in the verge frame: columns are cam x, y, z.
+Eigen::Matrix<T, 3, 3> MountRotationOf(const T& yaw, const T& pitch, const T& roll) {
+  using std::cos;
+  using std::sin;
   Eigen::Matrix<T, 3, 3> nominal;
   nominal << T(0), T(0), T(1), T(-1), T(0), T(0), T(0), T(-1), T(0);
-  const Eigen::Matrix3d yaw = Eigen::AngleAxisd(ypr.x(), Vec3::UnitZ()).toRotationMatrix();
-  const Eigen::Matrix3d pitch = Eigen::AngleAxisd(ypr.y(), Vec3::UnitX()).toRotationMatrix();
-  const Eigen::Matrix3d roll = Eigen::AngleAxisd(ypr.z(), Vec3::UnitZ()).toRotationMatrix();
-  // yaw about the (vertical) vergence axis, then pitch and roll in the camera frame.
-  return yaw.cast<T>() * nominal * pitch.cast<T>() * roll.cast<T>();
+  Eigen::Matrix<T, 3, 3> Ryaw, Rpitch, Rroll;
+  Ryaw << cos(yaw), -sin(yaw), T(0), sin(yaw), cos(yaw), T(0), T(0), T(0), T(1);
+  Rpitch << T(1), T(0), T(0), T(0), cos(pitch), -sin(pitch), T(0), sin(pitch), cos(pitch);
+  Rroll << cos(roll), -sin(roll), T(0), sin(roll), cos(roll), T(0), T(0), T(0), T(1);
+  return Ryaw * nominal * Rpitch * Rroll;
 }
-
-// head_T_cam for one camera at true joint angles q (rad). `baseline` may be a Jet so that
-// solvers can refine it. Templated on the scalar for ceres::Jet.
 template <typename T>
-void HeadFromCamera(const HeadGeometry& g, const T* q, const T& baseline, Side side,
-                    Eigen::Matrix<T, 3, 3>* head_R_cam, Eigen::Matrix<T, 3, 1>* head_t_cam) {
+Eigen::Matrix<T, 3, 3> MountRotation(const Vec3& ypr) {
+  return MountRotationOf<T>(T(ypr.x()), T(ypr.y()), T(ypr.z()));
+}
+// (yaw, pitch, roll) of a verge_R_cam, the inverse of MountRotation for |pitch| < 90 deg:
+// R N^T = Rz(yaw) Ry(-pitch) Rx(roll).
+Vec3 MountYprFromRotation(const Mat3& verge_R_cam);
+
+// head_T_verge (the vergence frame of one camera, before its mount) at true joint angles
+// q (rad). Templated on the scalar for ceres::Jet; `baseline` may be a Jet too.
+template <typename T>
+void HeadFromVerge(const HeadGeometry& g, const T* q, const T& baseline, Side side,
+                   Eigen::Matrix<T, 3, 3>* head_R_verge, Eigen::Matrix<T, 3, 1>* head_t_verge) {
   using std::cos;
   using std::sin;
   using M3 = Eigen::Matrix<T, 3, 3>;
@@ -92,12 +102,23 @@ void HeadFromCamera(const HeadGeometry& g, const T* q, const T& baseline, Side s
   const T half = baseline * T(0.5);
   const V3 t_tilt(T(0), T(0), T(g.tilt_axis_height_m));
   const V3 t_verge(T(g.camera_forward_m), left ? half : -half, T(g.camera_up_m));
-  const Vec3& off = left ? g.left_mount_offset_m : g.right_mount_offset_m;
-  const M3 R_mount = MountRotation<T>(left ? g.left_mount_ypr : g.right_mount_ypr);
   const M3 R_head_tilt = Rpan * Rtilt;
-  const M3 R_head_verge = R_head_tilt * Rverge;
-  *head_R_cam = R_head_verge * R_mount;
-  *head_t_cam = Rpan * t_tilt + R_head_tilt * t_verge + R_head_verge * off.cast<T>();
+  *head_R_verge = R_head_tilt * Rverge;
+  *head_t_verge = Rpan * t_tilt + R_head_tilt * t_verge;
+}
+
+// head_T_cam for one camera at true joint angles q (rad): HeadFromVerge, then the mount
+// rotation and offset of the camera. Templated on the scalar for ceres::Jet.
+template <typename T>
+void HeadFromCamera(const HeadGeometry& g, const T* q, const T& baseline, Side side,
+                    Eigen::Matrix<T, 3, 3>* head_R_cam, Eigen::Matrix<T, 3, 1>* head_t_cam) {
+  Eigen::Matrix<T, 3, 3> head_R_verge;
+  Eigen::Matrix<T, 3, 1> head_t_verge;
+  HeadFromVerge<T>(g, q, baseline, side, &head_R_verge, &head_t_verge);
+  const bool left = side == Side::kLeft;
+  const Vec3& off = left ? g.left_mount_offset_m : g.right_mount_offset_m;
+  *head_R_cam = head_R_verge * MountRotation<T>(left ? g.left_mount_ypr : g.right_mount_ypr);
+  *head_t_cam = head_t_verge + head_R_verge * off.cast<T>();
 }
 
 // Normalised image coordinates (x/z, y/z) of p_in_head in both cameras at true joint

@@ -63,6 +63,16 @@ class SimulationRig {
   // Hard stops and the three-crosses plate (section II.B) with the intrinsics of `believed`.
   HeadCalibrationSummary CalibrateHead(const HeadCalibration& believed,
                                        const VergenceCalibrationOptions& options);
+  // Section II.B, then the camera mounts (mount_calibration.hpp) with a checkerboard fixed
+  // mount_options.board_distance_guess_m in front of the head (board_points empty: the
+  // rig's board). The summary's `calibrated` is the mount calibration's when it succeeds;
+  // when it fails, the section II.B result with summary.ok false and the reason.
+  HeadCalibrationSummary CalibrateHead(const HeadCalibration& believed,
+                                       const VergenceCalibrationOptions& options,
+                                       const MountCalibrationOptions& mount_options);
+  // Only the mount step, from `believed` (pan/tilt zeros and intrinsics calibrated).
+  MountCalibrationSummary CalibrateMounts(const HeadCalibration& believed,
+                                          MountCalibrationOptions options);
   // A detector of junction `junction_id` (world position `p_in_world`): the CAD tracker on
   // rendered images (prediction from world_T_head_believed and `believed`), or the truth
   // projection plus the scene's centring noise.
