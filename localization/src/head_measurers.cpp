@@ -88,6 +88,12 @@ JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_w
   m.bearing = last_.observation;
   m.bearing.junction_id = junction_id;
   m.bearing.method = "verging";
+  // The calibration's vergence-zero error is common to every fixation of the fix: one
+  // shared offset, estimated with the pose and marginalised out of its covariance.
+  if (believed_.vergence_zero_sigma_rad.minCoeff() > 0) {
+    m.bearing.vergence_group = 0;
+    m.bearing.vergence_group_sigma_rad = believed_.vergence_zero_sigma_rad;
+  }
   m.point = last_.point;
   m.point.junction_id = junction_id;
   m.head_time_s = last_.head_time_s;

@@ -387,6 +387,10 @@ void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
                               g.left_mount_offset_m.z()};
   j["right_mount_offset_m"] = {g.right_mount_offset_m.x(), g.right_mount_offset_m.y(),
                                g.right_mount_offset_m.z()};
+  if (c.vergence_zero_sigma_rad.maxCoeff() > 0) {
+    j["vergence_zero_sigma_deg"] = {RadToDeg(c.vergence_zero_sigma_rad[0]),
+                                    RadToDeg(c.vergence_zero_sigma_rad[1])};
+  }
   j["robot_T_head"] = PoseToJson(c.robot_T_head);
   j["left_camera"] = left_yaml;
   j["right_camera"] = right_yaml;
@@ -398,8 +402,8 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
   const JsonReader r(j, path);
   r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m", "camera_forward_m",
                        "camera_up_m", "joint_zero_deg", "left_mount_ypr_deg", "right_mount_ypr_deg",
-                       "left_mount_offset_m", "right_mount_offset_m", "robot_T_head", "left_camera",
-                       "right_camera", "comment"});
+                       "left_mount_offset_m", "right_mount_offset_m", "vergence_zero_sigma_deg",
+                       "robot_T_head", "left_camera", "right_camera", "comment"});
   if (r.String("format") != "verge-head-calibration") {
     r.Fail("format", "must be \"verge-head-calibration\"");
   }
@@ -428,6 +432,15 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
     const Vec3& off =
         std::string(key) == "left_mount_offset_m" ? g.left_mount_offset_m : g.right_mount_offset_m;
     if (!(off.cwiseAbs().maxCoeff() < 0.1)) r.Fail(key, "offsets must be within +-0.1 m");
+  }
+  if (r.Has("vergence_zero_sigma_deg")) {
+    const std::vector<double> zs = r.Numbers("vergence_zero_sigma_deg", 2);
+    for (int i = 0; i < 2; ++i) {
+      if (!(zs[i] >= 0 && zs[i] < 10)) {
+        r.Fail("vergence_zero_sigma_deg", "sigmas must be in [0, 10) deg");
+      }
+      c.vergence_zero_sigma_rad[i] = DegToRad(zs[i]);
+    }
   }
   c.robot_T_head = r.Pose("robot_T_head", Pose3::Identity());
   c.left = ReadCameraYaml(ResolveRelativePath(r.String("left_camera"), path));

@@ -719,6 +719,7 @@ MountCalibrationSummary CalibrateCameraMounts(HeadDriver& head, BoardDetector& d
   out.left.zero_change_rad = g.joint_zero[kVergeLeft] - calibration.geometry.joint_zero[kVergeLeft];
   out.right.zero_change_rad =
       g.joint_zero[kVergeRight] - calibration.geometry.joint_zero[kVergeRight];
+  c.vergence_zero_sigma_rad = Eigen::Vector2d(out.left.sigma_zero_rad, out.right.sigma_zero_rad);
   out.calibrated = c;
   out.ok = true;
   return out;

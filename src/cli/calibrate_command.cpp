@@ -119,8 +119,9 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     }
     const HeadGeometry& g = head.calibrated.geometry;
     const HeadGeometry& t = scene.truth.geometry;
-    const double zl = EffectiveVergenceZero(scene, believed.left, Side::kLeft);
-    const double zr = EffectiveVergenceZero(scene, believed.right, Side::kRight);
+    // Against the intrinsics the calibrated head uses (the mount step corrects them).
+    const double zl = EffectiveVergenceZero(scene, head.calibrated.left, Side::kLeft);
+    const double zr = EffectiveVergenceZero(scene, head.calibrated.right, Side::kRight);
     const HeadSpec& spec = scene.spec;
 
     Json j;
@@ -241,9 +242,17 @@ CommandJob SetupCalibrate(CLI::App& sub) {
               o[1][0].get<double>(), o[1][1].get<double>(), o[1][2].get<double>(),
               o[2][0].get<double>(), o[2][1].get<double>(), o[2][2].get<double>());
         }
+        for (int k = 0; k < 2; ++k) {
+          const CameraIntrinsics& est = k == 0 ? head.calibrated.left : head.calibrated.right;
+          const CameraIntrinsics& tru = k == 0 ? scene.truth.left : scene.truth.right;
+          std::printf(
+              "  %-6s refined principal point (%.2f, %.2f) px, truth (%.2f, %.2f); fx "
+              "%.2f, truth %.2f\n",
+              k == 0 ? "left" : "right", est.cx, est.cy, tru.cx, tru.cy, est.fx, tru.fx);
+        }
         std::printf(
-            "  (pitch and zero truth exclude the principal point error of the "
-            "calibrated intrinsics, which the mounts absorb)\n");
+            "  (the pitch truth is the mount's; a principal point error dy shows as a "
+            "pitch of dy / f)\n");
       }
       std::printf("  cross distances %.4f / %.4f m; %d frames, %.1f s head time\n",
                   head.vergence.distance_left_m, head.vergence.distance_right_m,
@@ -253,8 +262,9 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       std::error_code ec;
       std::filesystem::create_directories(args->out, ec);
       VERGE_THROW_IF(ec, args->out << ": cannot create the output folder (" << ec.message() << ")");
-      WriteCameraYaml(args->out + "/left.yaml", believed.left);
-      WriteCameraYaml(args->out + "/right.yaml", believed.right);
+      // The intrinsics the calibrated head uses (corrected by the mount step).
+      WriteCameraYaml(args->out + "/left.yaml", head.calibrated.left);
+      WriteCameraYaml(args->out + "/right.yaml", head.calibrated.right);
       WriteHeadCalibration(args->out + "/head.json", head.calibrated, "left.yaml", "right.yaml");
       std::fprintf(stderr, "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json}\n",
                    args->out.c_str());

@@ -362,6 +362,7 @@ TEST(HeadCalibrationFile, RoundTripsTheMountsAndNamesTheFieldOfAnError) {
   const std::string dir = verge::test::MakeTempDir("head_file");
   HeadCalibration c = MountedHead();
   c.robot_T_head = PoseFromXyzRpy(Vec3(0.1, 0, 0.6), Vec3(0, 0, 0.2));
+  c.vergence_zero_sigma_rad = Eigen::Vector2d(1.2e-4, 0.9e-4);
   WriteCameraYaml(dir + "/left.yaml", c.left);
   WriteCameraYaml(dir + "/right.yaml", c.right);
   WriteHeadCalibration(dir + "/head.json", c, "left.yaml", "right.yaml");
@@ -373,6 +374,8 @@ TEST(HeadCalibrationFile, RoundTripsTheMountsAndNamesTheFieldOfAnError) {
               verge::test::IsNearVector(c.geometry.right_mount_offset_m, 1e-15));
   EXPECT_THAT(r.geometry.left_mount_offset_m,
               verge::test::IsNearVector(c.geometry.left_mount_offset_m, 1e-15));
+  EXPECT_THAT(r.vergence_zero_sigma_rad,
+              verge::test::IsNearVector(c.vergence_zero_sigma_rad, 1e-15));
   EXPECT_THAT(r.robot_T_head,
               verge::test::IsNearPose(c.robot_T_head, std::make_pair(1e-12, 1e-12)));
   // An offset of a metre is a unit mistake: the error names the file and the field.

@@ -52,6 +52,11 @@ struct HeadCalibration {
   CameraIntrinsics left;
   CameraIntrinsics right;
   Pose3 robot_T_head = Pose3::Identity();
+  // 1 sigma of the vergence joint zeros (left, right; rad) as calibrated: the error is
+  // common to every fixation made with this calibration, so the localiser estimates it
+  // with each pose (BearingObservation::vergence_group) instead of trusting the zeros.
+  // Zero: taken as exact (the truth, or no estimate of the uncertainty).
+  Eigen::Vector2d vergence_zero_sigma_rad = Eigen::Vector2d::Zero();
 };
 
 // Rotation of the optical frame in the vergence frame for a mounting misalignment
