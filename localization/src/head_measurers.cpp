@@ -196,10 +196,14 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, resolution, pixel[0],
                                                  pixel[1], sigma_px);
   m.bearing.vergence_group = vergence_group_;
-  m.bearing.vergence_group_sigma_rad =
+  // The group's offset: the in-count quantisation, and the calibration's zero error (common
+  // to the whole fix; counted once per group, a slight over-count across groups).
+  const Eigen::Vector2d quantisation =
       Eigen::Vector2d(spec.resolution_rad[measurement::kVergeLeft],
                       spec.resolution_rad[measurement::kVergeRight]) /
       std::sqrt(12.0);
+  m.bearing.vergence_group_sigma_rad =
+      (quantisation.array().square() + believed_.vergence_zero_sigma_rad.array().square()).sqrt();
   m.bearing.junction_id = junction_id;
   m.head_time_s = head_.HeadTime() - t0;
   // The same stereo consistency gate as the verging loop (VergeOptions).

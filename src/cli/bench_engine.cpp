@@ -32,11 +32,11 @@ BenchEnvironment LoadEnvironment(const std::string& scene_path) {
 
 namespace {
 
-// What the software believes about the head, calibrated on `rig` as section II.B says
-// (hard stops, three-crosses plate); photogrammetry also calibrates its cameras
-// (checkerboard views, cv::calibrateCamera) at the parallel setting it will shoot with.
+// What the software believes about the head (both methods alike), calibrated on `rig` as
+// `verge calibrate` does: cameras (checkerboards, cv::calibrateCamera), section II.B (hard
+// stops, three-crosses plate), camera mounts.
 HeadCalibration Believe(SimulationRig& rig, const measurement::Scene& scene,
-                        const std::string& mode, const std::string& method, std::uint64_t seed,
+                        const std::string& mode, const std::string& /*method*/, std::uint64_t seed,
                         const Logger& logger) {
   if (mode == "truth") return scene.truth;
   if (mode == "nominal") return scene.nominal;
@@ -51,26 +51,19 @@ HeadCalibration Believe(SimulationRig& rig, const measurement::Scene& scene,
   } else {
     logger.Warning("camera calibration failed (" + cs.message + "); nominal intrinsics");
   }
-  // Verging also measures the camera mounts (checkerboard, mount_calibration.hpp): section
-  // II.B alone biases the vergence zeros by ~0.5 deg per mm of optical-centre offset.
+  // Both methods use the whole head calibration: section II.B and the camera mounts
+  // (checkerboard, mount_calibration.hpp; II.B alone biases the vergence zeros by ~0.5 deg
+  // per mm of optical-centre offset and leaves the mount pitch unmodelled).
   measurement::MountCalibrationOptions mounts;
   mounts.seed = DeriveSeed(seed, 7);
   const measurement::HeadCalibrationSummary hs =
-      method == "verging"
-          ? rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{}, mounts)
-          : rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{});
+      rig.CalibrateHead(believed, measurement::VergenceCalibrationOptions{}, mounts);
   if (!hs.ok) {
     logger.Warning("head calibration failed (" + hs.BriefReport() +
                    "); the trial uses the nominal head");
     return believed;
   }
-  if (method == "verging") return hs.calibrated;
-  // Photogrammetry keeps its cameras at the parallel setting it was calibrated at
-  // (vergence encoders 0) and takes the pan/tilt zeros from the hard stops.
-  HeadCalibration belief = believed;
-  belief.geometry.joint_zero[measurement::kPan] = hs.hard_stops.joint_zero[measurement::kPan];
-  belief.geometry.joint_zero[measurement::kTilt] = hs.hard_stops.joint_zero[measurement::kTilt];
-  return belief;
+  return hs.calibrated;
 }
 
 class GeometricTrial : public TrialMeasurer {
