@@ -8,6 +8,9 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   list(REMOVE_ITEM VERGE_WARNINGS -Wshadow=local)
 endif()
 
+set(VERGE_SANITIZER_TIMEOUT_FACTOR 3 CACHE STRING
+    "Factor on every test's TIMEOUT when VERGE_SANITIZE or VERGE_FUZZ is on")
+
 if(VERGE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer
                       -fno-sanitize-recover=undefined)
@@ -21,8 +24,10 @@ if(VERGE_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "VERGE_FUZZ needs clang (configure with CC=clang CXX=clang++)")
   endif()
+  # Debug info comes from the build type (scripts/fuzz.sh: RelWithDebInfo, -O2 -g by
+  # default; -O1 -gline-tables-only in CI, which is enough for symbolised reports).
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-                      -fno-sanitize-recover=undefined -g)
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -65,6 +70,13 @@ function(verge_add_test name)
                                            ${CMAKE_BINARY_DIR}/tests)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
+  endif()
+  # Sanitizer builds (docs/reliability.md): the timeout is a hang guard, and ASan + UBSan
+  # (+ libFuzzer's coverage in the clang build) run the Ceres/Eigen Jet code 25-50 times
+  # slower than Release (PoseSolver.SharedVergenceOffsetKeepsPhotogrammetryNeesConsistent:
+  # 5.8 s CPU in Release, 160-300 s under the clang sanitizers), so it is scaled.
+  if(VERGE_SANITIZE OR VERGE_FUZZ)
+    math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${VERGE_SANITIZER_TIMEOUT_FACTOR}")
   endif()
   include(GoogleTest)
   gtest_discover_tests(${name}

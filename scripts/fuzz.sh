@@ -2,10 +2,15 @@
 # Fuzzing (docs/reliability.md): builds the libFuzzer harnesses of tests/fuzz with clang
 # (-fsanitize=fuzzer,address,undefined) in BUILD_DIR (default build-fuzz), makes the seed
 # corpora, replays every regression input of tests/fuzz/regressions/<fuzzer>/, then runs each
-# harness for FUZZ_TIME seconds (default 20).
-#   scripts/fuzz.sh                 regressions + a short run of every harness (CI)
+# harness for FUZZ_TIME seconds (default 60).
+#   scripts/fuzz.sh                 regressions + a 60 s run of every harness
 #   scripts/fuzz.sh --regressions   regressions only
 #   FUZZ_TIME=600 scripts/fuzz.sh   longer runs; the corpus in BUILD_DIR/fuzz-corpus grows
+#   BUILD_DIR=build-san FUZZ_TIME=20 scripts/fuzz.sh
+#                                   CI (.ci/run): the harnesses of the clang build that
+#                                   scripts/sanitize.sh --clang made (tests included), 20 s each
+# A BUILD_DIR that is already configured keeps its options (VERGE_FUZZ is forced on); a new
+# one is configured with clang, RelWithDebInfo (-O2 -g), without tests, CLI and benchmarks.
 # Exit status: 0 when no regression input and no run found a crash, leak, hang (-timeout),
 # OOM (-rss_limit_mb) or an exception other than verge::Error; 1 otherwise (the inputs are
 # saved in BUILD_DIR/fuzz-artifacts/).
@@ -13,7 +18,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root="$(pwd)"
 BUILD_DIR="${BUILD_DIR:-build-fuzz}"
-FUZZ_TIME="${FUZZ_TIME:-20}"
+FUZZ_TIME="${FUZZ_TIME:-60}"
 JOBS="${JOBS:-$(nproc)}"
 RSS_LIMIT_MB="${RSS_LIMIT_MB:-2048}"
 mode="${1:-all}"
@@ -22,8 +27,14 @@ case "$mode" in all | --regressions) ;; *) echo "usage: scripts/fuzz.sh [--regre
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (apt-get install clang)" >&2; exit 1; }
 # Configured every time (cheap): tests/fuzz/CMakeLists.txt adds a harness only when the
 # module it fuzzes exists, which a stale configuration would not notice.
-CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=OFF -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF >/dev/null
+if [ -f "$BUILD_DIR/CMakeCache.txt" ]; then
+  # Keep the directory's own options (build-san also builds the tests; scripts/sanitize.sh
+  # --clang). A directory configured with GCC stops here: VERGE_FUZZ needs clang.
+  cmake -S . -B "$BUILD_DIR" -DVERGE_FUZZ=ON >/dev/null
+else
+  CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=OFF -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF >/dev/null
+fi
 cmake --build "$BUILD_DIR" -j "$JOBS" --target verge_fuzzers
 
 corpus="$BUILD_DIR/fuzz-corpus"

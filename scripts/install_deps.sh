@@ -1,7 +1,13 @@
 #!/usr/bin/env bash
 # Installs, by Debian package name and only where missing, everything that verge's
 # build, tests and tools need on Debian 12 (bookworm). Idempotent; needs root or sudo.
+#   scripts/install_deps.sh      what the build, the tests and the quick start need
+#   scripts/install_deps.sh ci   also clang and its sanitizer/libFuzzer runtimes, for the
+#                                sanitizer build and the fuzzers (scripts/sanitize.sh --clang,
+#                                scripts/fuzz.sh, .ci/run)
 set -euo pipefail
+mode="${1:-}"
+case "$mode" in "" | ci) ;; *) echo "usage: scripts/install_deps.sh [ci]" >&2; exit 2 ;; esac
 
 PACKAGES=(
   # toolchain
@@ -20,9 +26,14 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   assimp-testmodels  # real CAD files nobody here wrote (tests read /usr/share/assimp/models)
   visp-images-data   # real camera images (mbt/cube) for the junction detector
-  # tooling
-  clang clang-format clang-tidy libclang-rt-14-dev
+  # tooling (clang-format: the format check of .ci/run)
+  clang-format clang-tidy
 )
+if [ "$mode" = ci ]; then
+  # clang 14 with compiler-rt: ASan/UBSan/LSan runtimes and libFuzzer
+  # (libclang_rt.fuzzer*.a): libclang-rt-14-dev, which clang-14 does not depend on.
+  PACKAGES+=(clang libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

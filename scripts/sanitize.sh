@@ -1,18 +1,39 @@
 #!/usr/bin/env bash
 # Sanitizer build (docs/reliability.md): the whole project and its test suite built with
-# AddressSanitizer + UndefinedBehaviorSanitizer (VERGE_SANITIZE=ON, the system compiler) in
-# BUILD_DIR (default build-asan), then ctest with leak detection on. Tests labelled "slow"
-# are skipped unless SANITIZE_ALL=1. System libraries (assimp, OpenCV, CGAL's GMP, Ceres)
-# are not instrumented: errors inside them are found only where they touch verge's memory.
-#   scripts/sanitize.sh            configure, build, run the fast suites
+# AddressSanitizer + UndefinedBehaviorSanitizer, then ctest with leak detection on. Tests
+# labelled "slow" are skipped unless SANITIZE_ALL=1. System libraries (assimp, OpenCV,
+# CGAL's GMP, Ceres) are not instrumented: errors inside them are found only where they
+# touch verge's memory.
+#   scripts/sanitize.sh            the system compiler (GCC 12), VERGE_SANITIZE=ON, -O1 -g1,
+#                                  in BUILD_DIR (default build-asan)
+#   scripts/sanitize.sh --clang    clang 14, VERGE_FUZZ=ON (ASan + UBSan + libFuzzer's
+#                                  coverage instrumentation, which is inert without
+#                                  libFuzzer's main) with the tests, -O1 -gline-tables-only,
+#                                  in BUILD_DIR (default build-san): one build gives both
+#                                  this test run and the harnesses of scripts/fuzz.sh (CI)
 #   scripts/sanitize.sh -R cad     extra arguments go to ctest
+# Exit status: ctest's (non-zero when a test fails or a sanitizer reports anything).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD_DIR="${BUILD_DIR:-build-asan}"
+compiler=system
+if [ "${1:-}" = --clang ]; then
+  compiler=clang
+  shift
+fi
 JOBS="${JOBS:-$(nproc)}"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
-  -DVERGE_SANITIZE=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON
+if [ "$compiler" = clang ]; then
+  BUILD_DIR="${BUILD_DIR:-build-san}"
+  command -v clang++ >/dev/null ||
+    { echo "sanitize.sh: clang++ not found (scripts/install_deps.sh ci)" >&2; exit 1; }
+  CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" \
+    -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON
+else
+  BUILD_DIR="${BUILD_DIR:-build-asan}"
+  cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
+    -DVERGE_SANITIZE=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON
+fi
 cmake --build "$BUILD_DIR" -j "$JOBS"
 
 supp="$(pwd)/tests/fuzz/sanitizer"
@@ -29,12 +50,14 @@ export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1:suppre
 export OPENCV_LOG_LEVEL=ERROR
 label_args=(-LE slow)
 [ "${SANITIZE_ALL:-0}" = 1 ] && label_args=()
-# Import.OutOfMemoryFileHitsTheMemoryLimit cannot hold under ASan: GCC defines
-# __SANITIZE_ADDRESS__, so the import child sets no RLIMIT_AS (cad/src/import.cpp), and
-# ASan's throwing operator new aborts on a refused allocation instead of throwing
-# std::bad_alloc whatever allocator_may_return_null says, so the child can never send its
-# "memory limit" reply (the parent still raises verge::Error "ended without a complete
-# reply"). The same file is in import_fuzzer's seed corpus (scripts/fuzz.sh), and
+# Import.OutOfMemoryFileHitsTheMemoryLimit cannot hold under ASan, with either compiler:
+# ASan's throwing operator new aborts on a refused allocation ("AddressSanitizer:
+# out-of-memory ... in operator new[]") instead of throwing std::bad_alloc whatever
+# allocator_may_return_null says, so the import child can never send its "memory limit"
+# reply (the parent still raises verge::Error "ended without a complete reply"). With GCC
+# the child does not even set RLIMIT_AS (__SANITIZE_ADDRESS__, cad/src/import.cpp); with
+# clang 14 it does, and the allocation is refused, then ASan aborts (checked 2026-12-15).
+# The same file is in import_fuzzer's seed corpus (scripts/fuzz.sh), and
 # Import.EveryInvalidFileIsAClearErrorInBoundedTime still imports it here.
 exclude_args=(-E '^Import\.OutOfMemoryFileHitsTheMemoryLimit$')
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" "${label_args[@]}" "${exclude_args[@]}" "$@"

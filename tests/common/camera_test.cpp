@@ -74,6 +74,23 @@ TEST(Camera, YamlErrorsNameFileAndField) {
   EXPECT_THROW(ReadCameraYaml(dir + "/garbage.yaml"), Error);
 }
 
+TEST(Camera, YamlWithSeveralDirectivesIsRefusedBeforeOpenCvSeesIt) {
+  // Fuzz finding 5: OpenCV 4.6's parser never returns on such a file; the reader must
+  // refuse it at once, naming the file and the line.
+  const std::string dir = test::MakeTempDir("camera_directives");
+  const std::string path = dir + "/two.yaml";
+  std::ofstream(path) << "%YAML:1.0\n---\n----i%YAML:1.0\nimage_width: 640\n";
+  EXPECT_THAT([&] { ReadCameraYaml(path); },
+              testing::ThrowsMessage<Error>(testing::HasSubstr(path + ":3: a %YAML directive")));
+  std::ofstream(dir + "/markers.yaml") << "%YAML:1.0\n---\nimage_width: 640\n---\n";
+  EXPECT_THAT([&] { ReadCameraYaml(dir + "/markers.yaml"); },
+              testing::ThrowsMessage<Error>(testing::HasSubstr(":4: one '---' document marker")));
+  // What OpenCV writes still reads (YamlRoundTrip), and so does a file without a header.
+  CameraIntrinsics c;
+  WriteCameraYaml(dir + "/ok.yaml", c);
+  EXPECT_NO_THROW(ReadCameraYaml(dir + "/ok.yaml"));
+}
+
 TEST(Camera, ValidateRejectsNonsense) {
   CameraIntrinsics c;
   c.fx = -1;

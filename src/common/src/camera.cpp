@@ -98,13 +98,51 @@ void CheckMatrixNode(const cv::FileNode& node, const std::string& path, const ch
 
 }  // namespace
 
+namespace {
+
+// A camera file is one small YAML document as OpenCV writes it: at most one "%YAML"
+// directive, first in the file, and at most one "---" document marker. OpenCV 4.6's parser
+// loops forever on some files with several directives or markers (fuzz finding 5), so those
+// are refused before it sees them, naming the line.
+void CheckCameraYamlText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  VERGE_THROW_IF(!in, path << ": cannot open camera file");
+  constexpr std::size_t kMaxBytes = 1 << 20;
+  std::string text(kMaxBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  VERGE_THROW_IF(text.size() > kMaxBytes,
+                 path << ": camera file larger than 1 MiB (not a camera calibration)");
+  int line_no = 0, directives = 0, markers = 0;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string line = text.substr(start, end - start);
+    ++line_no;
+    if (line.find("%YAML") != std::string::npos) {
+      VERGE_THROW_IF(
+          line_no != 1 || line.rfind("%YAML", 0) != 0 || ++directives > 1,
+          path << ":" << line_no << ": a %YAML directive may only open the file (one document)");
+    }
+    if (line.rfind("---", 0) == 0) {
+      const std::string rest = line.substr(3);
+      VERGE_THROW_IF(
+          rest.find_first_not_of(" \t\r") != std::string::npos || ++markers > 1,
+          path << ":" << line_no << ": one '---' document marker alone on its line is allowed");
+    }
+    start = end + 1;
+  }
+}
+
+}  // namespace
+
 CameraIntrinsics ReadCameraYaml(const std::string& path) {
   {
     std::error_code ec;
     VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
                    path << ": no such camera file (or not a regular file)");
-    std::ifstream probe(path);
-    VERGE_THROW_IF(!probe, path << ": cannot open camera file");
+    CheckCameraYamlText(path);
   }
   cv::FileStorage fs;
   try {
