@@ -66,7 +66,8 @@ CommandJob SetupCalibrate(CLI::App& sub) {
   sub.add_option("--seed", args->seed, "Seed (default: the scene's)")
       ->each([args](const std::string&) { args->seed_set = true; });
   sub.add_option("--views", args->views, "Checkerboard views")->check(CLI::Range(3, 200));
-  sub.add_option("--mount-views", args->mount_views, "Head settings of the mount calibration")
+  sub.add_option("--mount-views", args->mount_views,
+                 "Head settings per board placement of the mount calibration (two placements)")
       ->check(CLI::Range(6, 500));
   sub.add_flag("--skip-mounts", args->skip_mounts,
                "Section II.B only: no mount calibration (the optical centres are taken to lie "

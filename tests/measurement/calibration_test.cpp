@@ -209,6 +209,16 @@ HeadGeometry TruthWithYawInZeros(HeadGeometry g) {
   return g;
 }
 
+// A point 1 to 3.5 m from the cameras, within +-25 deg of azimuth and +-15 deg of
+// elevation, and design.md's depth limit (1 sigma) at its range.
+Vec3 PointAhead(Rng& rng, double* limit) {
+  const double range = Uniform(rng, 1.0, 3.5);
+  const double az = DegToRad(Uniform(rng, -25, 25)), el = DegToRad(Uniform(rng, -15, 15));
+  *limit = DepthSigmaLimit(range, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
+  return Vec3(0, 0, 0.14) +
+         range * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+}
+
 TEST(MountCalibration, RecoversZerosPitchRollAndOffsetsWithinTheirSigmas) {
   const std::uint64_t seed = verge::test::TestSeed(21);
   SCOPED_TRACE(verge::test::SeedTrace(seed));
@@ -271,12 +281,8 @@ TEST(MountCalibration, AfterItVergingIsWithinTheAccuracyLimit) {
   int used[2] = {0, 0};
   const int n = 24;
   for (int i = 0; i < n; ++i) {
-    const double range = Uniform(rng, 1.0, 3.5);
-    const double az = DegToRad(Uniform(rng, -25, 25)), el = DegToRad(Uniform(rng, -15, 15));
-    const Vec3 p_true = Vec3(0, 0, 0.14) + range * Vec3(std::cos(el) * std::cos(az),
-                                                        std::cos(el) * std::sin(az), std::sin(el));
-    const double limit =
-        DepthSigmaLimit(range, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
+    double limit = 0;
+    const Vec3 p_true = PointAhead(rng, &limit);
     for (int m = 0; m < 2; ++m) {
       const HeadCalibration& belief = m == 0 ? cal.ii_b.calibrated : cal.mounts.calibrated;
       SyntheticDetector det = PointDetector(head, p_true, 0.1, DeriveSeed(seed, 100 + i));
@@ -344,12 +350,8 @@ TEST(MountCalibration, APrincipalPointErrorIsAbsorbedAsATurnNotAnOffset) {
   double ss = 0;
   const int n = 24;
   for (int i = 0; i < n; ++i) {
-    const double range = Uniform(rng, 1.0, 3.5);
-    const double az = DegToRad(Uniform(rng, -25, 25)), el = DegToRad(Uniform(rng, -15, 15));
-    const Vec3 p_true = Vec3(0, 0, 0.14) + range * Vec3(std::cos(el) * std::cos(az),
-                                                        std::cos(el) * std::sin(az), std::sin(el));
-    const double limit =
-        DepthSigmaLimit(range, 0.18, HeadSpec::EuroHead().resolution_rad[2], 0.1, 800.0);
+    double limit = 0;
+    const Vec3 p_true = PointAhead(rng, &limit);
     SyntheticDetector det = PointDetector(head, p_true, 0.1, DeriveSeed(seed, 100 + i));
     const VergeSummary s = Verge(head, det, cal.mounts.calibrated, p_true, VergeOptions{});
     ASSERT_EQ(s.status, VergeStatus::kConverged) << s.BriefReport();
