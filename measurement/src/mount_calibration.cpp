@@ -113,13 +113,11 @@ using internal::DistortionVector;
 constexpr int kCamParams = 11;
 constexpr int kMountParams = 6;
 
-// One view: the encoders and the corners in both cameras, undistorted to normalised
-// coordinates with the calibrated intrinsics.
+// One view: its board placement, the encoders and the corners in both cameras (pixels).
 struct View {
   int placement = 0;
   JointVector encoders = JointVector::Zero();
   std::vector<Vec2> pixels[2];
-  std::vector<Vec2> normalised[2];
 };
 
 // The calibration with each camera's mount yaw moved into its vergence zero (the same
@@ -562,16 +560,14 @@ MountCalibrationSummary CalibrateCameraMounts(HeadDriver& head, BoardDetector& d
         continue;
       }
       const JointVector q = k.TrueFromEncoder(v.encoders);
-      bool ok = true;
-      for (int s = 0; s < 2 && ok; ++s) {
+      for (int s = 0; s < 2; ++s) {
         const Side side = s == 0 ? Side::kLeft : Side::kRight;
         const CameraIntrinsics& cam = s == 0 ? base.left : base.right;
         const auto pred = PredictBoard(board, head_T_board[b], k.HeadTCamera(q, side), cam, -1e6);
         if (pred) MatchOrder(*pred, &v.pixels[s]);
-        for (const Vec2& px : v.pixels[s]) v.normalised[s].push_back(cam.NormalizedFromPixel(px));
-        ok = v.normalised[s].size() == board.size();
       }
-      if (ok) views.push_back(std::move(v)), ++found;
+      views.push_back(std::move(v));
+      ++found;
       options.logger.Info("mount calibration: " + where + "view " + std::to_string(i + 1) + " of " +
                           std::to_string(settings.size()));
     }
