@@ -189,14 +189,22 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
   }
   JointVector q_true = s.truth_kin.TrueFromEncoder(enc);
   for (int i = 0; i < 4; ++i) q_true[i] += Uniform(s.rng, -0.5, 0.5) * s.spec.resolution_rad[i];
-  Vec4 xn = s.truth_kin.Residual(q_true, p_true);
-  xn[0] += StandardNormal(s.rng) * sigma_px / s.truth.left.fx;
-  xn[1] += StandardNormal(s.rng) * sigma_px / s.truth.left.fy;
-  xn[2] += StandardNormal(s.rng) * sigma_px / s.truth.right.fx;
-  xn[3] += StandardNormal(s.rng) * sigma_px / s.truth.right.fy;
+  // The pixels the true cameras see (with the centring noise), read through the BELIEVED
+  // intrinsics, as a detector's pixels are: a calibration error of the intrinsics reaches
+  // the solver as it would on a real head.
+  const Vec4 xn_true = s.truth_kin.Residual(q_true, p_true);
+  Vec2 noise[2];
   for (int c = 0; c < 2; ++c) {
-    const Vec2 px = cams[c]->PixelFromNormalized(Vec2(xn[2 * c], xn[2 * c + 1]));
+    noise[c].x() = StandardNormal(s.rng) * sigma_px;
+    noise[c].y() = StandardNormal(s.rng) * sigma_px;
+  }
+  const CameraIntrinsics* believed_cams[2] = {&s.nominal.left, &s.nominal.right};
+  Vec4 xn;
+  for (int c = 0; c < 2; ++c) {
+    const Vec2 px =
+        cams[c]->PixelFromNormalized(Vec2(xn_true[2 * c], xn_true[2 * c + 1])) + noise[c];
     if (!cams[c]->InImage(px)) return done(MeasureStatus::kNotFound, "junction outside the image");
+    xn.segment<2>(2 * c) = believed_cams[c]->NormalizedFromPixel(px);
   }
 
   // 4. The covariance the software believes in: nominal kinematics at the reading, around
@@ -214,6 +222,12 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
   out.bearing.covariance = BearingCovariance(s.nominal_kin, q_nominal, p_believed,
                                              s.spec.resolution_rad, sigma_px / s.nominal.left.fx);
   out.bearing.method = s.options.method;
+  // As the head measurers: without the calibration's full error covariance (which the
+  // solver carries itself), its vergence-zero error is one offset per fix.
+  if (s.nominal.error_covariance.size() == 0 && s.nominal.vergence_zero_sigma_rad.minCoeff() > 0) {
+    out.bearing.vergence_group = 0;
+    out.bearing.vergence_group_sigma_rad = s.nominal.vergence_zero_sigma_rad;
+  }
   out.iterations = verging ? s.options.frames_per_fixation : 1;
   return done(MeasureStatus::kOk, "");  // a tracker cannot tell a mis-association
 }

@@ -89,8 +89,9 @@ JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_w
   m.bearing.junction_id = junction_id;
   m.bearing.method = "verging";
   // The calibration's vergence-zero error is common to every fixation of the fix: one
-  // shared offset, estimated with the pose and marginalised out of its covariance.
-  if (believed_.vergence_zero_sigma_rad.minCoeff() > 0) {
+  // shared offset, estimated with the pose and marginalised out of its covariance. With
+  // the calibration's full error covariance the solver carries the zeros with the rest.
+  if (believed_.error_covariance.size() == 0 && believed_.vergence_zero_sigma_rad.minCoeff() > 0) {
     m.bearing.vergence_group = 0;
     m.bearing.vergence_group_sigma_rad = believed_.vergence_zero_sigma_rad;
   }
@@ -196,14 +197,19 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   m.bearing = measurement::PhotogrammetryBearing(believed_, encoders, resolution, pixel[0],
                                                  pixel[1], sigma_px);
   m.bearing.vergence_group = vergence_group_;
-  // The group's offset: the in-count quantisation, and the calibration's zero error (common
-  // to the whole fix; counted once per group, a slight over-count across groups).
+  // The group's offset: the in-count quantisation, and, when the calibration's full error
+  // covariance is unknown, its zero error (common to the whole fix; counted once per group,
+  // a slight over-count across groups). With the full covariance the solver carries the
+  // zeros as part of the calibration error, shared by every shot.
   const Eigen::Vector2d quantisation =
       Eigen::Vector2d(spec.resolution_rad[measurement::kVergeLeft],
                       spec.resolution_rad[measurement::kVergeRight]) /
       std::sqrt(12.0);
+  const Eigen::Vector2d zero_sigma = believed_.error_covariance.size() == 0
+                                         ? believed_.vergence_zero_sigma_rad
+                                         : Eigen::Vector2d::Zero();
   m.bearing.vergence_group_sigma_rad =
-      (quantisation.array().square() + believed_.vergence_zero_sigma_rad.array().square()).sqrt();
+      (quantisation.array().square() + zero_sigma.array().square()).sqrt();
   m.bearing.junction_id = junction_id;
   m.head_time_s = head_.HeadTime() - t0;
   // The same stereo consistency gate as the verging loop (VergeOptions).

@@ -17,12 +17,15 @@ using Clock = std::chrono::steady_clock;
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
 // Squared Mahalanobis distance of a whitened residual r with whitened Jacobian H under
-// pose covariance P: r^T (I + s H P H^T)^-1 r, with s = +1 for an innovation (the
-// measurement is not yet in P) and s = -1 for a residual of a measurement inside P.
+// pose covariance P: r^T (I + A A^T + s H P H^T)^-1 r, with s = +1 for an innovation (the
+// measurement is not yet in P) and s = -1 for a residual of a measurement inside P; A is
+// the residual's whitened sensitivity to the calibration error (CalibrationSensitivity,
+// 0 columns when the calibration is taken as exact).
 double Mahalanobis2(const Eigen::VectorXd& r, const Eigen::Matrix<double, Eigen::Dynamic, 6>& H,
-                    const Mat6& P, double sign) {
+                    const Mat6& P, double sign, const Eigen::MatrixXd& A) {
   const int n = static_cast<int>(r.size());
   Eigen::MatrixXd S = Eigen::MatrixXd::Identity(n, n) + sign * H * P * H.transpose();
+  if (A.cols() > 0 && A.rows() == n) S += A * A.transpose();
   S = 0.5 * (S + S.transpose());
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(S);
   // A residual covariance squeezed to (almost) zero: the measurement determines its own
@@ -356,7 +359,9 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
         Eigen::Matrix<double, Eigen::Dynamic, 6> H;
         const Eigen::VectorXd r =
             WhitenedResidual(kept[i], s.calibration, solution.world_T_robot, &H);
-        out.junctions[kept_report[i]].mahalanobis2 = Mahalanobis2(r, H, solution.covariance, -1.0);
+        out.junctions[kept_report[i]].mahalanobis2 =
+            Mahalanobis2(r, H, solution.covariance, -1.0,
+                         CalibrationSensitivity(kept[i], s.calibration, solution.world_T_robot));
       }
       int dof = 0;
       const double chi2 = total_chi2(solution, &dof);
@@ -444,7 +449,8 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
         continue;
       }
       ++measured_count;
-      rep.mahalanobis2 = Mahalanobis2(r, H, P, +1.0);
+      rep.mahalanobis2 =
+          Mahalanobis2(r, H, P, +1.0, CalibrationSensitivity(pm, s.calibration, estimate));
       if (rep.mahalanobis2 > ChiSquareQuantile(o.gate_probability, pm.dimension())) {
         rep.status = "outlier";
         rep.message = "innovation beyond the gate";

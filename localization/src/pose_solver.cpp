@@ -1,6 +1,8 @@
 #include "verge/localization/pose_solver.hpp"
 
 #include <ceres/ceres.h>
+#include <ceres/dynamic_autodiff_cost_function.h>
+#include <ceres/normal_prior.h>
 #include <ceres/rotation.h>
 #include <Eigen/Eigenvalues>
 
@@ -63,32 +65,47 @@ struct BearingCost {
   Vec4 xn;
   Eigen::Matrix4d sqrt_information;
 
+  // Whitened residual at pose parameters x, with the vergence joints moved by the shared
+  // offset dv (rad) when dv is not null.
   template <typename T>
-  bool operator()(const T* x, T* residual) const {
+  Eigen::Matrix<T, 4, 1> Whitened(const T* x, const T* dv) const {
     const Eigen::Matrix<T, 3, 1> p_in_head = HeadPoint<T>(x, head_T_robot, p_in_world);
-    const T q[4] = {T(q_true[0]), T(q_true[1]), T(q_true[2]), T(q_true[3])};
+    T q[4] = {T(q_true[0]), T(q_true[1]), T(q_true[2]), T(q_true[3])};
+    if (dv != nullptr) {
+      q[2] += dv[0];
+      q[3] += dv[1];
+    }
     const Eigen::Matrix<T, 4, 1> predicted =
         measurement::FixationResidual<T>(geometry, q, T(geometry.baseline_m), p_in_head);
+    return sqrt_information.cast<T>() * (predicted - xn.cast<T>());
+  }
+  template <typename T>
+  bool operator()(const T* x, T* residual) const {
     Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
-    r = sqrt_information.cast<T>() * (predicted - xn.cast<T>());
+    r = Whitened<T>(x, nullptr);
     return true;
   }
 };
 
-// A bearing whose vergence joints carry a shared unknown offset dv (rad), a second
-// parameter block (see BearingObservation::vergence_group).
-struct GroupedBearingCost {
+// A bearing with shared nuisances (parameter blocks after the pose): a vergence offset dv
+// (2 numbers, see BearingObservation::vergence_group) and/or the calibration error z (k
+// numbers, whitened: delta = S z, see CalibrationErrorFactor). The calibration enters
+// linearised, r + A z, with A the whitened sensitivity at the start of the solve (the
+// errors are small against the scale over which A changes).
+struct NuisanceBearingCost {
   BearingCost bearing;
+  bool has_dv = false;
+  Eigen::MatrixXd A;  // 4 x k; k = 0 without the calibration nuisance
+
   template <typename T>
-  bool operator()(const T* x, const T* dv, T* residual) const {
-    const Eigen::Matrix<T, 3, 1> p_in_head =
-        HeadPoint<T>(x, bearing.head_T_robot, bearing.p_in_world);
-    const T q[4] = {T(bearing.q_true[0]), T(bearing.q_true[1]), T(bearing.q_true[2]) + dv[0],
-                    T(bearing.q_true[3]) + dv[1]};
-    const Eigen::Matrix<T, 4, 1> predicted = measurement::FixationResidual<T>(
-        bearing.geometry, q, T(bearing.geometry.baseline_m), p_in_head);
+  bool operator()(T const* const* p, T* residual) const {
     Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
-    r = bearing.sqrt_information.cast<T>() * (predicted - bearing.xn.cast<T>());
+    r = bearing.Whitened<T>(p[0], has_dv ? p[1] : nullptr);
+    if (A.cols() > 0) {
+      const T* z = p[has_dv ? 2 : 1];
+      for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < A.cols(); ++j) r[i] += T(A(i, j)) * z[j];
+    }
     return true;
   }
 };
@@ -156,6 +173,72 @@ ceres::CostFunction* MakeCost(const PoseMeasurement& m, const HeadCalibration& c
   auto* functor =
       new PointCost{calibration.robot_T_head.inverse(), m.p_in_world, m.point.p_in_head, L};
   return new ceres::AutoDiffCostFunction<PointCost, 3, kPoseSize>(functor);
+}
+
+// The calibration error as a whitened nuisance: delta = S z with z ~ N(0, I) and
+// S S^T = HeadCalibration::error_covariance, S from its eigen-decomposition (a covariance of
+// lower rank, a direction the calibration could not see, just gives fewer columns).
+// 22 x 0 when the calibration has no (usable) error covariance.
+Eigen::MatrixXd CalibrationErrorFactor(const HeadCalibration& c) {
+  if (c.error_covariance.size() == 0 ||
+      !measurement::CheckErrorCovariance(c.error_covariance).empty()) {
+    return Eigen::MatrixXd(measurement::kCalibrationErrorSize, 0);
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(
+      0.5 * (c.error_covariance + c.error_covariance.transpose()));
+  const double largest = eig.eigenvalues().maxCoeff();
+  std::vector<int> kept;
+  for (int i = 0; i < eig.eigenvalues().size(); ++i)
+    if (largest > 0 && eig.eigenvalues()[i] > 1e-12 * largest) kept.push_back(i);
+  Eigen::MatrixXd S(measurement::kCalibrationErrorSize, static_cast<int>(kept.size()));
+  for (size_t j = 0; j < kept.size(); ++j)
+    S.col(static_cast<int>(j)) =
+        eig.eigenvectors().col(kept[j]) * std::sqrt(eig.eigenvalues()[kept[j]]);
+  return S;
+}
+
+// d(predicted - measured)/dz (4 x k, not whitened) of a bearing at p_in_head: the prediction
+// through the perturbed zeros and mounts, the measurement read again from its pixels (the
+// believed intrinsics' image of xn) through the perturbed intrinsics. Central differences
+// at +-half a sigma along each column of S (the map is smooth on that scale).
+Eigen::Matrix<double, 4, Eigen::Dynamic> BearingCalibrationJacobian(
+    const measurement::BearingObservation& b, const HeadCalibration& c, const Eigen::MatrixXd& S,
+    const Vec3& p_in_head) {
+  auto f = [&](const Eigen::VectorXd& delta) -> Vec4 {
+    const HeadCalibration pc = measurement::PerturbedCalibration(c, delta);
+    const measurement::JointVector q = b.encoders - pc.geometry.joint_zero;
+    const Vec4 predicted = measurement::FixationResidual<double>(pc.geometry, q.data(),
+                                                                 pc.geometry.baseline_m, p_in_head);
+    const CameraIntrinsics* believed[2] = {&c.left, &c.right};
+    const CameraIntrinsics* perturbed[2] = {&pc.left, &pc.right};
+    Vec4 measured;
+    for (int k = 0; k < 2; ++k) {
+      const Vec2 pixel = believed[k]->PixelFromNormalized(b.xn.segment<2>(2 * k));
+      measured.segment<2>(2 * k) = perturbed[k]->NormalizedFromPixel(pixel);
+    }
+    return predicted - measured;
+  };
+  constexpr double h = 0.5;
+  Eigen::Matrix<double, 4, Eigen::Dynamic> J(4, S.cols());
+  for (int j = 0; j < S.cols(); ++j) {
+    const Eigen::VectorXd step = h * S.col(j);
+    J.col(j) = (f(step) - f(-step)) / (2.0 * h);
+  }
+  return J;
+}
+
+// Whitened sensitivity of a measurement to z: L * J (dimension x k); 0 columns for points.
+Eigen::MatrixXd WhitenedSensitivity(const PoseMeasurement& m, const HeadCalibration& c,
+                                    const Eigen::MatrixXd& S, const Pose3& world_T_robot) {
+  if (m.kind != PoseMeasurement::Kind::kBearing || S.cols() == 0) {
+    return Eigen::MatrixXd(m.dimension(), 0);
+  }
+  Eigen::MatrixXd L;
+  if (!SqrtInformation(m.bearing.covariance, &L)) return Eigen::MatrixXd(4, 0);
+  const Vec3 p_in_head = c.robot_T_head.inverse() * (world_T_robot.inverse() * m.p_in_world);
+  const Eigen::MatrixXd A = L * BearingCalibrationJacobian(m.bearing, c, S, p_in_head);
+  if (!A.allFinite()) return Eigen::MatrixXd(4, 0);
+  return A;
 }
 
 // Ceres' quaternion manifold updates q <- [cos|d|, sin|d| d/|d|] * q: its tangent d is
@@ -284,6 +367,11 @@ double ChiSquareQuantile(double probability, int dof) {
   return boost::math::quantile(dist, probability);
 }
 
+Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
+                                       const Pose3& world_T_robot) {
+  return WhitenedSensitivity(m, calibration, CalibrationErrorFactor(calibration), world_T_robot);
+}
+
 Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m, const HeadCalibration& calibration,
                                  const Pose3& world_T_robot,
                                  Eigen::Matrix<double, Eigen::Dynamic, 6>* jacobian) {
@@ -329,44 +417,89 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
     return finish(out);
   }
 
-  double x[kPoseSize];
-  PoseToParameters(initial, x);
-  ceres::Problem::Options problem_options;
-  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  problem.AddParameterBlock(x, kPoseSize, new PoseManifold);
-
-  int measurement_dims = 0;
-  int skipped = 0;
-  // Shared vergence offsets, one 2-vector per group (std::map: stable addresses).
-  std::map<int, std::array<double, 2>> vergence_offsets;
-  std::map<int, Eigen::Vector2d> vergence_sigmas;  // the prior of each group's offset
   auto grouped = [](const PoseMeasurement& m) {
     return m.kind == PoseMeasurement::Kind::kBearing && m.bearing.vergence_group >= 0 &&
            m.bearing.vergence_group_sigma_rad.minCoeff() > 0 &&
            AllFinite(m.bearing.vergence_group_sigma_rad);
   };
+  // Shared vergence offsets: one 2-vector per group, in order of first appearance, with
+  // the prior of each group's offset.
+  std::map<int, int> group_index;
+  std::vector<Eigen::Vector2d> group_sigma;
   for (const PoseMeasurement& m : measurements) {
-    if (!grouped(m) || vergence_offsets.count(m.bearing.vergence_group)) continue;
-    double* dv = vergence_offsets[m.bearing.vergence_group].data();
-    vergence_sigmas[m.bearing.vergence_group] = m.bearing.vergence_group_sigma_rad;
-    dv[0] = dv[1] = 0.0;
+    if (!grouped(m) || group_index.count(m.bearing.vergence_group)) continue;
+    group_index[m.bearing.vergence_group] = static_cast<int>(group_sigma.size());
+    group_sigma.push_back(m.bearing.vergence_group_sigma_rad);
+  }
+  const int groups = static_cast<int>(group_sigma.size());
+  // The calibration's error, one whitened nuisance z shared by every bearing of the fix
+  // (a calibration error is common to all of them), with a unit normal prior; each
+  // bearing's sensitivity to it is evaluated once, at the start.
+  const Eigen::MatrixXd S = CalibrationErrorFactor(calibration);
+  std::vector<Eigen::MatrixXd> sensitivity(measurements.size());
+  bool any_sensitive = false;
+  for (size_t i = 0; i < measurements.size(); ++i) {
+    sensitivity[i] = WhitenedSensitivity(measurements[i], calibration, S, initial);
+    any_sensitive = any_sensitive || sensitivity[i].cols() > 0;
+  }
+  const int nz = any_sensitive ? static_cast<int>(S.cols()) : 0;
+
+  // Every parameter in ONE buffer, in a fixed layout (pose, group offsets, z):
+  // ceres::Covariance orders parameter blocks by their addresses, so blocks in separate
+  // allocations would make the rounding, and the last bits of the covariance, depend on
+  // the heap's history.
+  std::vector<double> parameters(static_cast<size_t>(kPoseSize + 2 * groups + nz), 0.0);
+  double* const x = parameters.data();
+  auto offset_of = [&](int group) { return x + kPoseSize + 2 * group_index.at(group); };
+  double* const z = x + kPoseSize + 2 * groups;
+  PoseToParameters(initial, x);
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  problem.AddParameterBlock(x, kPoseSize, new PoseManifold);
+  for (const auto& [group, index] : group_index) {
+    double* dv = x + kPoseSize + 2 * index;
     problem.AddParameterBlock(dv, 2);
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<VergenceOffsetPrior, 2, 2>(
-                                 new VergenceOffsetPrior{m.bearing.vergence_group_sigma_rad}),
+                                 new VergenceOffsetPrior{group_sigma[index]}),
                              nullptr, dv);
   }
-  auto make_grouped_cost = [&](const PoseMeasurement& m) -> ceres::CostFunction* {
+  if (nz > 0) {
+    problem.AddParameterBlock(z, nz);
+    problem.AddResidualBlock(
+        new ceres::NormalPrior(Eigen::MatrixXd::Identity(nz, nz), Eigen::VectorXd::Zero(nz)),
+        nullptr, z);
+  }
+  int measurement_dims = 0;
+  int skipped = 0;
+  // The cost of measurement i and its parameter blocks; nullptr for an invalid covariance.
+  auto make_cost = [&](size_t i, std::vector<double*>* blocks) -> ceres::CostFunction* {
+    const PoseMeasurement& m = measurements[i];
+    blocks->assign(1, x);
+    const bool in_group = grouped(m);
+    if (!in_group && sensitivity[i].cols() == 0) return MakeCost(m, calibration);
     Eigen::MatrixXd L;
     if (!SqrtInformation(m.bearing.covariance, &L)) return nullptr;
-    auto* functor = new GroupedBearingCost{
+    auto* functor = new NuisanceBearingCost{
         BearingCost{calibration.geometry, calibration.robot_T_head.inverse(), m.p_in_world,
-                    m.bearing.encoders - calibration.geometry.joint_zero, m.bearing.xn, L}};
-    return new ceres::AutoDiffCostFunction<GroupedBearingCost, 4, kPoseSize, 2>(functor);
+                    m.bearing.encoders - calibration.geometry.joint_zero, m.bearing.xn, L},
+        in_group, sensitivity[i]};
+    auto* cost = new ceres::DynamicAutoDiffCostFunction<NuisanceBearingCost, 4>(functor);
+    cost->AddParameterBlock(kPoseSize);
+    if (in_group) {
+      cost->AddParameterBlock(2);
+      blocks->push_back(offset_of(m.bearing.vergence_group));
+    }
+    if (sensitivity[i].cols() > 0) {
+      cost->AddParameterBlock(nz);
+      blocks->push_back(z);
+    }
+    cost->SetNumResiduals(4);
+    return cost;
   };
-  for (const PoseMeasurement& m : measurements) {
-    const bool in_group = grouped(m);
-    ceres::CostFunction* cost = in_group ? make_grouped_cost(m) : MakeCost(m, calibration);
+  for (size_t i = 0; i < measurements.size(); ++i) {
+    std::vector<double*> blocks;
+    ceres::CostFunction* cost = make_cost(i, &blocks);
     if (!cost) {
       ++skipped;
       continue;
@@ -382,12 +515,8 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
         loss = new ceres::CauchyLoss(options.loss_scale);
         break;
     }
-    if (in_group) {
-      problem.AddResidualBlock(cost, loss, x, vergence_offsets[m.bearing.vergence_group].data());
-    } else {
-      problem.AddResidualBlock(cost, loss, x);
-    }
-    measurement_dims += m.dimension();
+    problem.AddResidualBlock(cost, loss, blocks);
+    measurement_dims += measurements[i].dimension();
   }
   int prior_dims = 0;
   if (prior != nullptr) {
@@ -428,31 +557,27 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   }
   out.world_T_robot = PoseFromParameters(x);
 
-  // Residuals without loss.
+  // Residuals without loss, with the estimated shared nuisances; their priors join the
+  // chi2 below (one residual per parameter: the dof do not change).
   out.residual_chi2.reserve(measurements.size());
   out.chi2 = 0.0;
-  for (const PoseMeasurement& m : measurements) {
+  for (size_t i = 0; i < measurements.size(); ++i) {
     double c = std::numeric_limits<double>::quiet_NaN();
-    if (grouped(m)) {
-      // With the estimated shared offset; its prior joins the chi2 below (2 residuals for
-      // 2 parameters: the dof do not change).
-      std::unique_ptr<ceres::CostFunction> cost(make_grouped_cost(m));
-      if (cost) {
-        Vec4 r;
-        const double* params[2] = {x, vergence_offsets[m.bearing.vergence_group].data()};
-        if (cost->Evaluate(params, r.data(), nullptr) && AllFinite(r)) c = r.squaredNorm();
-      }
-    } else {
-      const Eigen::VectorXd r = WhitenedResidual(m, calibration, out.world_T_robot);
-      if (AllFinite(r)) c = r.squaredNorm();
+    std::vector<double*> blocks;
+    std::unique_ptr<ceres::CostFunction> cost(make_cost(i, &blocks));
+    if (cost) {
+      Eigen::VectorXd r(measurements[i].dimension());
+      std::vector<const double*> params(blocks.begin(), blocks.end());
+      if (cost->Evaluate(params.data(), r.data(), nullptr) && AllFinite(r)) c = r.squaredNorm();
     }
     out.residual_chi2.push_back(c);
     if (std::isfinite(c)) out.chi2 += c;
   }
-  for (const auto& [group, dv] : vergence_offsets) {
-    const Eigen::Vector2d& sigma = vergence_sigmas[group];
-    out.chi2 += std::pow(dv[0] / sigma[0], 2) + std::pow(dv[1] / sigma[1], 2);
+  for (int g = 0; g < groups; ++g) {
+    const double* dv = x + kPoseSize + 2 * g;
+    out.chi2 += std::pow(dv[0] / group_sigma[g][0], 2) + std::pow(dv[1] / group_sigma[g][1], 2);
   }
+  for (int i = 0; i < nz; ++i) out.chi2 += z[i] * z[i];
   out.dof = measurement_dims + prior_dims - 6;
 
   // Covariance in the tangent space. DENSE_SVD with a floor on the reciprocal condition
@@ -482,8 +607,9 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   for (int row = 0; row < crs.num_rows; ++row)
     for (int k = crs.rows[row]; k < crs.rows[row + 1]; ++k) J(row, crs.cols[k]) = crs.values[k];
   const Mat6 T_inv = CeresToTangent().inverse();
-  // The pose block comes first; shared vergence offsets (if any) are marginalised out by
-  // the Schur complement (their priors make their block positive definite).
+  // The pose block comes first; the shared nuisances (vergence offsets, calibration error)
+  // are marginalised out by the Schur complement (their priors make their block positive
+  // definite).
   const Eigen::MatrixXd JtJ = J.transpose() * J;
   Mat6 pose_information = JtJ.topLeftCorner<6, 6>();
   if (JtJ.cols() > 6) {

@@ -367,6 +367,50 @@ HeadCalibrationSummary CalibrateHead(HeadDriver& head, CrossDetector& detector,
 }
 
 // ---------------------------------------------------------------------------------------
+namespace {
+
+// The head file's "error_covariance": {"parameters": CalibrationErrorNames(), "rows":
+// kCalibrationErrorSize rows of as many numbers}; CheckErrorCovariance must accept it.
+Eigen::MatrixXd ReadErrorCovariance(const JsonReader& e) {
+  e.RejectUnknownKeys({"parameters", "rows", "comment"});
+  const Json& names = e.Array("parameters");
+  const std::vector<std::string>& expected = CalibrationErrorNames();
+  if (names.size() != expected.size()) {
+    e.Fail("parameters", "must list the " + std::to_string(expected.size()) +
+                             " calibration error parameters, lists " +
+                             std::to_string(names.size()));
+  }
+  for (size_t i = 0; i < expected.size(); ++i) {
+    if (!names[i].is_string() || names[i].get<std::string>() != expected[i]) {
+      e.Fail("parameters", "entry " + std::to_string(i) + " must be \"" + expected[i] + "\"");
+    }
+  }
+  const Json& rows = e.Array("rows");
+  const int n = kCalibrationErrorSize;
+  if (static_cast<int>(rows.size()) != n) {
+    e.Fail("rows", "must have " + std::to_string(n) + " rows, has " + std::to_string(rows.size()));
+  }
+  Eigen::MatrixXd c(n, n);
+  for (int r = 0; r < n; ++r) {
+    if (!rows[r].is_array() || static_cast<int>(rows[r].size()) != n) {
+      e.Fail("rows",
+             "row " + std::to_string(r) + " must be an array of " + std::to_string(n) + " numbers");
+    }
+    for (int k = 0; k < n; ++k) {
+      if (!rows[r][k].is_number()) {
+        e.Fail("rows",
+               "row " + std::to_string(r) + ", entry " + std::to_string(k) + " is not a number");
+      }
+      c(r, k) = rows[r][k].get<double>();
+    }
+  }
+  const std::string wrong = CheckErrorCovariance(c);
+  if (!wrong.empty()) e.Fail("rows", "the covariance " + wrong);
+  return c;
+}
+
+}  // namespace
+
 void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
                           const std::string& left_yaml, const std::string& right_yaml) {
   const HeadGeometry& g = c.geometry;
@@ -391,6 +435,21 @@ void WriteHeadCalibration(const std::string& path, const HeadCalibration& c,
     j["vergence_zero_sigma_deg"] = {RadToDeg(c.vergence_zero_sigma_rad[0]),
                                     RadToDeg(c.vergence_zero_sigma_rad[1])};
   }
+  if (c.error_covariance.size() > 0) {
+    Json e;
+    e["comment"] =
+        "covariance of the calibration's remaining error (SI units: rad, m, px, fraction), "
+        "from the mount calibration";
+    e["parameters"] = CalibrationErrorNames();
+    Json rows = Json::array();
+    for (int r = 0; r < c.error_covariance.rows(); ++r) {
+      std::vector<double> row(c.error_covariance.cols());
+      for (int k = 0; k < c.error_covariance.cols(); ++k) row[k] = c.error_covariance(r, k);
+      rows.push_back(row);
+    }
+    e["rows"] = rows;
+    j["error_covariance"] = e;
+  }
   j["robot_T_head"] = PoseToJson(c.robot_T_head);
   j["left_camera"] = left_yaml;
   j["right_camera"] = right_yaml;
@@ -403,7 +462,8 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
   r.RejectUnknownKeys({"format", "version", "baseline_m", "tilt_axis_height_m", "camera_forward_m",
                        "camera_up_m", "joint_zero_deg", "left_mount_ypr_deg", "right_mount_ypr_deg",
                        "left_mount_offset_m", "right_mount_offset_m", "vergence_zero_sigma_deg",
-                       "robot_T_head", "left_camera", "right_camera", "comment"});
+                       "error_covariance", "robot_T_head", "left_camera", "right_camera",
+                       "comment"});
   if (r.String("format") != "verge-head-calibration") {
     r.Fail("format", "must be \"verge-head-calibration\"");
   }
@@ -442,6 +502,8 @@ HeadCalibration ReadHeadCalibration(const std::string& path) {
       c.vergence_zero_sigma_rad[i] = DegToRad(zs[i]);
     }
   }
+  if (r.Has("error_covariance"))
+    c.error_covariance = ReadErrorCovariance(r.Object("error_covariance"));
   c.robot_T_head = r.Pose("robot_T_head", Pose3::Identity());
   c.left = ReadCameraYaml(ResolveRelativePath(r.String("left_camera"), path));
   c.right = ReadCameraYaml(ResolveRelativePath(r.String("right_camera"), path));

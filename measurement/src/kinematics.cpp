@@ -2,8 +2,13 @@
 
 #include <ceres/jet.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+
+#include "verge/common/error.hpp"
 
 namespace verge::measurement {
 
@@ -130,6 +135,80 @@ std::optional<JointVector> HeadKinematics::InverseFixate(const Vec3& p_in_head) 
     if (p_cam.z() <= 0) return std::nullopt;
   }
   return q;
+}
+
+const std::vector<std::string>& CalibrationErrorNames() {
+  static const std::vector<std::string> names = [] {
+    const char* per_camera[kCalibrationErrorPerCamera] = {"vergence_zero_rad",
+                                                          "mount_pitch_rad",
+                                                          "mount_roll_rad",
+                                                          "offset_x_m",
+                                                          "offset_y_m",
+                                                          "offset_z_m",
+                                                          "cx_px",
+                                                          "cy_px",
+                                                          "focal_scale",
+                                                          "k1",
+                                                          "k2",
+                                                          "p1",
+                                                          "p2"};
+    static_assert(kCalibrationErrorPerCamera == 13, "one name per error parameter");
+    std::vector<std::string> n;
+    for (const char* side : {"left.", "right."})
+      for (const char* p : per_camera) n.push_back(std::string(side) + p);
+    return n;
+  }();
+  return names;
+}
+
+HeadCalibration PerturbedCalibration(const HeadCalibration& calibration,
+                                     const Eigen::VectorXd& delta) {
+  VERGE_THROW_IF(delta.size() != kCalibrationErrorSize,
+                 "PerturbedCalibration: the error vector has " << delta.size() << " numbers, not "
+                                                               << kCalibrationErrorSize);
+  HeadCalibration c = calibration;
+  HeadGeometry& g = c.geometry;
+  for (int s = 0; s < 2; ++s) {
+    const double* d = delta.data() + s * kCalibrationErrorPerCamera;
+    const bool left = s == 0;
+    g.joint_zero[left ? kVergeLeft : kVergeRight] += d[0];
+    Vec3& ypr = left ? g.left_mount_ypr : g.right_mount_ypr;
+    ypr.y() += d[1];
+    ypr.z() += d[2];
+    (left ? g.left_mount_offset_m : g.right_mount_offset_m) += Vec3(d[3], d[4], d[5]);
+    CameraIntrinsics& cam = left ? c.left : c.right;
+    cam.cx += d[6];
+    cam.cy += d[7];
+    cam.fx *= 1.0 + d[8];
+    cam.fy *= 1.0 + d[8];
+    cam.distortion[0] += d[9];
+    cam.distortion[1] += d[10];
+    cam.distortion[2] += d[11];
+    cam.distortion[3] += d[12];
+  }
+  return c;
+}
+
+std::string CheckErrorCovariance(const Eigen::MatrixXd& covariance) {
+  if (covariance.size() == 0) return "";
+  std::ostringstream os;
+  if (covariance.rows() != kCalibrationErrorSize || covariance.cols() != kCalibrationErrorSize) {
+    os << "must be " << kCalibrationErrorSize << " x " << kCalibrationErrorSize << ", is "
+       << covariance.rows() << " x " << covariance.cols();
+    return os.str();
+  }
+  if (!covariance.allFinite()) return "has a non-finite entry";
+  const double scale = covariance.cwiseAbs().maxCoeff();
+  if ((covariance - covariance.transpose()).cwiseAbs().maxCoeff() > 1e-9 * scale) {
+    return "is not symmetric";
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(
+      0.5 * (covariance + covariance.transpose()), Eigen::EigenvaluesOnly);
+  if (eig.eigenvalues().minCoeff() < -1e-9 * std::max(scale, 1e-300)) {
+    os << "is not positive semi-definite (eigenvalue " << eig.eigenvalues().minCoeff() << ")";
+    return os.str();
+  }
+  return "";
 }
 
 }  // namespace verge::measurement

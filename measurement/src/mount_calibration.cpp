@@ -74,9 +74,9 @@ void MountCalibrationOptions::Validate() const {
   VERGE_THROW_IF(!(offset_prior_m > 0), "MountCalibrationOptions.offset_prior_m must be > 0");
   VERGE_THROW_IF(!(angle_prior_deg > 0), "MountCalibrationOptions.angle_prior_deg must be > 0");
   VERGE_THROW_IF(!(max_rms_px > 0), "MountCalibrationOptions.max_rms_px must be > 0");
-  VERGE_THROW_IF(
-      !(principal_point_prior_px > 0) || !(focal_scale_prior > 0) || !(distortion_prior > 0),
-      "MountCalibrationOptions: the intrinsic priors must be > 0");
+  VERGE_THROW_IF(!(principal_point_prior_px > 0) || !(focal_scale_prior > 0) ||
+                     !(distortion_prior > 0) || !(tangential_prior > 0),
+                 "MountCalibrationOptions: the intrinsic priors must be > 0");
 }
 
 std::string MountCalibrationSummary::BriefReport() const {
@@ -109,8 +109,9 @@ using internal::CameraMatrix;
 using internal::DistortionVector;
 
 // Per camera: vergence zero change, mount pitch, roll, offset x, y, z, then the intrinsic
-// corrections principal point dcx, dcy (px), focal scale ds (fx, fy times 1 + ds), dk1, dk2.
-constexpr int kCamParams = 11;
+// corrections principal point dcx, dcy (px), focal scale ds (fx, fy times 1 + ds), dk1, dk2,
+// dp1, dp2 (the layout of CalibrationErrorNames).
+constexpr int kCamParams = 13;
 constexpr int kMountParams = 6;
 
 // One view: its board placement, the encoders and the corners in both cameras (pixels).
@@ -249,7 +250,10 @@ struct CornerCost {
     if (!(p_cam.z() > T(1e-6))) return false;
     const T xn = p_cam.x() / p_cam.z(), yn = p_cam.y() / p_cam.z();
     const T k1 = T(cam.distortion[0]) + c[9], k2 = T(cam.distortion[1]) + c[10];
-    const T p1 = T(cam.distortion[2]), p2 = T(cam.distortion[3]), k3 = T(cam.distortion[4]);
+    // Tangential terms too: near the centre a p1/p2 error shifts the image as a principal
+    // point error would, so a fit without them biases cx, cy and the vergence zeros.
+    const T p1 = T(cam.distortion[2]) + c[11], p2 = T(cam.distortion[3]) + c[12];
+    const T k3 = T(cam.distortion[4]);
     const T r2 = xn * xn + yn * yn;
     const T radial = T(1) + r2 * (k1 + r2 * (k2 + r2 * k3));
     const T xd = xn * radial + T(2) * p1 * xn * yn + p2 * (r2 + T(2) * xn * xn);
@@ -298,19 +302,61 @@ struct Solved {
   std::string message;
 };
 
+// The parameters of one solve in ONE buffer, in a fixed layout: both cameras, then per
+// placement the board's rotation change and translation, then per view the joint
+// correction. ceres::Covariance orders the parameter blocks by their addresses; blocks in
+// separate allocations would make its rounding, and so the last bits of every result,
+// depend on the heap's history (a bench with 1 or 2 threads, or a second run in the same
+// process, gave different bits).
+class PackedSolution {
+ public:
+  explicit PackedSolution(const Solution& s)
+      : placements_(static_cast<int>(s.w.size())),
+        buffer_(2 * kCamParams + 6 * s.w.size() + 4 * s.dq.size()) {
+    for (int c = 0; c < 2; ++c) std::copy(s.cam[c], s.cam[c] + kCamParams, cam(c));
+    for (int b = 0; b < placements_; ++b) {
+      std::copy(s.w[b].begin(), s.w[b].end(), w(b));
+      std::copy(s.tb[b].data(), s.tb[b].data() + 3, tb(b));
+    }
+    for (size_t i = 0; i < s.dq.size(); ++i)
+      std::copy(s.dq[i].data(), s.dq[i].data() + 4, dq(static_cast<int>(i)));
+  }
+  double* cam(int c) { return buffer_.data() + c * kCamParams; }
+  double* w(int b) { return buffer_.data() + 2 * kCamParams + 6 * b; }
+  double* tb(int b) { return w(b) + 3; }
+  double* dq(int i) { return buffer_.data() + 2 * kCamParams + 6 * placements_ + 4 * i; }
+  void Unpack(Solution* s) {
+    for (int c = 0; c < 2; ++c) std::copy(cam(c), cam(c) + kCamParams, s->cam[c]);
+    for (int b = 0; b < placements_; ++b) {
+      std::copy(w(b), w(b) + 3, s->w[b].begin());
+      std::copy(tb(b), tb(b) + 3, s->tb[b].data());
+    }
+    for (size_t i = 0; i < s->dq.size(); ++i) {
+      const double* d = dq(static_cast<int>(i));
+      std::copy(d, d + 4, s->dq[i].data());
+    }
+  }
+
+ private:
+  int placements_;
+  std::vector<double> buffer_;
+};
+
 // Builds and solves the bundle adjustment; fills `covariance[0..2]` (left, right, left-right
 // cross) of the camera parameters when asked.
 Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
                    const std::vector<Vec3>& board, const std::vector<Mat3>& R0, double sigma_px,
                    const MountCalibrationOptions& o, const JointVector& resolution, Solution* x,
                    Eigen::Matrix<double, kCamParams, kCamParams, Eigen::RowMajor>* covariance) {
+  x->dq.resize(views.size(), JointVector::Zero());
+  PackedSolution p(*x);
   ceres::Problem problem;
   const Vec4 sigma_q = resolution / std::sqrt(12.0);
   Eigen::Matrix<double, kCamParams, 1> sigma_cam;
   const double a = DegToRad(o.angle_prior_deg), d = o.offset_prior_m;
   sigma_cam << a, a, a, d, d, d, o.principal_point_prior_px, o.principal_point_prior_px,
-      o.focal_scale_prior, o.distortion_prior, o.distortion_prior;
-  x->dq.resize(views.size(), JointVector::Zero());
+      o.focal_scale_prior, o.distortion_prior, o.distortion_prior, o.tangential_prior,
+      o.tangential_prior;
   for (size_t i = 0; i < views.size(); ++i) {
     const JointVector q0 = views[i].encoders - base.geometry.joint_zero;
     for (int s = 0; s < 2; ++s) {
@@ -321,19 +367,18 @@ Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
             new CornerCost(base.geometry, side, board[k], views[i].pixels[s][k], q0,
                            R0[views[i].placement], cam, sigma_px));
         const int b = views[i].placement;
-        problem.AddResidualBlock(cost, nullptr, x->w[b].data(), x->tb[b].data(), x->cam[s],
-                                 x->dq[i].data());
+        problem.AddResidualBlock(cost, nullptr, p.w(b), p.tb(b), p.cam(s), p.dq(i));
       }
     }
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<DiagonalPrior<4>, 4, 4>(new DiagonalPrior<4>(sigma_q)),
-        nullptr, x->dq[i].data());
+        nullptr, p.dq(i));
   }
   for (int s = 0; s < 2; ++s) {
     problem.AddResidualBlock(
         new ceres::AutoDiffCostFunction<DiagonalPrior<kCamParams>, kCamParams, kCamParams>(
             new DiagonalPrior<kCamParams>(sigma_cam)),
-        nullptr, x->cam[s]);
+        nullptr, p.cam(s));
   }
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::DENSE_SCHUR;
@@ -344,6 +389,7 @@ Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
   so.num_threads = 1;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  p.Unpack(x);
   Solved out;
   out.iterations = static_cast<int>(summary.iterations.size());
   if (!summary.IsSolutionUsable()) {
@@ -362,7 +408,7 @@ Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
         const CornerCost c(base.geometry, s == 0 ? Side::kLeft : Side::kRight, board[k],
                            views[i].pixels[s][k], q0, R0[b], cam, 1.0);
         double r[2];
-        if (!c(x->w[b].data(), x->tb[b].data(), x->cam[s], x->dq[i].data(), r)) {
+        if (!c(p.w(b), p.tb(b), p.cam(s), p.dq(i), r)) {
           out.message = "a board corner lies behind its camera after the fit";
           return out;
         }
@@ -380,15 +426,15 @@ Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
     co.null_space_rank = -1;
     ceres::Covariance cov(co);
     std::vector<std::pair<const double*, const double*>> blocks = {
-        {x->cam[0], x->cam[0]}, {x->cam[1], x->cam[1]}, {x->cam[0], x->cam[1]}};
+        {p.cam(0), p.cam(0)}, {p.cam(1), p.cam(1)}, {p.cam(0), p.cam(1)}};
     if (!cov.Compute(blocks, &problem)) {
       out.message = "the covariance of the mount parameters could not be computed";
       return out;
     }
     for (int s = 0; s < 2; ++s) {
-      cov.GetCovarianceBlock(x->cam[s], x->cam[s], covariance[s].data());
+      cov.GetCovarianceBlock(p.cam(s), p.cam(s), covariance[s].data());
     }
-    cov.GetCovarianceBlock(x->cam[0], x->cam[1], covariance[2].data());
+    cov.GetCovarianceBlock(p.cam(0), p.cam(1), covariance[2].data());
   }
   out.ok = true;
   return out;
@@ -674,6 +720,7 @@ MountCalibrationSummary CalibrateCameraMounts(HeadDriver& head, BoardDetector& d
     e.principal_point_change_px = Vec2(x.cam[s][6], x.cam[s][7]);
     e.focal_scale_change = x.cam[s][8];
     e.distortion_change = Vec2(x.cam[s][9], x.cam[s][10]);
+    e.tangential_change = Vec2(x.cam[s][11], x.cam[s][12]);
     e.sigma_principal_point_px =
         Vec2(std::sqrt(std::max(0.0, cov[s](6, 6))), std::sqrt(std::max(0.0, cov[s](7, 7))));
   }
@@ -710,12 +757,23 @@ MountCalibrationSummary CalibrateCameraMounts(HeadDriver& head, BoardDetector& d
     cam.fy *= 1.0 + e.focal_scale_change;
     cam.distortion[0] += e.distortion_change.x();
     cam.distortion[1] += e.distortion_change.y();
+    cam.distortion[2] += e.tangential_change.x();
+    cam.distortion[3] += e.tangential_change.y();
   }
   // Reported against the input calibration (its mount yaw, if any, is in the change).
   out.left.zero_change_rad = g.joint_zero[kVergeLeft] - calibration.geometry.joint_zero[kVergeLeft];
   out.right.zero_change_rad =
       g.joint_zero[kVergeRight] - calibration.geometry.joint_zero[kVergeRight];
   c.vergence_zero_sigma_rad = Eigen::Vector2d(out.left.sigma_zero_rad, out.right.sigma_zero_rad);
+  // The joint covariance of both cameras' parameters, in the order of
+  // CalibrationErrorNames (the same as kCamParams): what PerturbedCalibration moves.
+  static_assert(kCamParams == kCalibrationErrorPerCamera, "the error layout is the fit's");
+  Eigen::MatrixXd error(kCalibrationErrorSize, kCalibrationErrorSize);
+  error.topLeftCorner(kCamParams, kCamParams) = cov[0];
+  error.bottomRightCorner(kCamParams, kCamParams) = cov[1];
+  error.topRightCorner(kCamParams, kCamParams) = cov[2];
+  error.bottomLeftCorner(kCamParams, kCamParams) = cov[2].transpose();
+  c.error_covariance = 0.5 * (error + error.transpose());
   out.calibrated = c;
   out.ok = true;
   return out;

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include "support/test_support.hpp"
 #include "synthetic_room.hpp"
 #include "verge/common/error.hpp"
@@ -20,15 +22,18 @@ using test::RobotPose;
 
 // Measures the `count` most informative junctions from the true pose with the geometric
 // measurer (noise exactly as its covariance claims).
+// `head`: the calibration the software believes; `true_head`, if given, the head as it is.
 std::vector<PoseMeasurement> Measure(const Pose3& truth, int count, std::uint64_t seed,
-                                     const std::string& method = "verging") {
+                                     const std::string& method = "verging",
+                                     const measurement::HeadCalibration* head = nullptr,
+                                     const measurement::HeadCalibration* true_head = nullptr) {
   auto map = MakeRoom();
-  const auto cal = NominalHead();
+  const auto cal = head ? *head : NominalHead();
   const auto spec = measurement::HeadSpec::EuroHead();
   GeometricMeasurerOptions mo;
   mo.seed = seed;
   mo.method = method;
-  GeometricMeasurer measurer(map, cal, cal, spec, mo);
+  GeometricMeasurer measurer(map, true_head ? *true_head : cal, cal, spec, mo);
   measurer.SetRobotPose(truth);
   const auto cands = PredictCandidates(*map, cal, spec, truth, SelectionOptions{});
   std::vector<PoseMeasurement> out;
@@ -180,6 +185,113 @@ TEST(PoseSolver, SharedVergenceOffsetKeepsPhotogrammetryNeesConsistent) {
   EXPECT_GT(independent, ChiSquareQuantile(0.975, 6 * n) / n) << "grouped " << grouped;
   ::testing::Test::RecordProperty("mean_nees_grouped", std::to_string(grouped));
   ::testing::Test::RecordProperty("mean_nees_independent", std::to_string(independent));
+}
+
+// A calibration that is not the truth: every trial's head differs from the believed one by
+// an error drawn from the calibration's error covariance (zeros, mounts, intrinsics, with
+// a correlation, of the size the mount calibration leaves, scaled up so that it dominates).
+// Carried as the solver's shared nuisance, the NEES is consistent; without the covariance
+// (the calibration taken as exact) the fix is overconfident.
+double MeanNeesWithCalibrationError(const std::string& method, bool carried, std::uint64_t seed,
+                                    int* fixes) {
+  const int trials = 120;
+  const int n = measurement::kCalibrationErrorSize;
+  Eigen::VectorXd sigma(measurement::kCalibrationErrorPerCamera);
+  //       zero  pitch roll  offset x,y,z       cx   cy   focal k1    k2    p1    p2
+  sigma << 4e-4, 5e-4, 5e-4, 3e-4, 3e-4, 3e-4, 0.5, 0.5, 1e-3, 2e-3, 2e-3, 2e-4, 2e-4;
+  Eigen::MatrixXd L = Eigen::MatrixXd::Zero(n, n);
+  for (int c = 0; c < 2; ++c)
+    for (int i = 0; i < measurement::kCalibrationErrorPerCamera; ++i)
+      L(c * measurement::kCalibrationErrorPerCamera + i,
+        c * measurement::kCalibrationErrorPerCamera + i) = sigma[i];
+  const int right_zero = measurement::kCalibrationErrorPerCamera;
+  L(right_zero, 0) = 0.8 * sigma[0];  // the two zeros correlated (a common board error)
+  L(right_zero, right_zero) = 0.6 * sigma[0];
+  measurement::HeadCalibration believed = NominalHead();
+  believed.error_covariance = L * L.transpose();
+  measurement::HeadCalibration exact = believed;
+  exact.error_covariance.resize(0, 0);
+  Rng rng(seed);
+  PoseSolverOptions options;
+  options.loss = RobustLoss::kNone;
+  double nees_sum = 0.0;
+  int k = 0;
+  for (int t = 0; t < trials; ++t) {
+    const Pose3 truth =
+        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+    Eigen::VectorXd z(n);
+    for (int i = 0; i < n; ++i) z[i] = StandardNormal(rng);
+    const measurement::HeadCalibration true_head =
+        measurement::PerturbedCalibration(believed, L * z);
+    const auto ms = Measure(truth, 12, DeriveSeed(seed, t), method, &believed, &true_head);
+    if (ms.size() < 8) continue;
+    const Pose3 start =
+        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const PoseSolution s = SolvePose(ms, carried ? believed : exact, start, nullptr, options);
+    EXPECT_EQ(s.status, SolveStatus::kOk) << s.message;
+    if (s.status != SolveStatus::kOk) continue;
+    const Vec6 e = TangentBetween(truth, s.world_T_robot);
+    nees_sum += e.dot(s.covariance.ldlt().solve(e));
+    ++k;
+  }
+  *fixes = k;
+  return k > 0 ? nees_sum / k : 0.0;
+}
+
+void CheckCalibrationErrorIsCarried(const std::string& method, std::uint64_t seed) {
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  int n = 0;
+  const double carried = MeanNeesWithCalibrationError(method, true, seed, &n);
+  ASSERT_GE(n, 100);
+  EXPECT_GT(carried, ChiSquareQuantile(0.025, 6 * n) / n);
+  EXPECT_LT(carried, ChiSquareQuantile(0.975, 6 * n) / n);
+  const double exact = MeanNeesWithCalibrationError(method, false, seed, &n);
+  EXPECT_GT(exact, ChiSquareQuantile(0.975, 6 * n) / n) << "carried " << carried;
+  ::testing::Test::RecordProperty("mean_nees_carried_" + method, std::to_string(carried));
+  ::testing::Test::RecordProperty("mean_nees_exact_" + method, std::to_string(exact));
+}
+
+TEST(PoseSolver, CalibrationErrorCarriedAsANuisanceKeepsVergingNeesConsistent) {
+  CheckCalibrationErrorIsCarried("verging", verge::test::TestSeed(14));
+}
+TEST(PoseSolver, CalibrationErrorCarriedAsANuisanceKeepsPhotogrammetryNeesConsistent) {
+  CheckCalibrationErrorIsCarried("photogrammetry", verge::test::TestSeed(16));
+}
+
+// The solver's linearised calibration sensitivity matches the residual of a truly
+// perturbed calibration (central differences at half a sigma are exact to second order).
+TEST(PoseSolver, CalibrationSensitivityMatchesAPerturbedCalibration) {
+  const Pose3 truth = RobotPose(0.2, -0.3, 30.0);
+  measurement::HeadCalibration believed = NominalHead();
+  believed.left.distortion = {-0.1, 0.05, 0, 0, 0};
+  const int n = measurement::kCalibrationErrorSize;
+  believed.error_covariance = Eigen::MatrixXd::Identity(n, n) * 1e-8;
+  believed.error_covariance(6, 6) = believed.error_covariance(7, 7) = 0.25;  // left cx, cy: px
+  const auto ms = Measure(truth, 4, 9, "photogrammetry", &believed);
+  ASSERT_GE(ms.size(), 3u);
+  for (const PoseMeasurement& m : ms) {
+    const Eigen::MatrixXd A = CalibrationSensitivity(m, believed, truth);
+    ASSERT_EQ(A.rows(), 4);
+    ASSERT_EQ(A.cols(), n);  // full rank: every direction kept
+    // Move the left principal point by 0.2 px: the residual of the moved calibration (the
+    // same pixels read through it) against the linear prediction.
+    Eigen::VectorXd delta = Eigen::VectorXd::Zero(n);
+    delta[6] = 0.2;
+    measurement::HeadCalibration moved = measurement::PerturbedCalibration(believed, delta);
+    PoseMeasurement mm = m;
+    const Vec2 pixel = believed.left.PixelFromNormalized(m.bearing.xn.head<2>());
+    mm.bearing.xn.head<2>() = moved.left.NormalizedFromPixel(pixel);
+    const Eigen::VectorXd r0 = WhitenedResidual(m, believed, truth);
+    const Eigen::VectorXd r1 = WhitenedResidual(mm, moved, truth);
+    // delta = S z with S the eigen-factor of the covariance (the solver's), so z = S^-1 delta.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(believed.error_covariance);
+    const Eigen::MatrixXd S = eig.eigenvectors() * eig.eigenvalues().cwiseSqrt().asDiagonal();
+    const Eigen::VectorXd zz = S.colPivHouseholderQr().solve(delta);
+    const Eigen::VectorXd predicted = r0 + A * zz;
+    EXPECT_LT((predicted - r1).norm(), 1e-3 * std::max(1.0, (r1 - r0).norm()))
+        << "r1 - r0 " << (r1 - r0).transpose() << " A z " << (A * zz).transpose();
+    EXPECT_GT((r1 - r0).norm(), 0.1);  // the move matters (0.2 px against 0.3 px noise)
+  }
 }
 
 TEST(PoseSolver, OneJunctionIsRankDeficientNotACrash) {

@@ -7,6 +7,7 @@
 #include "measurement/verging_fakes.hpp"
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
 #include "verge/measurement/mount_calibration.hpp"
 #include "verge/measurement/renderer.hpp"
@@ -254,13 +255,16 @@ TEST(MountCalibration, RecoversZerosPitchRollAndOffsetsWithinTheirSigmas) {
     EXPECT_LT(e.rms_px, 0.1);
   }
   EXPECT_NEAR(cal.mounts.corner_sigma_px, 0.05, 0.02);
-  // The sum of the zeros sets the verged range: a quarter of an encoder count (one
-  // fixation's vergence sum has sqrt(2) x 0.0113 deg of noise at 0.1 px centring); the
-  // difference turns points about the head like a pan zero error: 0.75 count (0.4 mm at
-  // 1 m; it trades with the principal points, which the fit estimates too).
+  // The sum of the zeros sets the verged range, the difference turns points about the
+  // head like a pan zero error: both within one encoder count (0.5 mm at 1 m). A zero
+  // trades with the principal point (a turn), and only the x^2 term of the turn tells them
+  // apart, which the tangential distortion p2 mimics; the fit estimates p1, p2 with a prior
+  // of a checkerboard calibration's accuracy, so ~0.7 count is what the data hold (without
+  // p1, p2 the sigmas were 3x smaller, but a camera calibration's p1, p2 error then biased
+  // the zeros by 5-10 sigma).
   const double res = HeadSpec::EuroHead().resolution_rad[kVergeLeft];
-  EXPECT_LT(cal.mounts.sigma_zero_sum_rad, 0.25 * res) << cal.mounts.BriefReport();
-  EXPECT_LT(cal.mounts.sigma_zero_difference_rad, 0.75 * res) << cal.mounts.BriefReport();
+  EXPECT_LT(cal.mounts.sigma_zero_sum_rad, 1.0 * res) << cal.mounts.BriefReport();
+  EXPECT_LT(cal.mounts.sigma_zero_difference_rad, 1.0 * res) << cal.mounts.BriefReport();
   const double sum_err = (got.joint_zero[kVergeLeft] + got.joint_zero[kVergeRight]) -
                          (want.joint_zero[kVergeLeft] + want.joint_zero[kVergeRight]);
   EXPECT_LT(std::abs(sum_err), 4 * cal.mounts.sigma_zero_sum_rad);
@@ -391,6 +395,67 @@ TEST(HeadCalibrationFile, RoundTripsTheMountsAndNamesTheFieldOfAnError) {
   EXPECT_THAT([&] { ReadHeadCalibration(dir + "/bad.json"); },
               ::testing::ThrowsMessage<verge::Error>(::testing::AllOf(
                   ::testing::HasSubstr("bad.json"), ::testing::HasSubstr("left_mount_offset_m"))));
+}
+
+// A calibration's error covariance (the mount step's) survives the head file, and a
+// malformed one is refused naming the file and the field.
+TEST(HeadCalibrationFile, RoundTripsTheErrorCovarianceAndRefusesAnAsymmetricOne) {
+  const std::string dir = verge::test::MakeTempDir("head_file_cov");
+  HeadCalibration c = MountedHead();
+  const int n = kCalibrationErrorSize;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k <= i; ++k) A(i, k) = 1e-4 * (1.0 + 0.1 * i) / (1.0 + i - k);
+  c.error_covariance = A * A.transpose();
+  ASSERT_EQ(CheckErrorCovariance(c.error_covariance), "");
+  WriteCameraYaml(dir + "/left.yaml", c.left);
+  WriteCameraYaml(dir + "/right.yaml", c.right);
+  WriteHeadCalibration(dir + "/head.json", c, "left.yaml", "right.yaml");
+  const HeadCalibration r = ReadHeadCalibration(dir + "/head.json");
+  ASSERT_EQ(r.error_covariance.rows(), n);
+  // JSON keeps doubles to the last bit (17 significant digits).
+  EXPECT_EQ((r.error_covariance - c.error_covariance).cwiseAbs().maxCoeff(), 0.0);
+
+  // Break the symmetry of one entry by 1 %: the reader names the file and the field.
+  std::ifstream in(dir + "/head.json");
+  Json j = Json::parse(in);
+  j["error_covariance"]["rows"][3][5] = 1.01 * j["error_covariance"]["rows"][3][5].get<double>();
+  std::ofstream(dir + "/asymmetric.json") << j.dump();
+  EXPECT_THAT([&] { ReadHeadCalibration(dir + "/asymmetric.json"); },
+              ::testing::ThrowsMessage<verge::Error>(::testing::AllOf(
+                  ::testing::HasSubstr("asymmetric.json"), ::testing::HasSubstr("rows"),
+                  ::testing::HasSubstr("not symmetric"))));
+  // A parameter list of another layout is refused too.
+  j = Json::parse(std::ifstream(dir + "/head.json"));
+  j["error_covariance"]["parameters"][0] = "left.yaw_rad";
+  std::ofstream(dir + "/renamed.json") << j.dump();
+  EXPECT_THAT([&] { ReadHeadCalibration(dir + "/renamed.json"); },
+              ::testing::ThrowsMessage<verge::Error>(::testing::AllOf(
+                  ::testing::HasSubstr("renamed.json"), ::testing::HasSubstr("parameters"),
+                  ::testing::HasSubstr("left.vergence_zero_rad"))));
+}
+
+// PerturbedCalibration moves exactly the parameters its layout names.
+TEST(HeadCalibrationFile, PerturbedCalibrationFollowsTheErrorLayout) {
+  const HeadCalibration c = MountedHead();
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(kCalibrationErrorSize);
+  d[0] = 1e-3;   // left zero
+  d[15] = 2e-3;  // right roll
+  d[19] = 0.5;   // right cx
+  d[21] = 0.01;  // right focal scale
+  d[9] = -0.02;  // left k1
+  d[25] = 1e-4;  // right p2
+  const HeadCalibration p = PerturbedCalibration(c, d);
+  EXPECT_DOUBLE_EQ(p.geometry.joint_zero[kVergeLeft], c.geometry.joint_zero[kVergeLeft] + 1e-3);
+  EXPECT_DOUBLE_EQ(p.geometry.right_mount_ypr.z(), c.geometry.right_mount_ypr.z() + 2e-3);
+  EXPECT_DOUBLE_EQ(p.right.cx, c.right.cx + 0.5);
+  EXPECT_DOUBLE_EQ(p.right.fx, c.right.fx * 1.01);
+  EXPECT_DOUBLE_EQ(p.left.distortion[0], c.left.distortion[0] - 0.02);
+  EXPECT_DOUBLE_EQ(p.right.distortion[3], c.right.distortion[3] + 1e-4);
+  EXPECT_DOUBLE_EQ(p.left.cx, c.left.cx);
+  EXPECT_EQ(CalibrationErrorNames()[15], "right.mount_roll_rad");
+  EXPECT_EQ(CalibrationErrorNames()[25], "right.p2");
+  EXPECT_THROW(PerturbedCalibration(c, Eigen::VectorXd::Zero(3)), verge::Error);
 }
 
 }  // namespace

@@ -10,6 +10,15 @@
 //    noise). This is the paper's fixation K(q) read as a ray pair, not as a 3D point.
 //  * PointObservation: predicted p_in_head minus measured, whitened by its 3x3 covariance.
 //  * An optional Gaussian prior on the pose (odometry prediction), 6x6 over the tangent.
+// Shared nuisances, estimated with the pose and marginalised out of its covariance:
+//  * a vergence offset per BearingObservation::vergence_group (encoder quantisation of
+//    shots that did not move the vergence joints, or the calibration's zero error);
+//  * the calibration's error, when HeadCalibration::error_covariance is known: one whitened
+//    vector z (delta = S z, S S^T = error_covariance) common to every bearing of the solve,
+//    entering each linearised (r + A z, A = CalibrationSensitivity at the initial pose)
+//    with a unit normal prior. A calibration error is the same at every fixation, so it
+//    does not average out over junctions; this is what keeps the covariance honest with a
+//    calibrated (not true) head. Point measurements do not carry it.
 // Pose parameterisation: world_T_robot on SE(3) as the product manifold of a unit
 // quaternion (Ceres' EigenQuaternionManifold: the update is R <- Exp(dtheta) * R, a rotation
 // vector in the WORLD frame) and R^3 (t <- t + dt).
@@ -114,6 +123,14 @@ Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m,
                                  const measurement::HeadCalibration& calibration,
                                  const Pose3& world_T_robot,
                                  Eigen::Matrix<double, Eigen::Dynamic, 6>* jacobian = nullptr);
+
+// Whitened sensitivity A (dimension x k) of a measurement's residual at world_T_robot to the
+// calibration's whitened error z (delta = S z with S S^T = calibration.error_covariance,
+// k = its rank): the calibration alone gives the whitened residual a covariance A A^T.
+// 0 columns when the calibration has no error covariance, or for a point measurement.
+Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m,
+                                       const measurement::HeadCalibration& calibration,
+                                       const Pose3& world_T_robot);
 
 // Square-root information (inverse of the lower Cholesky factor) of a covariance; false
 // when it is not symmetric positive definite.

@@ -20,6 +20,8 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "verge/common/camera.hpp"
 #include "verge/common/geometry.hpp"
@@ -57,7 +59,34 @@ struct HeadCalibration {
   // with each pose (BearingObservation::vergence_group) instead of trusting the zeros.
   // Zero: taken as exact (the truth, or no estimate of the uncertainty).
   Eigen::Vector2d vergence_zero_sigma_rad = Eigen::Vector2d::Zero();
+  // Covariance of the error that remains in this calibration, over the
+  // kCalibrationErrorSize parameters of CalibrationErrorNames (units there), as the mount
+  // calibration estimates it (mount_calibration.hpp); empty (0 x 0) when unknown. The error
+  // is common to every measurement made with the calibration, so the pose solver estimates
+  // it with each fix as one shared nuisance and marginalises it out of the pose covariance
+  // (pose_solver.hpp). When present it holds the vergence zeros' uncertainty too, and
+  // vergence_zero_sigma_rad is only a summary of it.
+  Eigen::MatrixXd error_covariance;
 };
+
+// The calibration error parameters, per camera (left, then right), in this order:
+//   vergence zero change (rad, added to the joint zero), mount pitch and roll (rad, added
+//   to the mount's pitch and roll), optical-centre offset x, y, z (m, verge frame, added),
+//   principal point cx, cy (px, added), focal scale (fx and fy times 1 + s), k1, k2, p1, p2
+//   (added to the OpenCV distortion coefficients)
+// — the parameters of the mount calibration's bundle adjustment, in its order.
+constexpr int kCalibrationErrorPerCamera = 13;
+constexpr int kCalibrationErrorSize = 2 * kCalibrationErrorPerCamera;
+// "left.vergence_zero_rad", ..., "right.p2": the names the head file uses.
+const std::vector<std::string>& CalibrationErrorNames();
+// The calibration moved by an error vector (kCalibrationErrorSize, the order above);
+// error_covariance is kept. Throws verge::Error on a vector of another size.
+HeadCalibration PerturbedCalibration(const HeadCalibration& calibration,
+                                     const Eigen::VectorXd& delta);
+// Empty when `covariance` is usable as HeadCalibration::error_covariance (0 x 0, or a
+// finite, symmetric, positive semi-definite kCalibrationErrorSize square), else what is
+// wrong with it.
+std::string CheckErrorCovariance(const Eigen::MatrixXd& covariance);
 
 // Rotation of the optical frame in the vergence frame for a mounting misalignment
 // (yaw, pitch, roll): R = Rz(yaw) * N * Rx(pitch) * Rz(roll), N the nominal optical frame

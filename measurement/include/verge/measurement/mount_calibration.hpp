@@ -12,13 +12,12 @@
 //   - vergence zero change (its mount yaw is the same rotation and is absorbed into it),
 //   - mount pitch and roll,
 //   - optical-centre offset from the nominal point of its vergence axis (verge frame),
-// and corrections of its intrinsics (principal point, focal scale, k1, k2), with the board's
-// pose at each placement as a nuisance parameter. Initial values come from
-// cv::solvePnP per view and cv::calibrateHandEye per camera; Ceres refines the reprojection
-// error of every corner, with one joint-angle correction per view held by a prior of the
-// encoder quantisation (sigma = resolution / sqrt(12): the shaft lies anywhere inside its
-// count), so that the covariance is honest. The corner noise is re-estimated from the
-// residuals and the problem solved again with it.
+// and corrections of its intrinsics (principal point, focal scale, k1, k2, p1, p2), with the
+// board's pose at each placement as a nuisance parameter. Initial values come from cv::solvePnP per
+// view and cv::calibrateHandEye per camera; Ceres refines the reprojection error of every corner,
+// with one joint-angle correction per view held by a prior of the encoder quantisation (sigma =
+// resolution / sqrt(12): the shaft lies anywhere inside its count), so that the covariance is
+// honest. The corner noise is re-estimated from the residuals and the problem solved again with it.
 // Preconditions: the pan and tilt zeros are known (hard stops: they are not observable
 // against a board whose pose is free), the intrinsics are calibrated (their principal point
 // error is absorbed into the mounts consistently), the board is fixed relative to the head
@@ -101,8 +100,13 @@ struct MountCalibrationOptions {
   double principal_point_prior_px = 5.0;
   double focal_scale_prior = 0.01;
   double distortion_prior = 0.05;
-  double max_rms_px = 1.0;  // a larger corner RMS after the fit fails the step
-  std::uint64_t seed = 1;   // the head settings drawn
+  // p1 and p2: near the image centre their error shifts the image as a principal point
+  // error does, so the board alone barely tells them from cx, cy and the zeros; the prior
+  // is the accuracy of a checkerboard calibration's p1, p2 (OpenCV's
+  // stdDeviationsIntrinsics: 1e-4 to 3e-4 for a dozen views).
+  double tangential_prior = 3e-4;
+  double max_rms_px = 1.0;          // a larger corner RMS after the fit fails the step
+  std::uint64_t seed = 1;           // the head settings drawn
   Logger logger;
   void Validate() const;  // throws verge::Error naming the option
 };
@@ -119,11 +123,12 @@ struct CameraMountEstimate {
   Vec3 hand_eye_offset_m = Vec3::Zero();
   double rms_px = 0.0;  // corner reprojection RMS after the fit
   // Corrections of the input intrinsics (added to cx, cy; fx and fy times 1 + scale; added
-  // to k1, k2), already applied in MountCalibrationSummary::calibrated.
+  // to k1, k2 and p1, p2), already applied in MountCalibrationSummary::calibrated.
   Vec2 principal_point_change_px = Vec2::Zero();
   Vec2 sigma_principal_point_px = Vec2::Zero();
   double focal_scale_change = 0.0;
   Vec2 distortion_change = Vec2::Zero();
+  Vec2 tangential_change = Vec2::Zero();  // added to p1, p2
 };
 
 struct MountCalibrationSummary {
