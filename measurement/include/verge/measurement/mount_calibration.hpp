@@ -105,8 +105,8 @@ struct MountCalibrationOptions {
   // is the accuracy of a checkerboard calibration's p1, p2 (OpenCV's
   // stdDeviationsIntrinsics: 1e-4 to 3e-4 for a dozen views).
   double tangential_prior = 3e-4;
-  double max_rms_px = 1.0;          // a larger corner RMS after the fit fails the step
-  std::uint64_t seed = 1;           // the head settings drawn
+  double max_rms_px = 1.0;  // a larger corner RMS after the fit fails the step
+  std::uint64_t seed = 1;   // the head settings drawn
   Logger logger;
   void Validate() const;  // throws verge::Error naming the option
 };
