@@ -59,5 +59,13 @@ label_args=(-LE slow)
 # clang 14 it does, and the allocation is refused, then ASan aborts (checked 2026-12-15).
 # The same file is in import_fuzzer's seed corpus (scripts/fuzz.sh), and
 # Import.EveryInvalidFileIsAClearErrorInBoundedTime still imports it here.
-exclude_args=(-E '^Import\.OutOfMemoryFileHitsTheMemoryLimit$')
+# The pose solver's NEES Monte Carlo tests (120-150 solves each, 150-390 s under the
+# sanitizers, together about half of the suite's CPU) repeat what PoseSolver.Recovers*,
+# PoseSolver.Jacobian* and the localiser tests run once: they check statistics, which the
+# Release run of the same suite (.ci/run step 1) asserts, not new code paths. They ran
+# clean under the sanitizers on 2026-12-15 (docs/reliability.md); SANITIZE_ALL=1 runs them.
+excluded='Import\.OutOfMemoryFileHitsTheMemoryLimit'
+[ "${SANITIZE_ALL:-0}" = 1 ] ||
+  excluded="$excluded|PoseSolver\.(NeesOf|SharedVergenceOffset|CalibrationErrorCarried).*"
+exclude_args=(-E "^($excluded)\$")
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" "${label_args[@]}" "${exclude_args[@]}" "$@"

@@ -149,6 +149,10 @@ BenchOptions TinyOptions(int threads) {
   o.threads = threads;
   o.seed = test::TestSeed(5);
   o.engine = "geometric";
+  // The head as it is: the rig's camera calibration (cv::calibrateCamera) is not
+  // bit-reproducible on ATLAS's LAPACK (RigCalibratedFixCarriesTheCalibrationError below
+  // covers that path).
+  o.head_calibration = "truth";
   return o;
 }
 
@@ -170,13 +174,11 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
     EXPECT_EQ(x.method, y.method);
     EXPECT_EQ(x.stop, y.stop);
     EXPECT_EQ(x.status, y.status);
-    // The same seeds, the same arithmetic (only compute time differs): identical to the
-    // last printed digit. Bit-identical for every fix but a REJECTED one with 8 of 12
-    // junctions outliers, whose estimate moves by ~1e-13 (relative) between runs with 2
-    // threads; the cause is not found yet (not Ceres' address-ordered covariance, which
-    // the solvers now avoid, nor OpenCV/BLAS threads).
-    EXPECT_TRUE(x.estimate.matrix().isApprox(y.estimate.matrix(), 1e-10));
-    EXPECT_TRUE(x.covariance.isApprox(y.covariance, 1e-8));
+    // Bit-identical: the same seeds, the same arithmetic (only compute time differs).
+    // (Ceres' covariance orders parameter blocks by address: the solvers keep them in one
+    // buffer so that the heap's history does not reach the last bits.)
+    EXPECT_EQ(x.estimate.matrix(), y.estimate.matrix());
+    EXPECT_EQ(x.covariance, y.covariance);
     EXPECT_EQ(x.head_time_s, y.head_time_s);
     EXPECT_EQ(x.junctions_used, y.junctions_used);
   }
@@ -228,6 +230,42 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
   std::transform(lower.begin(), lower.end(), lower.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   EXPECT_NE(lower.find("false accepts"), std::string::npos) << table;
+}
+
+// The bench's default belief: every trial's head calibrated by the rig (cameras, section
+// II.B, camera mounts), whose error covariance the fixes carry. From a 5 cm / 1.5 deg guess,
+// three trials of one verging fix: none is a false accept (an OK fix beyond 3 sigma or
+// 50 mm), every OK fix is within the few millimetres of design.md, and one at least is OK
+// (a first fix from such a guess is OK 15 times in 20 with the rig's calibration as with
+// the truth, `verge bench --trials 20 --stops 1 --methods verging --guess-error 0.05
+// --guess-rotation 1.5 --seed 6`; the others are LOST or REJECTED, never wrong). Not
+// bit-reproducible across runs on ATLAS's LAPACK (cv::calibrateCamera's last bits move);
+// the assertions hold far from those bits.
+TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
+  BenchOptions o;
+  o.sequence_path = test::DatasetPath("mockup/walk.json");
+  o.trials = 3;
+  o.max_stops = 1;
+  o.threads = 2;
+  o.methods = {"verging"};
+  o.seed = test::TestSeed(5);
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  o.engine = "geometric";
+  o.head_calibration = "rig";
+  o.guess_translation_m = 0.05;
+  o.guess_rotation_deg = 1.5;
+  const BenchResult r = RunBench(o);
+  ASSERT_EQ(r.fixes.size(), 3u);
+  int ok = 0;
+  for (const FixRecord& f : r.fixes) {
+    SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + f.status + ", " + f.reason);
+    EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
+    if (!f.ok()) continue;
+    ++ok;
+    EXPECT_LT(f.translation_error_m, 0.005);
+    EXPECT_GE(f.junctions_used, 8);
+  }
+  EXPECT_GE(ok, 1);
 }
 
 TEST(Bench, BadOptionsNameTheOption) {
