@@ -95,6 +95,15 @@ TEST(PoseSolver, RecoversTruePoseExactlyWithoutNoise) {
   EXPECT_LT(s.chi2, 1e-6);
 }
 
+// The Monte Carlo trials' draws: a robot pose inside the synthetic room, and the solver's
+// start a few centimetres and degrees from the truth.
+Pose3 RandomRobotPose(Rng& rng) {
+  return RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+}
+Pose3 MonteCarloStart(const Pose3& truth) {
+  return PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+}
+
 // NEES: with noise drawn exactly from the model the covariance claims, e^T P^-1 e is
 // chi-square with 6 dof per trial, so the mean over N trials lies within the two-sided
 // 95 % bounds chi2(0.025, 6N)/N .. chi2(0.975, 6N)/N (fails 5 % of seeds by design; the
@@ -108,12 +117,10 @@ void CheckNees(const std::string& method, std::uint64_t seed) {
   double nees_sum = 0.0;
   int n = 0;
   for (int t = 0; t < trials; ++t) {
-    const Pose3 truth =
-        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+    const Pose3 truth = RandomRobotPose(rng);
     const auto ms = Measure(truth, 10, DeriveSeed(seed, t), method);
     if (ms.size() < 6) continue;
-    const Pose3 start =
-        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const Pose3 start = MonteCarloStart(truth);
     const PoseSolution s = SolvePose(ms, NominalHead(), start, nullptr, options);
     ASSERT_EQ(s.status, SolveStatus::kOk) << s.message;
     const Vec6 e = TangentBetween(truth, s.world_T_robot);
@@ -147,8 +154,7 @@ double MeanNeesWithSharedVergenceError(bool grouped, std::uint64_t seed, int* fi
   double nees_sum = 0.0;
   int n = 0;
   for (int t = 0; t < trials; ++t) {
-    const Pose3 truth =
-        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+    const Pose3 truth = RandomRobotPose(rng);
     auto ms = Measure(truth, 10, DeriveSeed(seed, t), "photogrammetry");
     if (ms.size() < 6) continue;
     const Eigen::Vector2d dv(sigma * StandardNormal(rng), sigma * StandardNormal(rng));
@@ -158,8 +164,7 @@ double MeanNeesWithSharedVergenceError(bool grouped, std::uint64_t seed, int* fi
       m.bearing.vergence_group = grouped ? 0 : -1;
       m.bearing.vergence_group_sigma_rad = Eigen::Vector2d::Constant(sigma);
     }
-    const Pose3 start =
-        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const Pose3 start = MonteCarloStart(truth);
     const PoseSolution s = SolvePose(ms, NominalHead(), start, nullptr, options);
     EXPECT_EQ(s.status, SolveStatus::kOk) << s.message;
     if (s.status != SolveStatus::kOk) continue;
@@ -217,16 +222,14 @@ double MeanNeesWithCalibrationError(const std::string& method, bool carried, std
   double nees_sum = 0.0;
   int k = 0;
   for (int t = 0; t < trials; ++t) {
-    const Pose3 truth =
-        RobotPose(Uniform(rng, -0.6, 0.6), Uniform(rng, -0.8, 0.8), Uniform(rng, -180.0, 180.0));
+    const Pose3 truth = RandomRobotPose(rng);
     Eigen::VectorXd z(n);
     for (int i = 0; i < n; ++i) z[i] = StandardNormal(rng);
     const measurement::HeadCalibration true_head =
         measurement::PerturbedCalibration(believed, L * z);
     const auto ms = Measure(truth, 12, DeriveSeed(seed, t), method, &believed, &true_head);
     if (ms.size() < 8) continue;
-    const Pose3 start =
-        PoseFromTangent(truth, (Vec6() << 0.05, 0.05, -0.05, 0.02, -0.02, 0.03).finished());
+    const Pose3 start = MonteCarloStart(truth);
     const PoseSolution s = SolvePose(ms, carried ? believed : exact, start, nullptr, options);
     EXPECT_EQ(s.status, SolveStatus::kOk) << s.message;
     if (s.status != SolveStatus::kOk) continue;
