@@ -25,6 +25,15 @@ void CoarseOptions::Validate() const {
                  "CoarseOptions: inlier_base_m must be > 0 and inlier_per_m2 >= 0");
   VERGE_THROW_IF(!(sigma_translation_m > 0) || !(sigma_rotation_rad > 0),
                  "CoarseOptions: sigma_translation_m and sigma_rotation_rad must be > 0");
+  VERGE_THROW_IF(max_hypotheses < 1 || max_hypotheses > 16,
+                 "CoarseOptions.max_hypotheses must be in [1, 16], got " << max_hypotheses);
+  VERGE_THROW_IF(min_explained_margin < 1,
+                 "CoarseOptions.min_explained_margin must be >= 1, got " << min_explained_margin);
+  VERGE_THROW_IF(probe_rounds < 0 || probes_per_round < 1,
+                 "CoarseOptions: probe_rounds must be >= 0 and probes_per_round >= 1");
+  VERGE_THROW_IF(
+      !(min_explained_fraction >= 0 && min_explained_fraction <= 1),
+      "CoarseOptions.min_explained_fraction must be in [0, 1], got " << min_explained_fraction);
 }
 
 bool TriangulateBearing(const measurement::HeadCalibration& calibration,
@@ -128,15 +137,18 @@ CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>&
   }
   Rng rng(o.seed);
   const int n = static_cast<int>(points.size());
-  Hypothesis best;
-  best.inliers = -1;
-  Hypothesis runner_up;  // best hypothesis far from `best`
-  runner_up.inliers = -1;
   auto far_apart = [&](const Pose3& a, const Pose3& b) {
     const Vec6 d = TangentBetween(a, b);
     return d.head<3>().norm() > 3.0 * o.sigma_translation_m ||
            d.tail<3>().norm() > 3.0 * o.sigma_rotation_rad;
   };
+  auto better = [](const Hypothesis& a, const Hypothesis& b) {
+    return a.inliers > b.inliers || (a.inliers == b.inliers && a.cost < b.cost);
+  };
+  // The best hypotheses seen, pairwise distinct (raw poses); a close one replaces its
+  // neighbour when better. Larger than max_hypotheses so that refinement can merge some.
+  const size_t pool_size = static_cast<size_t>(4 * o.max_hypotheses + 8);
+  std::vector<Hypothesis> pool;
   // Triples of measured points in a seeded random order; for each, every candidate of its
   // first point, and the candidates of the other two at the same mutual distances (a rigid
   // motion keeps them), so that a correct association is not left to chance.
@@ -151,15 +163,19 @@ CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>&
     if (!AllFinite(d) || d.dot(information * d) > gate) return;
     ++evaluated;
     const Hypothesis h = Score(map, points, pose, o);
-    const bool better =
-        h.inliers > best.inliers || (h.inliers == best.inliers && h.cost < best.cost);
-    if (better) {
-      if (best.inliers >= 0 && far_apart(best.pose, h.pose)) runner_up = best;
-      best = h;
-    } else if ((h.inliers > runner_up.inliers ||
-                (h.inliers == runner_up.inliers && h.cost < runner_up.cost)) &&
-               far_apart(best.pose, h.pose)) {
-      runner_up = h;
+    if (h.inliers < o.min_inliers) return;
+    for (Hypothesis& p : pool) {
+      if (!far_apart(p.pose, h.pose)) {
+        if (better(h, p)) p = h;
+        return;
+      }
+    }
+    if (pool.size() < pool_size) {
+      pool.push_back(h);
+    } else {
+      auto worst = std::min_element(pool.begin(), pool.end(),
+                                    [&](const auto& a, const auto& b) { return better(b, a); });
+      if (better(h, *worst)) *worst = h;
     }
   };
   for (const auto& t : triples) {
@@ -192,36 +208,67 @@ CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>&
       if (evaluated >= o.iterations) break;
     }
   }
-  out.inliers = std::max(0, best.inliers);
-  out.runner_up_inliers = std::max(0, runner_up.inliers);
+  // Refine each on its inliers with their nearest junctions (iterated once more, as the
+  // refined pose may gain inliers), re-score, and keep the best pairwise-distinct ones.
+  std::vector<Hypothesis> refined;
+  for (const Hypothesis& h0 : pool) {
+    Hypothesis h = h0;
+    for (int pass = 0; pass < 2; ++pass) {
+      std::vector<Vec3> matches;
+      Score(map, points, h.pose, o, &matches);
+      Eigen::Matrix3Xd src(3, n), dst(3, n);
+      int c = 0;
+      for (int i = 0; i < n; ++i) {
+        if (!AllFinite(matches[i])) continue;
+        src.col(c) = points[i].p_in_robot;
+        dst.col(c) = matches[i];
+        ++c;
+      }
+      if (c < 3) break;
+      const Pose3 pose = Rigid(src.leftCols(c), dst.leftCols(c));
+      const Vec6 d = TangentBetween(guess, pose);
+      if (!AllFinite(d) || d.dot(information * d) > gate) break;
+      const Hypothesis r = Score(map, points, pose, o);
+      if (r.inliers < h.inliers) break;
+      h = r;
+    }
+    refined.push_back(h);
+  }
+  std::stable_sort(refined.begin(), refined.end(), better);
+  std::vector<Hypothesis> kept;
+  for (const Hypothesis& h : refined) {
+    bool distinct = true;
+    for (const Hypothesis& k : kept) distinct = distinct && far_apart(k.pose, h.pose);
+    if (distinct) kept.push_back(h);
+  }
+  for (const Hypothesis& h : kept) {
+    if (static_cast<int>(out.hypotheses.size()) >= o.max_hypotheses) break;
+    CoarseHypothesis ch;
+    ch.world_T_robot = h.pose;
+    ch.inliers = h.inliers;
+    ch.rms_m = h.inliers > 0 ? std::sqrt(h.cost / h.inliers) : 0.0;
+    out.hypotheses.push_back(ch);
+  }
+  out.inliers = kept.empty() ? 0 : kept[0].inliers;
+  out.runner_up_inliers = kept.size() > 1 ? kept[1].inliers : 0;
   std::ostringstream msg;
-  if (best.inliers < o.min_inliers) {
+  if (kept.empty()) {
     msg << "coarse: no pose puts " << o.min_inliers << " of " << n
-        << " measured points on CAD junctions (best " << out.inliers << ")";
+        << " measured points on CAD junctions";
     out.message = msg.str();
     return out;
   }
-  if (runner_up.inliers >= best.inliers) {
-    msg << "coarse: ambiguous, two distinct poses put " << best.inliers << " of " << n
-        << " points on junctions (a periodic structure)";
-    out.message = msg.str();
-    return out;
-  }
-  // Refine on the inliers with their nearest junctions.
-  std::vector<Vec3> matches;
-  Score(map, points, best.pose, o, &matches);
-  Eigen::Matrix3Xd src(3, best.inliers), dst(3, best.inliers);
-  int c = 0;
-  for (size_t i = 0; i < points.size(); ++i) {
-    if (!AllFinite(matches[i])) continue;
-    src.col(c) = points[i].p_in_robot;
-    dst.col(c) = matches[i];
-    ++c;
-  }
-  out.world_T_robot = c >= 3 ? Rigid(src, dst) : best.pose;
+  out.world_T_robot = kept[0].pose;
   out.covariance = DiagonalCovariance(o.sigma_translation_m, o.sigma_rotation_rad);
+  if (kept.size() > 1 && kept[1].inliers >= kept[0].inliers) {
+    out.ambiguous = true;
+    msg << "coarse: ambiguous, " << kept.size() << " distinct poses, the best two put "
+        << kept[0].inliers << " of " << n << " points on junctions (a periodic structure)";
+    out.message = msg.str();
+    return out;
+  }
   out.ok = true;
-  msg << "coarse: " << best.inliers << " of " << n << " points on CAD junctions (runner-up "
+  msg << "coarse: " << out.inliers << " of " << n << " points on CAD junctions (runner-up "
       << out.runner_up_inliers << ")";
   out.message = msg.str();
   return out;

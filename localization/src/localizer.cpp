@@ -4,8 +4,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <set>
 #include <sstream>
+#include <tuple>
 
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
@@ -101,6 +103,13 @@ std::string LocalizationSummary::BriefReport() const {
   return os.str();
 }
 
+// A measurement of some junction (which one is not trusted): the raw observation and the
+// point it triangulates to in the head frame (metres).
+struct PooledObservation {
+  PoseMeasurement measurement;
+  Vec3 p_in_head = Vec3::Zero();
+};
+
 struct Localizer::Impl {
   std::shared_ptr<const JunctionMap> map;
   std::shared_ptr<JunctionMeasurer> measurer;
@@ -122,8 +131,24 @@ struct Localizer::Impl {
     return 3.0 * std::sqrt(std::max(S.diagonal().maxCoeff(), 0.0)) * calibration.left.fx;
   }
   // The fine stage (the sequential loop), from `guess`, skipping the junctions in `tried`.
+  // Appends every successful measurement (used, gated or rejected) to `observations` when
+  // not null, with the head-frame point it triangulates to.
   LocalizationSummary Fine(const Pose3& guess, const Mat6& guess_covariance, std::set<int> tried,
-                           int attempted) const;
+                           int attempted, std::vector<PooledObservation>* observations = nullptr,
+                           int max_attempts = 0) const;
+  // The head-frame point a measurement sees (pose independent); false when it cannot be
+  // triangulated. p_in_head_start: where the junction was predicted.
+  bool HeadPoint(const JunctionMeasurement& m, const Vec3& p_in_head_start, Vec3* p_in_head) const {
+    if (m.kind == PoseMeasurement::Kind::kPoint) {
+      *p_in_head = m.point.p_in_head;
+      return AllFinite(*p_in_head);
+    }
+    return TriangulateBearing(calibration, m.bearing, p_in_head_start, p_in_head);
+  }
+  // Whether some CAD junction explains observation `ob` under world_T_robot with tangent
+  // covariance P: the squared Mahalanobis distance of its innovation (measurement plus
+  // pose uncertainty) within the gate for the measurement's dimension.
+  bool Explained(const PooledObservation& ob, const Pose3& world_T_robot, const Mat6& P) const;
 };
 
 Localizer::Localizer(std::shared_ptr<const JunctionMap> map,
@@ -211,11 +236,16 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   Eigen::MatrixXd check;
   VERGE_THROW_IF(!SqrtInformation(guess_covariance, &check),
                  "Localizer::Localize: the guess covariance is not symmetric positive definite");
-  // The fine stage first: from a good guess it is all there is to do.
-  LocalizationSummary fine = s.Fine(guess, guess_covariance, {}, 0);
-  if (fine.usable() || !o.coarse.enabled) return fine;
-  // The coarse stage when the fine one failed and the guess is too poor for its windows:
-  // the median predicted 3-sigma radius of the candidates beyond the largest window.
+  // The fine stage first: from a good guess it is all there is to do. Its measurements are
+  // kept: they are of real junctions, if not of the ones predicted.
+  std::vector<PooledObservation> pooled;
+  LocalizationSummary fine = s.Fine(guess, guess_covariance, {}, 0, &pooled);
+  if (!o.coarse.enabled) return fine;
+  // The coarse stage when the guess is too poor for the fine windows (the median predicted
+  // 3-sigma radius of the candidates beyond the largest window), whether or not the fine
+  // stage found a fix: from such a guess a consistent fix may be a periodic copy of the
+  // truth (the window held the neighbouring junction each time), so a usable fix only
+  // competes with the coarse hypotheses below.
   const std::vector<Candidate> candidates =
       PredictCandidates(*s.map, s.calibration, s.spec, guess, o.selection, {});
   std::vector<double> radii;
@@ -232,14 +262,27 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   const std::vector<int> order =
       OrderVisits(candidates,
                   SelectDOptimal(candidates, prior_sqrt.transpose() * prior_sqrt,
-                                 std::min(o.coarse.junctions, o.max_attempts)),
+                                 std::min(2 * o.coarse.junctions, o.max_attempts)),
                   s.measurer->CurrentEncoders(), s.spec);
+  // The points: those the fine stage from the guess measured (real junctions, if not the
+  // predicted ones; no head time), then the coarse stage's own until it has
+  // CoarseOptions::junctions of them or has tried twice as many. A point within 2 cm of one
+  // already there is the same junction again and is not added twice.
   std::vector<CoarsePoint> points;
+  auto add_point = [&](const Vec3& p_in_head) {
+    const Vec3 p = s.calibration.robot_T_head * p_in_head;
+    for (const CoarsePoint& q : points)
+      if ((q.p_in_robot - p).norm() < 0.02) return;
+    points.push_back({p, p_in_head.norm()});
+  };
+  for (const PooledObservation& ob : pooled) add_point(ob.p_in_head);
+  int coarse_ok = 0;
   std::vector<JunctionReport> reports;
   double head_time = 0.0;
   const Pose3 world_T_head = guess * s.calibration.robot_T_head;
   int done = 0;
   for (int idx : order) {
+    if (coarse_ok >= o.coarse.junctions) break;
     const Candidate& c = candidates[idx];
     const auto t0 = Clock::now();
     const JunctionMeasurement m =
@@ -255,48 +298,326 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     if (o.progress) o.progress(static_cast<size_t>(++done), order.size(), "localize (coarse)");
     if (m.status == MeasureStatus::kOk) {
       Vec3 p_in_head = Vec3::Zero();
-      bool ok = false;
-      if (m.kind == PoseMeasurement::Kind::kPoint) {
-        p_in_head = m.point.p_in_head;
-        ok = AllFinite(p_in_head);
-      } else {
-        ok = TriangulateBearing(s.calibration, m.bearing, c.p_in_head, &p_in_head);
+      if (s.HeadPoint(m, c.p_in_head, &p_in_head)) {
+        ++coarse_ok;
+        add_point(p_in_head);
+        const PoseMeasurement pm = m.kind == PoseMeasurement::Kind::kBearing
+                                       ? PoseMeasurement::Bearing(c.p_in_world, m.bearing)
+                                       : PoseMeasurement::Point(c.p_in_world, m.point);
+        pooled.push_back({pm, p_in_head});
       }
-      if (ok) points.push_back({s.calibration.robot_T_head * p_in_head, p_in_head.norm()});
     }
     reports.push_back(rep);
   }
   const CoarseResult coarse = AlignPoints(*s.map, points, guess, guess_covariance, o.coarse);
-  const double coarse_compute = Seconds(Clock::now() - t_start - measuring);
   o.logger.Info("localize: " + coarse.message);
+  double compute = Seconds(Clock::now() - t_start - measuring);
   LocalizationSummary out = fine;
-  if (coarse.ok) {
-    out = s.Fine(coarse.world_T_robot, coarse.covariance, {}, 0);
-    // The second fine stage's prior is the coarse pose; the fix must also lie within the
-    // first guess's own uncertainty, or it is a consistent mis-association.
-    const Vec6 moved = TangentBetween(guess, out.world_T_robot);
-    if (out.usable() &&
-        moved.dot(guess_covariance.inverse() * moved) > ChiSquareQuantile(0.999, 6)) {
-      out.status = LocalizationStatus::kRejected;
-      out.reason = "the fix lies outside the first guess's stated uncertainty (" + out.reason + ")";
-    }
-    out.junctions.insert(out.junctions.begin(), reports.begin(), reports.end());
-    out.junctions.insert(out.junctions.begin(), fine.junctions.begin(), fine.junctions.end());
-    out.head_time_s += fine.head_time_s;
-    out.compute_time_s += fine.compute_time_s;
-    out.reason =
-        "fine stage from the guess: " + fine.reason + "; " + coarse.message + "; " + out.reason;
-  } else {
-    out.junctions.insert(out.junctions.end(), reports.begin(), reports.end());
-    out.reason = fine.reason + "; " + coarse.message;
-  }
+  out.junctions.insert(out.junctions.end(), reports.begin(), reports.end());
   out.head_time_s += head_time;
-  out.compute_time_s += coarse_compute;
-  return out;
+  out.compute_time_s += compute;
+  if (coarse.hypotheses.empty() && !fine.usable()) {
+    out.reason = fine.reason + "; " + coarse.message;
+    return out;
+  }
+  // The fine stage from each hypothesis (the coarse pose, with the coarse uncertainty). A
+  // fix counts when usable and inside the first guess's 99.9 % ellipsoid (otherwise it is a
+  // consistent mis-association). Every measurement of every stage is pooled: each is of a
+  // real junction, so the true pose explains (almost) all of them, and a wrong pose of a
+  // periodic structure fails on those near the ends of the period or on other walls.
+  const Mat6 guess_information = guess_covariance.inverse();
+  const double same_gate = ChiSquareQuantile(0.999, 6);
+  const int margin = o.coarse.min_explained_margin;
+  // Evidence against a pose: the pooled measurements no CAD junction explains under it,
+  // plus (for a fix) the discriminating junctions it predicted and that were not found.
+  auto unexplained = [&](const Pose3& pose, const Mat6& P) {
+    int n = 0;
+    for (const PooledObservation& ob : pooled) n += s.Explained(ob, pose, P) ? 0 : 1;
+    return n;
+  };
+  struct Trial {
+    LocalizationSummary fix;
+    int hypothesis = -1;  // index into coarse.hypotheses; -1: the fine stage from the guess
+    bool counts = false;  // usable and inside the first guess's ellipsoid
+    int missed = 0;       // its discriminating predictions (probes below) NOT_FOUND
+    int against = 0;      // unexplained (final pool) + missed
+  };
+  std::vector<Trial> trials;
+  if (fine.usable()) {
+    Trial t;
+    t.fix = fine;
+    const Vec6 moved = TangentBetween(guess, fine.world_T_robot);
+    t.counts = moved.dot(guess_information * moved) <= same_gate;
+    trials.push_back(std::move(t));
+  }
+  std::vector<bool> pending(coarse.hypotheses.size(), true);
+  std::vector<int> screened(coarse.hypotheses.size(), 0);  // unexplained under the hypothesis
+  // Fine stages from the hypotheses, the most promising first (fewest pooled measurements
+  // left unexplained by the coarse pose with the coarse uncertainty), while one may still
+  // compete with the best fix so far: the head only visits what can change the decision.
+  // A hypothesis inside the 99.9 % region of a fix already made would converge to it.
+  const int trial_attempts = o.max_junctions + 4;
+  for (;;) {
+    int best_fix = -1;
+    for (size_t i = 0; i < trials.size(); ++i) {
+      if (!trials[i].counts) continue;
+      trials[i].against =
+          trials[i].missed + unexplained(trials[i].fix.world_T_robot, trials[i].fix.covariance);
+      if (best_fix < 0 || trials[i].against < trials[best_fix].against)
+        best_fix = static_cast<int>(i);
+    }
+    int next = -1;
+    for (size_t h = 0; h < coarse.hypotheses.size(); ++h) {
+      if (!pending[h]) continue;
+      const Pose3& hp = coarse.hypotheses[h].world_T_robot;
+      bool duplicate = false;
+      for (const Trial& t : trials) {
+        if (!t.counts) continue;
+        const Vec6 d = TangentBetween(t.fix.world_T_robot, hp);
+        const Mat6 S = t.fix.covariance + coarse.covariance;
+        duplicate = duplicate || d.dot(S.ldlt().solve(d)) <= same_gate;
+      }
+      if (duplicate) {
+        pending[h] = false;
+        continue;
+      }
+      screened[h] = unexplained(hp, coarse.covariance);
+      if (next < 0 || screened[h] < screened[next]) next = static_cast<int>(h);
+    }
+    if (next < 0) break;
+    if (best_fix >= 0 && screened[next] >= trials[best_fix].against + margin) break;
+    pending[next] = false;
+    Trial t;
+    t.hypothesis = next;
+    t.fix = s.Fine(coarse.hypotheses[next].world_T_robot, coarse.covariance, {}, 0, &pooled,
+                   trial_attempts);
+    const Vec6 moved = TangentBetween(guess, t.fix.world_T_robot);
+    t.counts = t.fix.usable() && moved.dot(guess_information * moved) <= same_gate;
+    if (t.fix.usable() && !t.counts) {
+      t.fix.status = LocalizationStatus::kRejected;
+      t.fix.reason =
+          "the fix lies outside the first guess's stated uncertainty (" + t.fix.reason + ")";
+    }
+    trials.push_back(std::move(t));
+  }
+  // The winner: the counting fix with the least evidence against it; a distinct counting
+  // fix (beyond the 99.9 % ellipsoid of the two covariances) with less than
+  // min_explained_margin more evidence against it is its rival (ambiguous).
+  int winner = -1, rival = -1;
+  auto decide = [&]() {
+    winner = rival = -1;
+    for (size_t i = 0; i < trials.size(); ++i) {
+      Trial& t = trials[i];
+      if (!t.counts) continue;
+      t.against = t.missed + unexplained(t.fix.world_T_robot, t.fix.covariance);
+      if (winner < 0 || t.against < trials[winner].against ||
+          (t.against == trials[winner].against &&
+           t.fix.junctions_used.size() > trials[winner].fix.junctions_used.size())) {
+        winner = static_cast<int>(i);
+      }
+    }
+    if (winner < 0) return;
+    const Trial& w = trials[winner];
+    for (size_t i = 0; i < trials.size(); ++i) {
+      const Trial& t = trials[i];
+      if (static_cast<int>(i) == winner || !t.counts) continue;
+      const Vec6 d = TangentBetween(w.fix.world_T_robot, t.fix.world_T_robot);
+      const Mat6 S = w.fix.covariance + t.fix.covariance;
+      const bool distinct = !AllFinite(d) || d.dot(S.ldlt().solve(d)) > same_gate;
+      if (distinct && t.against < w.against + margin &&
+          (rival < 0 || t.against < trials[rival].against)) {
+        rival = static_cast<int>(i);
+      }
+    }
+  };
+  // Active disambiguation (the paper's one junction at a time): while a rival remains,
+  // each contender (the winner and every distinct fix within the margin of it) verges on
+  // the junctions it predicts where other contenders put no junction, most discriminating
+  // first. Found, the measurement is pooled (explained by the one, not by the others); not
+  // found, it counts against the contender that predicted it.
+  double probe_head = 0.0;
+  std::vector<JunctionReport> probe_reports;
+  std::vector<std::set<int>> probed(trials.size());  // per fix: the same id elsewhere is
+                                                     // another place
+  decide();
+  for (int round = 0; round < o.coarse.probe_rounds && rival >= 0; ++round) {
+    std::vector<int> contenders = {winner};
+    for (size_t i = 0; i < trials.size(); ++i) {
+      const Trial& t = trials[i];
+      if (static_cast<int>(i) == winner || !t.counts ||
+          t.against >= trials[winner].against + margin)
+        continue;
+      const Vec6 d = TangentBetween(trials[winner].fix.world_T_robot, t.fix.world_T_robot);
+      const Mat6 S = trials[winner].fix.covariance + t.fix.covariance;
+      if (!AllFinite(d) || d.dot(S.ldlt().solve(d)) > same_gate)
+        contenders.push_back(static_cast<int>(i));
+    }
+    int measured_now = 0;
+    for (int ai : contenders) {
+      Trial& a = trials[ai];
+      const std::vector<Candidate> cs =
+          PredictCandidates(*s.map, s.calibration, s.spec, a.fix.world_T_robot, o.selection,
+                            probed[static_cast<size_t>(ai)]);
+      // (number of contenders it discriminates against, -distance, index): largest first.
+      std::vector<std::tuple<int, double, int>> ranked;
+      for (size_t ci = 0; ci < cs.size(); ++ci) {
+        const Candidate& c = cs[ci];
+        const double tol =
+            o.coarse.inlier_base_m + o.coarse.inlier_per_m2 * c.distance_m * c.distance_m;
+        int against_others = 0;
+        for (int bi : contenders) {
+          if (bi == ai) continue;
+          // Where b says the head would be looking: a junction there does not discriminate.
+          const Vec3 elsewhere =
+              trials[bi].fix.world_T_robot * (a.fix.world_T_robot.inverse() * c.p_in_world);
+          if (s.map->Within(elsewhere, tol).empty()) ++against_others;
+        }
+        if (against_others > 0)
+          ranked.emplace_back(against_others, -c.distance_m, -static_cast<int>(ci));
+      }
+      std::sort(ranked.begin(), ranked.end(), std::greater<>());
+      for (size_t k = 0; k < ranked.size() && static_cast<int>(k) < o.coarse.probes_per_round;
+           ++k) {
+        const Candidate& c = cs[static_cast<size_t>(-std::get<2>(ranked[k]))];
+        probed[static_cast<size_t>(ai)].insert(c.junction_id);
+        const auto t0 = Clock::now();
+        const double search_px =
+            std::clamp(s.PredictedRadiusPx(c, a.fix.world_T_robot, a.fix.covariance),
+                       o.min_search_half_size_px, o.max_search_half_size_px);
+        const JunctionMeasurement m =
+            s.measurer->Measure(c.junction_id, c.p_in_world,
+                                a.fix.world_T_robot * s.calibration.robot_T_head, search_px);
+        measuring += Clock::now() - t0;
+        probe_head += m.head_time_s;
+        JunctionReport rep;
+        rep.junction_id = c.junction_id;
+        rep.head_time_s = m.head_time_s;
+        rep.distance_m = c.distance_m;
+        rep.message = m.message;
+        rep.status = std::string("probe_") + MeasureStatusName(m.status);
+        probe_reports.push_back(rep);
+        Vec3 p_in_head = Vec3::Zero();
+        if (m.status == MeasureStatus::kOk && s.HeadPoint(m, c.p_in_head, &p_in_head)) {
+          const PoseMeasurement pm = m.kind == PoseMeasurement::Kind::kBearing
+                                         ? PoseMeasurement::Bearing(c.p_in_world, m.bearing)
+                                         : PoseMeasurement::Point(c.p_in_world, m.point);
+          pooled.push_back({pm, p_in_head});
+          ++measured_now;
+        } else if (m.status == MeasureStatus::kNotFound) {
+          ++a.missed;
+          ++measured_now;
+        }
+      }
+    }
+    if (measured_now == 0) break;  // nothing left that tells them apart
+    decide();
+  }
+  const auto t_score = Clock::now();
+  const int n_pooled = static_cast<int>(pooled.size());
+  std::ostringstream why;
+  int hypotheses_tried = 0;
+  for (const Trial& t : trials) hypotheses_tried += t.hypothesis >= 0 ? 1 : 0;
+  why << coarse.message << "; " << hypotheses_tried << " of " << coarse.hypotheses.size()
+      << " hypotheses tried, " << probe_reports.size() << " discriminating junctions probed, "
+      << n_pooled << " measurements pooled";
+  for (const Trial& t : trials) {
+    if (t.hypothesis < 0) {
+      why << "; the guess's fix: " << LocalizationStatusName(t.fix.status);
+    } else {
+      why << "; #" << t.hypothesis << " (" << coarse.hypotheses[t.hypothesis].inliers
+          << " inliers): " << LocalizationStatusName(t.fix.status);
+    }
+    if (t.counts) why << ", " << t.against << " against (" << t.missed << " probes not found)";
+  }
+  const int explained_by_winner =
+      winner >= 0 ? n_pooled - (trials[winner].against - trials[winner].missed) : 0;
+  compute += Seconds(Clock::now() - t_score);
+  double trials_head = 0.0, trials_compute = 0.0;
+  std::vector<JunctionReport> trial_reports;
+  for (const Trial& t : trials) {
+    if (t.hypothesis < 0) continue;  // the fine stage from the guess, counted below
+    trials_head += t.fix.head_time_s;
+    trials_compute += t.fix.compute_time_s;
+    trial_reports.insert(trial_reports.end(), t.fix.junctions.begin(), t.fix.junctions.end());
+  }
+  auto finish = [&](LocalizationSummary r, const std::string& tail) {
+    // Every junction tried, in visiting order: the fine stage from the guess, the coarse
+    // stage, the fine stage from each hypothesis tried, the probes. used/rejected: the fix's.
+    r.junctions = fine.junctions;
+    r.junctions.insert(r.junctions.end(), reports.begin(), reports.end());
+    r.junctions.insert(r.junctions.end(), trial_reports.begin(), trial_reports.end());
+    r.junctions.insert(r.junctions.end(), probe_reports.begin(), probe_reports.end());
+    r.head_time_s = fine.head_time_s + head_time + trials_head + probe_head;
+    r.compute_time_s = fine.compute_time_s + compute + trials_compute;
+    r.reason = "fine stage from the guess: " + fine.reason + "; " + why.str() + "; " + tail;
+    o.logger.Info("localize: " + r.reason);
+    return r;
+  };
+  if (winner < 0) {
+    // No hypothesis gave a usable fix: report the first one's (the best coarse pose's).
+    LocalizationSummary r = trials.front().fix;
+    if (r.usable()) r.status = LocalizationStatus::kRejected;
+    return finish(r, "no hypothesis gives a consistent fix (" + trials.front().fix.reason + ")");
+  }
+  auto label = [](const Trial& t) {
+    return t.hypothesis < 0 ? std::string("the guess's fix") : "#" + std::to_string(t.hypothesis);
+  };
+  const Trial& w = trials[winner];
+  if (rival >= 0) {
+    // Ambiguous: LOST at the guess (no pose is asserted).
+    LocalizationSummary r;
+    r.method = fine.method;
+    r.status = LocalizationStatus::kLost;
+    r.world_T_robot = guess;
+    r.covariance = guess_covariance;
+    r.covariance_xyzrpy = CovarianceXyzRpy(guess, guess_covariance);
+    r.solves = fine.solves;
+    r.solver_iterations = fine.solver_iterations;
+    std::ostringstream tail;
+    tail << "ambiguous: " << label(w) << " and " << label(trials[rival])
+         << " give distinct consistent fixes with " << w.against << " and " << trials[rival].against
+         << " measurements against them (need a margin of " << margin << ")";
+    return finish(r, tail.str());
+  }
+  if (explained_by_winner < o.coarse.min_explained_fraction * n_pooled) {
+    LocalizationSummary r = w.fix;
+    r.status = LocalizationStatus::kRejected;
+    std::ostringstream tail;
+    tail << "the best fix (" << label(w) << ") explains only " << explained_by_winner << " of "
+         << n_pooled << " measurements";
+    return finish(r, tail.str());
+  }
+  std::ostringstream tail;
+  tail << label(w) << " wins (" << w.against << " measurements against it): " << w.fix.reason;
+  return finish(w.fix, tail.str());
+}
+
+bool Localizer::Impl::Explained(const PooledObservation& ob, const Pose3& world_T_robot,
+                                const Mat6& P) const {
+  const Vec3 w = world_T_robot * (calibration.robot_T_head * ob.p_in_head);
+  // Candidate junctions: generously around the triangulated point (the depth of a
+  // fixation is its least certain direction); the gate decides.
+  const double range = ob.p_in_head.norm();
+  const double radius = options.coarse.inlier_base_m + options.coarse.inlier_per_m2 * range * range;
+  const double gate = ChiSquareQuantile(options.gate_probability, ob.measurement.dimension());
+  for (int id : map->Within(w, 2.0 * radius)) {
+    const MapJunction* j = map->Find(id);
+    if (!j) continue;
+    PoseMeasurement m = ob.measurement;
+    m.p_in_world = j->p_in_world;
+    Eigen::Matrix<double, Eigen::Dynamic, 6> H;
+    const Eigen::VectorXd r = WhitenedResidual(m, calibration, world_T_robot, &H);
+    if (AllFinite(r) &&
+        Mahalanobis2(r, H, P, +1.0, CalibrationSensitivity(m, calibration, world_T_robot)) <= gate)
+      return true;
+  }
+  return false;
 }
 
 LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_covariance,
-                                          std::set<int> tried, int attempted) const {
+                                          std::set<int> tried, int attempted,
+                                          std::vector<PooledObservation>* observations,
+                                          int max_attempts) const {
   const Impl& s = *this;
   const LocalizerOptions& o = s.options;
   const Logger& log = o.logger;
@@ -397,9 +718,12 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
   };
 
   int measured_count = 0;  // kept or rejected as outliers
-  while (attempted < o.max_attempts && measured_count < o.max_junctions) {
+  // Junctions tried at most (failed measurements included): the options', or fewer.
+  const int attempts_cap =
+      max_attempts > 0 ? std::min(max_attempts, o.max_attempts) : o.max_attempts;
+  while (attempted < attempts_cap && measured_count < o.max_junctions) {
     const int want = std::min({solved ? o.batch : o.initial_batch, o.max_junctions - measured_count,
-                               o.max_attempts - attempted});
+                               attempts_cap - attempted});
     const std::vector<Candidate> candidates =
         PredictCandidates(*s.map, s.calibration, s.spec, estimate, o.selection, tried);
     if (candidates.empty()) {
@@ -431,7 +755,7 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
       rep.distance_m = c.distance_m;
       rep.message = m.message;
       out.head_time_s += m.head_time_s;
-      if (o.progress) o.progress(static_cast<size_t>(attempted), o.max_attempts, "localize");
+      if (o.progress) o.progress(static_cast<size_t>(attempted), attempts_cap, "localize");
       if (m.status != MeasureStatus::kOk) {
         rep.status = MeasureStatusName(m.status);
         out.junctions.push_back(rep);
@@ -440,6 +764,10 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
       const PoseMeasurement pm = m.kind == PoseMeasurement::Kind::kBearing
                                      ? PoseMeasurement::Bearing(c.p_in_world, m.bearing)
                                      : PoseMeasurement::Point(c.p_in_world, m.point);
+      if (observations) {
+        Vec3 p_in_head = Vec3::Zero();
+        if (s.HeadPoint(m, c.p_in_head, &p_in_head)) observations->push_back({pm, p_in_head});
+      }
       Eigen::Matrix<double, Eigen::Dynamic, 6> H;
       const Eigen::VectorXd r = WhitenedResidual(pm, s.calibration, estimate, &H);
       if (!AllFinite(r)) {

@@ -90,6 +90,49 @@ TEST(Coarse, PeriodicStructureIsAmbiguousNotWrong) {
   EXPECT_NE(r.message.find("ambiguous"), std::string::npos) << r.message;
 }
 
+// The ambiguity is reported with the distinct hypotheses, for the localiser to tell apart:
+// on the 0.5 m grid the truth is one of them, the others are shifted by whole pitches.
+TEST(Coarse, PeriodicStructureListsDistinctHypothesesIncludingTheTruth) {
+  const auto map = GridRoom();
+  const auto points = Observe(*map, kTruth, 8, 0, 0.003, 33);
+  const CoarseOptions o;
+  const CoarseResult r = AlignPoints(*map, points, kGuess, kGuessCovariance, o);
+  ASSERT_TRUE(r.ambiguous) << r.message;
+  ASSERT_GE(r.hypotheses.size(), 2u) << r.message;
+  EXPECT_LE(static_cast<int>(r.hypotheses.size()), o.max_hypotheses);
+  EXPECT_EQ(r.hypotheses[0].inliers, r.hypotheses[1].inliers);
+  int truth_found = 0;
+  for (size_t i = 0; i < r.hypotheses.size(); ++i) {
+    EXPECT_GE(r.hypotheses[i].inliers, o.min_inliers);
+    if (i > 0) {
+      EXPECT_LE(r.hypotheses[i].inliers, r.hypotheses[i - 1].inliers);
+    }
+    for (size_t k = 0; k < i; ++k) {  // pairwise distinct (3 sigma of the coarse result)
+      const Vec6 d = TangentBetween(r.hypotheses[k].world_T_robot, r.hypotheses[i].world_T_robot);
+      EXPECT_TRUE(d.head<3>().norm() > 3 * o.sigma_translation_m ||
+                  d.tail<3>().norm() > 3 * o.sigma_rotation_rad);
+    }
+    const PoseError e = PoseDifference(r.hypotheses[i].world_T_robot, kTruth);
+    if (e.translation_m < 0.01 && RadToDeg(e.rotation_rad) < 0.5) ++truth_found;
+  }
+  EXPECT_EQ(truth_found, 1) << r.message;
+}
+
+TEST(Coarse, UnambiguousResultIsTheFirstHypothesis) {
+  const auto map = IrregularRoom(verge::test::TestSeed(31));
+  const auto points = Observe(*map, kTruth, 8, 2, 0.005, 32);
+  const CoarseResult r = AlignPoints(*map, points, kGuess, kGuessCovariance, CoarseOptions{});
+  ASSERT_TRUE(r.ok) << r.message;
+  EXPECT_FALSE(r.ambiguous);
+  ASSERT_FALSE(r.hypotheses.empty());
+  EXPECT_TRUE(r.hypotheses[0].world_T_robot.isApprox(r.world_T_robot, 0.0));
+  EXPECT_EQ(r.hypotheses[0].inliers, r.inliers);
+  if (r.hypotheses.size() > 1) {
+    EXPECT_LT(r.hypotheses[1].inliers, r.inliers);
+  }
+  EXPECT_LT(r.hypotheses[0].rms_m, 0.02);
+}
+
 TEST(Coarse, TooFewPointsIsAStatus) {
   const auto map = IrregularRoom(34);
   const auto points = Observe(*map, kTruth, 3, 0, 0.005, 35);
@@ -113,6 +156,15 @@ TEST(Coarse, OptionsValidate) {
   EXPECT_THROW(o.Validate(), Error);
   o = CoarseOptions{};
   o.sigma_translation_m = 0;
+  EXPECT_THROW(o.Validate(), Error);
+  o = CoarseOptions{};
+  o.max_hypotheses = 0;
+  EXPECT_THROW(o.Validate(), Error);
+  o = CoarseOptions{};
+  o.min_explained_margin = 0;
+  EXPECT_THROW(o.Validate(), Error);
+  o = CoarseOptions{};
+  o.min_explained_fraction = 1.5;
   EXPECT_THROW(o.Validate(), Error);
 }
 

@@ -80,7 +80,11 @@ TEST(Localizer, ConvergesFromAPoorGuess) {
   EXPECT_LT(e.translation_m, 4.5 * st);
   EXPECT_LT(e.rotation_rad, 4.5 * sr);
   EXPECT_GT(s.head_time_s, 0.0);
-  EXPECT_LE(s.junctions.size(), 24u);
+  // A poor guess's fix is checked against the coarse stage's hypotheses (a consistent fix
+  // from such a guess may be a periodic copy): the fine stage's max_attempts plus the
+  // coarse stage's 2 x CoarseOptions::junctions; here no hypothesis differs from the fix,
+  // so no further fine stage runs.
+  EXPECT_LE(s.junctions.size(), 24u + 16u) << Dump(s);
 }
 
 TEST(Localizer, RejectsAMisdetectedJunction) {
@@ -132,6 +136,69 @@ TEST(Localizer, FarGuessIsLostOrRejectedNeverWrongAndOk) {
     }
   }
   EXPECT_GE(failed_honestly, 3);
+}
+
+// A corridor 20 m long, periodic along y with a 0.5 m pitch: junctions every 0.5 m on the
+// two walls (x = -1.5, +1.5; heights 0.5-2 m) and on the ceiling (z = 2.5), each with its
+// four branches in its plane. With `feature`, three more junctions at y = 0.25 on the
+// x = +1.5 wall (heights 0.75, 1.25, 1.75 m): the one thing that is not periodic.
+std::shared_ptr<FreeSpaceJunctionMap> Corridor(bool feature) {
+  std::vector<MapJunction> js;
+  auto add = [&](const Vec3& p, const Vec3& u, const Vec3& v) {
+    MapJunction j;
+    j.id = static_cast<int>(js.size());
+    j.p_in_world = p;
+    j.branch_directions = {u, -u, v, -v};
+    js.push_back(j);
+  };
+  for (int k = -20; k <= 20; ++k) {
+    const double y = 0.5 * k;
+    for (double x : {-1.5, 1.5})
+      for (double z : {0.5, 1.0, 1.5, 2.0}) add(Vec3(x, y, z), Vec3::UnitY(), Vec3::UnitZ());
+    for (double x : {-1.0, -0.5, 0.0, 0.5, 1.0}) add(Vec3(x, y, 2.5), Vec3::UnitX(), Vec3::UnitY());
+  }
+  if (feature)
+    for (double z : {0.75, 1.25, 1.75}) add(Vec3(1.5, 0.25, z), Vec3::UnitY(), Vec3::UnitZ());
+  return std::make_shared<FreeSpaceJunctionMap>(std::move(js));
+}
+
+// Facing the x = +1.5 wall from the middle of the corridor; the guess is 0.3 m along the
+// corridor (more than half the pitch: the nearest junction to each prediction is the wrong
+// one) and 8 deg off, with the 0.3 m / 10 deg uncertainty, whose 3-sigma region
+// holds the shifts by one pitch either way.
+const Pose3 kCorridorTruth = RobotPose(0.0, 0.0, 0.0);
+const Pose3 kCorridorGuess =
+    PoseFromTangent(kCorridorTruth, (Vec6() << 0.05, 0.3, 0.0, 0.0, 0.0, DegToRad(8.0)).finished());
+
+// Periodic plus one asymmetric feature: the coarse stage is ambiguous, the fine stages
+// from its hypotheses tell them apart (only the true pose explains the feature's
+// measurements and finds what it predicts), and the fix is the true one.
+TEST(LocalizerCoarse, PeriodicCorridorWithAFeaturePicksTheRightHypothesis) {
+  const std::uint64_t seed = verge::test::TestSeed(24);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  Rig rig = MakeRig(kCorridorTruth, seed, {}, {}, Corridor(true));
+  const LocalizationSummary s = rig.localizer->Localize(kCorridorGuess);
+  ASSERT_EQ(s.status, LocalizationStatus::kOk) << Dump(s);
+  EXPECT_NE(s.reason.find("wins"), std::string::npos) << s.reason;
+  const auto [st, sr] = Sigmas(s.covariance);
+  const PoseError e = PoseDifference(s.world_T_robot, kCorridorTruth);
+  EXPECT_LT(e.translation_m, 4.5 * st) << Dump(s);
+  EXPECT_LT(e.rotation_rad, 4.5 * sr) << Dump(s);
+  EXPECT_LT(e.translation_m, 0.005);
+  EXPECT_GE(s.junctions_used.size(), 10u);
+}
+
+// Purely periodic: the shifted poses explain every measurement as well as the true one.
+// Never OK (right or wrong): LOST or REJECTED, with a reason.
+TEST(LocalizerCoarse, PurelyPeriodicCorridorIsRefused) {
+  const std::uint64_t seed = verge::test::TestSeed(25);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  for (int t = 0; t < 3; ++t) {
+    Rig rig = MakeRig(kCorridorTruth, DeriveSeed(seed, t), {}, {}, Corridor(false));
+    const LocalizationSummary s = rig.localizer->Localize(kCorridorGuess);
+    EXPECT_FALSE(s.usable()) << Dump(s);
+    EXPECT_FALSE(s.reason.empty());
+  }
 }
 
 TEST(Localizer, TooFewJunctionsIsLost) {

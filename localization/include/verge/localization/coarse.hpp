@@ -4,9 +4,11 @@
 // associating the measured 3D points with the CAD junctions: for triples of measured
 // points, every triple of CAD junctions near the guess (the map's junction index) at the
 // same mutual distances gives a pose (Eigen::umeyama); the pose that puts most measured
-// points on CAD junctions wins, unless a distinct pose does as well (ambiguous). The fine stage
-// then starts from it. Deterministic: every draw comes from CoarseOptions::seed. Thread safety:
-// free functions without shared state.
+// points on CAD junctions wins, unless a distinct pose does as well (ambiguous). The best
+// distinct poses are returned either way; the localiser runs the fine stage from each and
+// tells them apart by the measurements each explains and by probing junctions they place
+// differently (localizer.cpp, docs/localization.md). Deterministic: every draw comes from
+// CoarseOptions::seed. Thread safety: free functions without shared state.
 #pragma once
 
 #include <cstdint>
@@ -35,7 +37,29 @@ struct CoarseOptions {
   // Uncertainty (1 sigma) handed to the fine stage with the coarse pose.
   double sigma_translation_m = 0.02;
   double sigma_rotation_rad = 0.0087;  // 0.5 deg
-  void Validate() const;               // throws verge::Error naming the field
+  // Distinct hypotheses kept in CoarseResult::hypotheses (best first), for the localiser
+  // to tell apart actively when the points alone are ambiguous (localizer.hpp). Two
+  // hypotheses are distinct when more than 3 sigma (above) apart in translation or rotation.
+  int max_hypotheses = 4;
+  // The localiser's disambiguation (localizer.hpp): a fine fix from a hypothesis wins only
+  // when it explains (Mahalanobis-consistent with some CAD junction) at least this many
+  // more of the pooled measurements than any distinct consistent fix from another one ...
+  int min_explained_margin = 2;
+  // ... and at least this fraction of all of them.
+  double min_explained_fraction = 0.75;
+  // While two distinct fixes remain within the margin, up to probe_rounds rounds in which
+  // each such fix verges on up to probes_per_round junctions it predicts where the others
+  // put no junction.
+  int probe_rounds = 3;
+  int probes_per_round = 2;
+  void Validate() const;  // throws verge::Error naming the field
+};
+
+// One pose hypothesis of the coarse stage.
+struct CoarseHypothesis {
+  Pose3 world_T_robot = Pose3::Identity();  // refined on its inliers (Umeyama)
+  int inliers = 0;                          // measured points on a CAD junction
+  double rms_m = 0.0;                       // RMS distance of the inliers to their junctions
 };
 
 // A measured junction in the robot frame (which junction it is, is not known).
@@ -51,13 +75,19 @@ struct CoarseResult {
   int points = 0;
   int inliers = 0;
   int runner_up_inliers = 0;  // best hypothesis more than 3 sigma away from the winner
+  bool ambiguous = false;     // a distinct hypothesis has as many inliers as the best
+  // Up to max_hypotheses distinct hypotheses with at least min_inliers inliers, best first
+  // (most inliers, then smallest RMS); filled whether or not `ok` (the first is the result
+  // when ok). Empty when no pose puts min_inliers points on junctions.
+  std::vector<CoarseHypothesis> hypotheses;
   std::string message;
 };
 
 // Aligns `points` to the junctions of `map` near world_T_robot_guess. Hypotheses outside
 // the guess's 99.9 % ellipsoid (guess_covariance, tangent of pose_solver.hpp) are refused.
 // Not ok (with a message) when fewer than min_inliers points agree or when two distinct
-// hypotheses explain the points equally well (a periodic structure).
+// hypotheses explain the points equally well (a periodic structure: `ambiguous`, and the
+// hypotheses are listed for the localiser to tell apart).
 CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>& points,
                          const Pose3& world_T_robot_guess, const Mat6& guess_covariance,
                          const CoarseOptions& options);
