@@ -234,7 +234,18 @@ CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>&
     }
     refined.push_back(h);
   }
-  std::stable_sort(refined.begin(), refined.end(), better);
+  // Best first: most inliers; among as many inliers (a periodic structure: the RMS does not
+  // tell the copies apart), the most likely under the guess (smallest Mahalanobis distance),
+  // so that the max_hypotheses kept are the copies the guess's uncertainty favours, the
+  // true one among them when it lies inside that uncertainty.
+  auto prior_d2 = [&](const Pose3& pose) {
+    const Vec6 d = TangentBetween(guess, pose);
+    return AllFinite(d) ? d.dot(information * d) : std::numeric_limits<double>::infinity();
+  };
+  std::stable_sort(refined.begin(), refined.end(), [&](const Hypothesis& a, const Hypothesis& b) {
+    if (a.inliers != b.inliers) return a.inliers > b.inliers;
+    return prior_d2(a.pose) < prior_d2(b.pose);
+  });
   std::vector<Hypothesis> kept;
   for (const Hypothesis& h : refined) {
     bool distinct = true;

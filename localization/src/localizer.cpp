@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <set>
 #include <sstream>
@@ -400,16 +401,48 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     }
     trials.push_back(std::move(t));
   }
-  // The winner: the counting fix with the least evidence against it; a distinct counting
-  // fix (beyond the 99.9 % ellipsoid of the two covariances) with less than
-  // min_explained_margin more evidence against it is its rival (ambiguous).
+  // The winner: the counting fix with the least evidence against it (ties: more junctions
+  // used). Every other distinct counting fix (beyond the 99.9 % ellipsoid of the two
+  // covariances) must be CLEARLY worse, on both counts:
+  //  - at least min_explained_margin more evidence against it (unexplained pooled
+  //    measurements plus its discriminating predictions not found), and
+  //  - at least min_explained_margin pooled measurements that the winner explains and it
+  //    does not: positive evidence for the winner. A fix that was never put to the test
+  //    (none of its own discriminating predictions probed) has nothing against it, and
+  //    the others' failed probes are no evidence for it.
+  // Otherwise it is a rival: probed further, and the fix is refused (LOST) while one remains.
+  // explained[i][k]: pooled measurement k is explained under trial i's fix.
+  std::vector<std::vector<char>> explained;
+  auto support = [&](int a, int b) {  // pooled measurements explained by a and not by b
+    int n = 0;
+    for (size_t k = 0; k < pooled.size(); ++k)
+      n += explained[static_cast<size_t>(a)][k] && !explained[static_cast<size_t>(b)][k] ? 1 : 0;
+    return n;
+  };
+  auto distinct_from = [&](int a, int b) {
+    const Vec6 d = TangentBetween(trials[a].fix.world_T_robot, trials[b].fix.world_T_robot);
+    const Mat6 S = trials[a].fix.covariance + trials[b].fix.covariance;
+    return !AllFinite(d) || d.dot(S.ldlt().solve(d)) > same_gate;
+  };
+  // Whether trial b is clearly worse than the winner w.
+  auto clearly_worse = [&](int w, int b) {
+    return trials[b].against >= trials[w].against + margin && support(w, b) >= margin;
+  };
   int winner = -1, rival = -1;
+  std::vector<int> rivals;  // every distinct counting fix not clearly worse than the winner
   auto decide = [&]() {
     winner = rival = -1;
+    rivals.clear();
+    explained.assign(trials.size(), std::vector<char>(pooled.size(), 0));
     for (size_t i = 0; i < trials.size(); ++i) {
       Trial& t = trials[i];
       if (!t.counts) continue;
-      t.against = t.missed + unexplained(t.fix.world_T_robot, t.fix.covariance);
+      int unexplained_here = 0;
+      for (size_t k = 0; k < pooled.size(); ++k) {
+        explained[i][k] = s.Explained(pooled[k], t.fix.world_T_robot, t.fix.covariance) ? 1 : 0;
+        unexplained_here += explained[i][k] ? 0 : 1;
+      }
+      t.against = t.missed + unexplained_here;
       if (winner < 0 || t.against < trials[winner].against ||
           (t.against == trials[winner].against &&
            t.fix.junctions_used.size() > trials[winner].fix.junctions_used.size())) {
@@ -417,21 +450,21 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
       }
     }
     if (winner < 0) return;
-    const Trial& w = trials[winner];
     for (size_t i = 0; i < trials.size(); ++i) {
-      const Trial& t = trials[i];
-      if (static_cast<int>(i) == winner || !t.counts) continue;
-      const Vec6 d = TangentBetween(w.fix.world_T_robot, t.fix.world_T_robot);
-      const Mat6 S = w.fix.covariance + t.fix.covariance;
-      const bool distinct = !AllFinite(d) || d.dot(S.ldlt().solve(d)) > same_gate;
-      if (distinct && t.against < w.against + margin &&
-          (rival < 0 || t.against < trials[rival].against)) {
-        rival = static_cast<int>(i);
+      const int b = static_cast<int>(i);
+      if (b == winner || !trials[i].counts || !distinct_from(winner, b)) continue;
+      if (clearly_worse(winner, b)) continue;
+      rivals.push_back(b);
+      // The strongest rival: least evidence against it, then most support over the winner.
+      if (rival < 0 || trials[i].against < trials[rival].against ||
+          (trials[i].against == trials[rival].against &&
+           support(b, winner) > support(rival, winner))) {
+        rival = b;
       }
     }
   };
   // Active disambiguation (the paper's one junction at a time): while a rival remains,
-  // each contender (the winner and every distinct fix within the margin of it) verges on
+  // each contender (the winner and every rival: distinct fixes not clearly worse) verges on
   // the junctions it predicts where other contenders put no junction, most discriminating
   // first. Found, the measurement is pooled (explained by the one, not by the others); not
   // found, it counts against the contender that predicted it.
@@ -442,16 +475,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   decide();
   for (int round = 0; round < o.coarse.probe_rounds && rival >= 0; ++round) {
     std::vector<int> contenders = {winner};
-    for (size_t i = 0; i < trials.size(); ++i) {
-      const Trial& t = trials[i];
-      if (static_cast<int>(i) == winner || !t.counts ||
-          t.against >= trials[winner].against + margin)
-        continue;
-      const Vec6 d = TangentBetween(trials[winner].fix.world_T_robot, t.fix.world_T_robot);
-      const Mat6 S = trials[winner].fix.covariance + t.fix.covariance;
-      if (!AllFinite(d) || d.dot(S.ldlt().solve(d)) > same_gate)
-        contenders.push_back(static_cast<int>(i));
-    }
+    contenders.insert(contenders.end(), rivals.begin(), rivals.end());
     int measured_now = 0;
     for (int ai : contenders) {
       Trial& a = trials[ai];
@@ -574,9 +598,24 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     r.solves = fine.solves;
     r.solver_iterations = fine.solver_iterations;
     std::ostringstream tail;
-    tail << "ambiguous: " << label(w) << " and " << label(trials[rival])
-         << " give distinct consistent fixes with " << w.against << " and " << trials[rival].against
-         << " measurements against them (need a margin of " << margin << ")";
+    auto where = [](const Pose3& p) {
+      char b[96];
+      std::snprintf(b, sizeof b, "(%.3f, %.3f, %.3f m, yaw %.2f deg)", p.translation().x(),
+                    p.translation().y(), p.translation().z(),
+                    RadToDeg(std::atan2(p.linear()(1, 0), p.linear()(0, 0))));
+      return std::string(b);
+    };
+    tail << "ambiguous: " << label(w) << " at " << where(w.fix.world_T_robot) << " (" << w.against
+         << " measurements against it) is not clearly better than";
+    for (size_t k = 0; k < rivals.size(); ++k) {
+      const int b = rivals[k];
+      tail << (k ? "," : "") << " " << label(trials[b]) << " at "
+           << where(trials[b].fix.world_T_robot) << " (" << trials[b].against << " against, "
+           << support(winner, b) << " measurements explained by " << label(w) << " only, "
+           << support(b, winner) << " by it only)";
+    }
+    tail << "; each rival needs " << margin << " more against it and " << margin
+         << " measurements only the winner explains";
     return finish(r, tail.str());
   }
   if (explained_by_winner < o.coarse.min_explained_fraction * n_pooled) {

@@ -106,6 +106,13 @@ TEST(Coarse, PeriodicStructureListsDistinctHypothesesIncludingTheTruth) {
     EXPECT_GE(r.hypotheses[i].inliers, o.min_inliers);
     if (i > 0) {
       EXPECT_LE(r.hypotheses[i].inliers, r.hypotheses[i - 1].inliers);
+      // Among as many inliers (periodic copies), the most likely under the guess first.
+      if (r.hypotheses[i].inliers == r.hypotheses[i - 1].inliers) {
+        const Mat6 info = kGuessCovariance.inverse();
+        const Vec6 a = TangentBetween(kGuess, r.hypotheses[i - 1].world_T_robot);
+        const Vec6 b = TangentBetween(kGuess, r.hypotheses[i].world_T_robot);
+        EXPECT_LE(a.dot(info * a), b.dot(info * b)) << "hypothesis " << i;
+      }
     }
     for (size_t k = 0; k < i; ++k) {  // pairwise distinct (3 sigma of the coarse result)
       const Vec6 d = TangentBetween(r.hypotheses[k].world_T_robot, r.hypotheses[i].world_T_robot);

@@ -41,9 +41,11 @@ struct CoarseOptions {
   // to tell apart actively when the points alone are ambiguous (localizer.hpp). Two
   // hypotheses are distinct when more than 3 sigma (above) apart in translation or rotation.
   int max_hypotheses = 4;
-  // The localiser's disambiguation (localizer.hpp): a fine fix from a hypothesis wins only
-  // when it explains (Mahalanobis-consistent with some CAD junction) at least this many
-  // more of the pooled measurements than any distinct consistent fix from another one ...
+  // The localiser's disambiguation (localizer.hpp): a fine fix wins only when every
+  // distinct consistent fix has at least this many more pieces of evidence against it
+  // (pooled measurements no CAD junction explains under it, Mahalanobis-consistently, plus
+  // its discriminating predictions not found) AND at least this many pooled measurements
+  // are explained by the winner and not by it (positive evidence; otherwise LOST) ...
   int min_explained_margin = 2;
   // ... and at least this fraction of all of them.
   double min_explained_fraction = 0.75;
@@ -77,8 +79,10 @@ struct CoarseResult {
   int runner_up_inliers = 0;  // best hypothesis more than 3 sigma away from the winner
   bool ambiguous = false;     // a distinct hypothesis has as many inliers as the best
   // Up to max_hypotheses distinct hypotheses with at least min_inliers inliers, best first
-  // (most inliers, then smallest RMS); filled whether or not `ok` (the first is the result
-  // when ok). Empty when no pose puts min_inliers points on junctions.
+  // (most inliers, then the most likely under the guess: among periodic copies that put as
+  // many points on junctions, those nearest the guess in Mahalanobis distance are kept);
+  // filled whether or not `ok` (the first is the result when ok). Empty when no pose puts
+  // min_inliers points on junctions.
   std::vector<CoarseHypothesis> hypotheses;
   std::string message;
 };
