@@ -241,6 +241,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   // kept: they are of real junctions, if not of the ones predicted.
   std::vector<PooledObservation> pooled;
   LocalizationSummary fine = s.Fine(guess, guess_covariance, {}, 0, &pooled);
+  const size_t fine_pooled = pooled.size();
   if (!o.coarse.enabled) return fine;
   // The coarse stage when the guess is too poor for the fine windows (the median predicted
   // 3-sigma radius of the candidates beyond the largest window), whether or not the fine
@@ -342,11 +343,14 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     bool counts = false;  // usable and inside the first guess's ellipsoid
     int missed = 0;       // its discriminating predictions (probes below) NOT_FOUND
     int against = 0;      // unexplained (final pool) + missed
+    // pooled[pool_begin, pool_end): the measurements its own fine stage made.
+    size_t pool_begin = 0, pool_end = 0;
   };
   std::vector<Trial> trials;
   if (fine.usable()) {
     Trial t;
     t.fix = fine;
+    t.pool_end = fine_pooled;
     const Vec6 moved = TangentBetween(guess, fine.world_T_robot);
     t.counts = moved.dot(guess_information * moved) <= same_gate;
     trials.push_back(std::move(t));
@@ -390,8 +394,10 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     pending[next] = false;
     Trial t;
     t.hypothesis = next;
+    t.pool_begin = pooled.size();
     t.fix = s.Fine(coarse.hypotheses[next].world_T_robot, coarse.covariance, {}, 0, &pooled,
                    trial_attempts);
+    t.pool_end = pooled.size();
     const Vec6 moved = TangentBetween(guess, t.fix.world_T_robot);
     t.counts = t.fix.usable() && moved.dot(guess_information * moved) <= same_gate;
     if (t.fix.usable() && !t.counts) {
@@ -617,6 +623,81 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     tail << "; each rival needs " << margin << " more against it and " << margin
          << " measurements only the winner explains";
     return finish(r, tail.str());
+  }
+  // Every pooled measurement the winner leaves unexplained must be accounted for by the
+  // winner's own fine stage: a re-measurement (the same point in the robot frame, within
+  // the inlier tolerance; the robot does not move while localising) of a junction it
+  // measured itself, either used (the other measurement's noise, not the pose, is at fault)
+  // or rejected as a near miss of the junction it was requested for (a mis-detection: the
+  // tracker locked on something next to the predicted junction). Anything else is a real
+  // junction, measured by another stage, where the fix puts none: evidence that the fix is
+  // a consistent wrong pose (a periodic copy that its own windows could not expose), which
+  // the count thresholds below do not weigh. REJECTED then, never OK.
+  {
+    auto tolerance = [&](const PooledObservation& ob) {
+      const double r = ob.p_in_head.norm();
+      return o.coarse.inlier_base_m + o.coarse.inlier_per_m2 * r * r;
+    };
+    const std::set<int> used(w.fix.junctions_used.begin(), w.fix.junctions_used.end());
+    const std::set<int> rejected(w.fix.junctions_rejected.begin(), w.fix.junctions_rejected.end());
+    std::vector<size_t> own;  // the winner's own measurements: used, or near-miss outliers
+    std::ostringstream diag;
+    for (size_t k = w.pool_begin; k < w.pool_end && k < pooled.size(); ++k) {
+      const PooledObservation& ob = pooled[k];
+      const int id = ob.measurement.junction_id();
+      if (used.count(id)) {
+        own.push_back(k);
+        continue;
+      }
+      if (!rejected.count(id)) continue;
+      const Vec3 p = w.fix.world_T_robot * (s.calibration.robot_T_head * ob.p_in_head);
+      const double off = (p - ob.measurement.p_in_world).norm();
+      diag << "; its outlier " << id << " is " << off << " m from that junction";
+      if (off <= 2.0 * tolerance(ob)) own.push_back(k);
+    }
+    int unaccounted = 0;
+    for (size_t k = 0; k < pooled.size(); ++k) {
+      if (explained[static_cast<size_t>(winner)][k]) continue;
+      const Vec3 p = s.calibration.robot_T_head * pooled[k].p_in_head;
+      bool accounted = false;
+      for (size_t q : own) {
+        const Vec3 pq = s.calibration.robot_T_head * pooled[q].p_in_head;
+        accounted = accounted || (p - pq).norm() <= tolerance(pooled[k]);
+      }
+      if (!accounted) {
+        ++unaccounted;
+        diag << "; pooled measurement " << k << " (requested as junction "
+             << pooled[k].measurement.junction_id() << ") unaccounted for";
+      }
+    }
+    // The winner's own predictions not found: a fine stage from a coarse hypothesis searches
+    // tight windows (the coarse covariance, then the fix's), in which the true pose finds
+    // what it predicts visible; a wrong pose consistent with what it did find predicts
+    // junctions where there are none. (Not for the guess's own fix: its first windows were
+    // the guess's, in which a miss says little; the count above covers it.)
+    int not_found = 0;
+    if (w.hypothesis >= 0)
+      for (const JunctionReport& rep : w.fix.junctions)
+        not_found += rep.status == MeasureStatusName(MeasureStatus::kNotFound) ? 1 : 0;
+    if (not_found > 0) {
+      LocalizationSummary r = w.fix;
+      r.status = LocalizationStatus::kRejected;
+      std::ostringstream tail;
+      tail << "the best fix (" << label(w) << ") did not find " << not_found
+           << " junction(s) it predicted in tight windows: a consistent wrong pose, not a fix"
+           << diag.str();
+      return finish(r, tail.str());
+    }
+    if (unaccounted > 0) {
+      LocalizationSummary r = w.fix;
+      r.status = LocalizationStatus::kRejected;
+      std::ostringstream tail;
+      tail << "the best fix (" << label(w) << ") leaves " << unaccounted
+           << " pooled measurement(s) unexplained that its own fine stage did not measure "
+              "(used, or rejected as a near miss): a consistent wrong pose, not a fix"
+           << diag.str();
+      return finish(r, tail.str());
+    }
   }
   if (explained_by_winner < o.coarse.min_explained_fraction * n_pooled) {
     LocalizationSummary r = w.fix;

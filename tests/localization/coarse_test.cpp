@@ -57,8 +57,16 @@ std::vector<CoarsePoint> Observe(const JunctionMap& map, const Pose3& world_T_ro
     out.push_back(c);
     if (static_cast<int>(out.size()) == count) break;
   }
+  // Between junctions: the first of a few offsets that leaves the point 10 cm from every
+  // junction (a random room may hold one next to the first offset: then it is no outlier).
+  const Vec3 offsets[] = {Vec3(0.13, -0.11, 0.07), Vec3(-0.12, 0.14, -0.08),
+                          Vec3(0.09, 0.15, -0.12), Vec3(-0.15, -0.09, 0.11)};
   for (int k = 0; k < outliers && k < static_cast<int>(out.size()); ++k) {
-    out[k].p_in_robot += Vec3(0.13, -0.11, 0.07);  // between junctions
+    const Vec3 p = out[k].p_in_robot;
+    for (const Vec3& d : offsets) {
+      out[k].p_in_robot = p + d;
+      if (map.Within(world_T_robot * out[k].p_in_robot, 0.1).empty()) break;
+    }
   }
   return out;
 }

@@ -129,7 +129,7 @@ TEST(Localizer, FarGuessIsLostOrRejectedNeverWrongAndOk) {
     if (s.status == LocalizationStatus::kOk || s.status == LocalizationStatus::kDegraded) {
       const auto [st, sr] = Sigmas(s.covariance);
       const PoseError e = PoseDifference(s.world_T_robot, truth);
-      EXPECT_LT(e.translation_m, 5 * st) << "usable but wrong: " << s.BriefReport();
+      EXPECT_LT(e.translation_m, 5 * st) << "usable but wrong: " << Dump(s);
       EXPECT_LT(e.rotation_rad, 5 * sr) << "usable but wrong: " << s.BriefReport();
     } else {
       ++failed_honestly;
