@@ -34,6 +34,11 @@ void CoarseOptions::Validate() const {
   VERGE_THROW_IF(
       !(min_explained_fraction >= 0 && min_explained_fraction <= 1),
       "CoarseOptions.min_explained_fraction must be in [0, 1], got " << min_explained_fraction);
+  VERGE_THROW_IF(
+      !(search_half_size_px >= 1 && search_half_size_px <= 4096),
+      "CoarseOptions.search_half_size_px must be in [1, 4096] px, got " << search_half_size_px);
+  VERGE_THROW_IF(!(miss_alpha > 0 && miss_alpha < 1),
+                 "CoarseOptions.miss_alpha must be in (0, 1), got " << miss_alpha);
 }
 
 bool TriangulateBearing(const measurement::HeadCalibration& calibration,

@@ -36,6 +36,12 @@ void GeometricMeasurerOptions::Validate() const {
   VERGE_THROW_IF(!(centring_sigma_px > 0) || !(detection_sigma_px > 0),
                  "GeometricMeasurerOptions: noise sigmas must be positive");
   VERGE_THROW_IF(window_half_size_px < 1, "GeometricMeasurerOptions.window_half_size_px < 1");
+  VERGE_THROW_IF(
+      !(miss_probability >= 0.0 && miss_probability < 1.0),
+      "GeometricMeasurerOptions.miss_probability must be in [0, 1), is " << miss_probability);
+  VERGE_THROW_IF(!(spurious_probability >= 0.0 && spurious_probability < 1.0),
+                 "GeometricMeasurerOptions.spurious_probability must be in [0, 1), is "
+                     << spurious_probability);
   VERGE_THROW_IF(frames_per_fixation < 1, "GeometricMeasurerOptions.frames_per_fixation < 1");
   VERGE_THROW_IF(!(settle_time_s >= 0), "GeometricMeasurerOptions.settle_time_s < 0");
 }
@@ -105,6 +111,10 @@ void GeometricMeasurer::SetRobotPose(const Pose3& world_T_robot) {
   impl_->world_T_robot = world_T_robot;
 }
 std::string GeometricMeasurer::method() const { return impl_->options.method; }
+double GeometricMeasurer::miss_probability() const { return impl_->options.miss_probability; }
+double GeometricMeasurer::spurious_probability() const {
+  return impl_->options.spurious_probability;
+}
 JointVector GeometricMeasurer::CurrentEncoders() const { return impl_->encoders; }
 double GeometricMeasurer::HeadTime() const { return impl_->head_time; }
 

@@ -20,6 +20,11 @@ void HeadMeasurerOptions::Validate() const {
   VERGE_THROW_IF(
       !(centring_sigma_px > 0 && std::isfinite(centring_sigma_px)),
       "HeadMeasurerOptions.centring_sigma_px must be positive, is " << centring_sigma_px);
+  VERGE_THROW_IF(!(miss_probability >= 0.0 && miss_probability < 1.0),
+                 "HeadMeasurerOptions.miss_probability must be in [0, 1), is " << miss_probability);
+  VERGE_THROW_IF(
+      !(spurious_probability >= 0.0 && spurious_probability < 1.0),
+      "HeadMeasurerOptions.spurious_probability must be in [0, 1), is " << spurious_probability);
 }
 
 namespace {
@@ -35,6 +40,14 @@ std::unique_ptr<measurement::JunctionDetector> MakeDetector(
   }
   return std::make_unique<measurement::CadJunctionDetector>(
       model, junction_id, world_T_head_estimate, believed, options.tracker, options.view);
+}
+
+// The options with the tracker's window widened to search_half_size_px (never narrowed).
+HeadMeasurerOptions WithWindow(const HeadMeasurerOptions& options, double search_half_size_px) {
+  HeadMeasurerOptions o = options;
+  if (std::isfinite(search_half_size_px) && search_half_size_px > o.tracker.window_half_size_px)
+    o.tracker.window_half_size_px = static_cast<int>(std::ceil(search_half_size_px));
+  return o;
 }
 
 MeasureStatus FromVergeStatus(VergeStatus s) {
@@ -74,9 +87,16 @@ JointVector VergingMeasurer::CurrentEncoders() const { return head_.ReadEncoders
 
 JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                              const Pose3& world_T_head_estimate) {
+  return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
+}
+
+JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                             const Pose3& world_T_head_estimate,
+                                             double search_half_size_px) {
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
   const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(options_, model_, junction_id, p_in_world, world_T_head_estimate, believed_);
+      MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id, p_in_world,
+                   world_T_head_estimate, believed_);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
@@ -118,6 +138,12 @@ JointVector PhotogrammetryMeasurer::CurrentEncoders() const { return head_.ReadE
 
 JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                                     const Pose3& world_T_head_estimate) {
+  return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
+}
+
+JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                                    const Pose3& world_T_head_estimate,
+                                                    double search_half_size_px) {
   JunctionMeasurement m;
   m.kind = PoseMeasurement::Kind::kBearing;
   const double t0 = head_.HeadTime();
@@ -166,7 +192,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   const JointVector encoders = frame.encoders;
   const JointVector q_believed = kin.TrueFromEncoder(encoders);
   const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(options_, model_, junction_id, p_in_world, world_T_head_estimate, believed_);
+      MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id, p_in_world,
+                   world_T_head_estimate, believed_);
   Vec2 pixel[2];
   double sigma_px = options_.centring_sigma_px;
   for (Side side : {Side::kLeft, Side::kRight}) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <tuple>
@@ -18,6 +19,20 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+// P(X >= k) for X ~ Binomial(n, q): the chance of at least k misses in n searches at the
+// miss rate q.
+double BinomialTailAtLeast(int k, int n, double q) {
+  if (k <= 0) return 1.0;
+  if (k > n || q <= 0.0) return 0.0;
+  if (q >= 1.0) return 1.0;
+  double sum = 0.0;
+  for (int i = k; i <= n; ++i) {
+    sum += std::exp(std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) +
+                    i * std::log(q) + (n - i) * std::log1p(-q));
+  }
+  return std::min(1.0, sum);
+}
 
 // Squared Mahalanobis distance of a whitened residual r with whitened Jacobian H under
 // pose covariance P: r^T (I + A A^T + s H P H^T)^-1 r, with s = +1 for an innovation (the
@@ -256,7 +271,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   }
   if (radii.empty()) return fine;
   std::nth_element(radii.begin(), radii.begin() + static_cast<long>(radii.size() / 2), radii.end());
-  if (radii[radii.size() / 2] <= o.max_search_half_size_px) return fine;
+  if (radii[radii.size() / 2] <= o.max_search_half_size_px && fine.usable()) return fine;
   const auto t_start = Clock::now();
   Clock::duration measuring{0};
   Eigen::MatrixXd prior_sqrt;
@@ -287,8 +302,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     if (coarse_ok >= o.coarse.junctions) break;
     const Candidate& c = candidates[idx];
     const auto t0 = Clock::now();
-    const JunctionMeasurement m =
-        s.measurer->Measure(c.junction_id, c.p_in_world, world_T_head, o.max_search_half_size_px);
+    const JunctionMeasurement m = s.measurer->Measure(c.junction_id, c.p_in_world, world_T_head,
+                                                      o.coarse.search_half_size_px);
     measuring += Clock::now() - t0;
     head_time += m.head_time_s;
     JunctionReport rep;
@@ -320,6 +335,19 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   out.compute_time_s += compute;
   if (coarse.hypotheses.empty() && !fine.usable()) {
     out.reason = fine.reason + "; " + coarse.message;
+    return out;
+  }
+  // A poorly determined fix from a poor guess that no coarse hypothesis confirms: where the
+  // measurements leave the pose loose, the solution is the guess's prior, and the guess is
+  // poor (FarGuess seed 14: 4 junctions on one wall, DEGRADED 1.06 m off with a 0.20 m
+  // sigma). LOST, never usable.
+  if (coarse.hypotheses.empty() && fine.status == LocalizationStatus::kDegraded) {
+    out.status = LocalizationStatus::kLost;
+    out.world_T_robot = guess;
+    out.covariance = guess_covariance;
+    out.covariance_xyzrpy = CovarianceXyzRpy(guess, guess_covariance);
+    out.reason = "the fix from the guess is poorly determined (" + fine.reason +
+                 ") and the coarse stage cannot confirm it: " + coarse.message;
     return out;
   }
   // The fine stage from each hypothesis (the coarse pose, with the coarse uncertainty). A
@@ -629,8 +657,9 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
   // the inlier tolerance; the robot does not move while localising) of a junction it
   // measured itself, either used (the other measurement's noise, not the pose, is at fault)
   // or rejected as a near miss of the junction it was requested for (a mis-detection: the
-  // tracker locked on something next to the predicted junction). Anything else is a real
-  // junction, measured by another stage, where the fix puts none: evidence that the fix is
+  // tracker locked on something next to the predicted junction), or a near miss of any
+  // junction (within the coarse inlier tolerance of one under the fix). Anything else is a
+  // real junction, measured by another stage, where the fix puts none: evidence that it is
   // a consistent wrong pose (a periodic copy that its own windows could not expose), which
   // the count thresholds below do not weigh. REJECTED then, never OK.
   {
@@ -664,38 +693,70 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         const Vec3 pq = s.calibration.robot_T_head * pooled[q].p_in_head;
         accounted = accounted || (p - pq).norm() <= tolerance(pooled[k]);
       }
-      if (!accounted) {
-        ++unaccounted;
-        diag << "; pooled measurement " << k << " (requested as junction "
-             << pooled[k].measurement.junction_id() << ") unaccounted for";
+      if (accounted) continue;
+      // Within the coarse inlier tolerance of a CAD junction under the fix: explained at the
+      // coarse stage's resolution, inconsistent only at the gate's (a biased or mis-detected
+      // measurement; measured on rendered images: 3.6 mm from the very junction requested,
+      // at 2 m). A consistent wrong pose leaves real junctions where it has none, tens of
+      // centimetres from any (0.18-0.5 m in the FarGuess rooms).
+      const Vec3 p_in_world = w.fix.world_T_robot * p;
+      double nearest = std::numeric_limits<double>::infinity();
+      for (int id : s.map->Within(p_in_world, tolerance(pooled[k]))) {
+        if (const MapJunction* j = s.map->Find(id))
+          nearest = std::min(nearest, (j->p_in_world - p_in_world).norm());
       }
+      if (std::isfinite(nearest)) {
+        diag << "; pooled measurement " << k << " (requested as junction "
+             << pooled[k].measurement.junction_id() << ") is outside the gate but " << nearest
+             << " m from a junction: a near miss";
+        continue;
+      }
+      ++unaccounted;
+      diag << "; pooled measurement " << k << " (requested as junction "
+           << pooled[k].measurement.junction_id() << ") is farther than " << tolerance(pooled[k])
+           << " m from every junction";
     }
     // The winner's own predictions not found: a fine stage from a coarse hypothesis searches
-    // tight windows (the coarse covariance, then the fix's), in which the true pose finds
-    // what it predicts visible; a wrong pose consistent with what it did find predicts
-    // junctions where there are none. (Not for the guess's own fix: its first windows were
-    // the guess's, in which a miss says little; the count above covers it.)
-    int not_found = 0;
-    if (w.hypothesis >= 0)
-      for (const JunctionReport& rep : w.fix.junctions)
-        not_found += rep.status == MeasureStatusName(MeasureStatus::kNotFound) ? 1 : 0;
-    if (not_found > 0) {
+    // tight windows (the coarse covariance, then the fix's), in which the true pose misses
+    // what it predicts visible only at the measurer's miss rate; a wrong pose consistent
+    // with what it did find predicts junctions where there are none. More misses than that
+    // rate explains at CoarseOptions::miss_alpha: REJECTED. (Not for the guess's own fix:
+    // its first windows were the guess's, in which a miss says little; the count above
+    // covers it.)
+    int not_found = 0, searched = 0;
+    if (w.hypothesis >= 0) {
+      for (const JunctionReport& rep : w.fix.junctions) {
+        const bool missed = rep.status == MeasureStatusName(MeasureStatus::kNotFound);
+        not_found += missed ? 1 : 0;
+        searched += (missed || rep.status == "used" || rep.status == "outlier") ? 1 : 0;
+      }
+    }
+    const double q_miss = s.measurer->miss_probability();
+    const double p_misses = BinomialTailAtLeast(not_found, searched, q_miss);
+    if (not_found > 0 && p_misses < o.coarse.miss_alpha) {
       LocalizationSummary r = w.fix;
       r.status = LocalizationStatus::kRejected;
       std::ostringstream tail;
-      tail << "the best fix (" << label(w) << ") did not find " << not_found
-           << " junction(s) it predicted in tight windows: a consistent wrong pose, not a fix"
+      tail << "the best fix (" << label(w) << ") did not find " << not_found << " of " << searched
+           << " junction(s) it predicted in tight windows (probability " << p_misses
+           << " at the measurer's miss rate " << q_miss << "): a consistent wrong pose, not a fix"
            << diag.str();
       return finish(r, tail.str());
     }
-    if (unaccounted > 0) {
+    // Spurious detections (of no junction) happen at the measurer's rate; more than that
+    // rate explains at miss_alpha: REJECTED (with a rate of 0, any one).
+    const double q_spurious = s.measurer->spurious_probability();
+    const double p_spurious =
+        BinomialTailAtLeast(unaccounted, static_cast<int>(pooled.size()), q_spurious);
+    if (unaccounted > 0 && p_spurious < o.coarse.miss_alpha) {
       LocalizationSummary r = w.fix;
       r.status = LocalizationStatus::kRejected;
       std::ostringstream tail;
-      tail << "the best fix (" << label(w) << ") leaves " << unaccounted
-           << " pooled measurement(s) unexplained that its own fine stage did not measure "
-              "(used, or rejected as a near miss): a consistent wrong pose, not a fix"
-           << diag.str();
+      tail << "the best fix (" << label(w) << ") leaves " << unaccounted << " of " << pooled.size()
+           << " pooled measurement(s) far from every junction that its own fine stage did not "
+              "measure (probability "
+           << p_spurious << " at the measurer's spurious rate " << q_spurious
+           << "): a consistent wrong pose, not a fix" << diag.str();
       return finish(r, tail.str());
     }
   }

@@ -1,5 +1,7 @@
 // End-to-end on rendered images: the bundled mockup scene, the simulated Euro-Head, the
 // paper's verging loop with the CAD junction tracker, and the Localizer.
+#include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "support/test_support.hpp"
@@ -10,6 +12,7 @@
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/pose_solver.hpp"
 #include "verge/localization/selection.hpp"
+#include "verge/localization/sequence.hpp"
 #include "verge/measurement/scene.hpp"
 #include "verge/measurement/simulated_head.hpp"
 
@@ -67,6 +70,36 @@ TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
   EXPECT_LT(RadToDeg(e.rotation_rad), 0.2);
   EXPECT_GE(static_cast<int>(s.junctions_used.size()), options.min_junctions);
   // The covariance is honest: the error within its 99.9 % ellipsoid (6 dof: 22.46).
+  const Vec6 e6 = localization::TangentBetween(truth, s.world_T_robot);
+  EXPECT_LT(e6.dot(s.covariance.ldlt().solve(e6)), 22.46);
+}
+
+// Issue 5's poor guess on rendered images: stop 0 of the bundled walk from 0.30 m and
+// 10 deg off, with the issue's 0.3 m / 10 deg uncertainty (walk_poor_guess.json): the
+// predicted pixels are ~100 px off, beyond every search window, so only the coarse stage
+// (docs/localization.md) can find the pose. Same tolerances as the test above.
+TEST(VergingLocalization, ConvergesFromAPoorGuessOnRenderedImages) {
+  Rig rig = MakeRig();
+  const localization::Sequence walk =
+      localization::LoadSequence(test::DatasetPath("mockup/walk_poor_guess.json"));
+  ASSERT_FALSE(walk.stops.empty());
+  const Pose3 truth = walk.stops.front().world_T_robot;
+  rig.head->SetRobotPose(truth);
+  const Pose3 guess = localization::PoseFromTangent(truth, walk.initial_guess_error);
+  ASSERT_GT(PoseDifference(guess, truth).translation_m, 0.29);
+  Mat6 guess_covariance = Mat6::Zero();
+  guess_covariance.diagonal() << Vec3::Constant(std::pow(walk.initial_sigma_translation_m, 2)),
+      Vec3::Constant(std::pow(walk.initial_sigma_rotation_rad, 2));
+  auto measurer =
+      std::make_shared<localization::VergingMeasurer>(rig.model, *rig.head, rig.scene.truth);
+  localization::Localizer localizer(rig.map, measurer, rig.scene.truth, rig.scene.spec, {});
+  const localization::LocalizationSummary s = localizer.Localize(guess, guess_covariance);
+  const PoseError e = PoseDifference(s.world_T_robot, truth);
+  std::printf("%s\nerror %.2f mm, %.4f deg\n", s.BriefReport().c_str(), e.translation_m * 1e3,
+              RadToDeg(e.rotation_rad));
+  ASSERT_EQ(s.status, LocalizationStatus::kOk) << s.BriefReport();
+  EXPECT_LT(e.translation_m, 0.010);
+  EXPECT_LT(RadToDeg(e.rotation_rad), 0.2);
   const Vec6 e6 = localization::TangentBetween(truth, s.world_T_robot);
   EXPECT_LT(e6.dot(s.covariance.ldlt().solve(e6)), 22.46);
 }

@@ -2,6 +2,7 @@
 // junctions from a guess 0.3 m / 10 deg off; periodic structures are ambiguous, not wrong.
 #include "verge/localization/coarse.hpp"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "support/test_support.hpp"
@@ -181,6 +182,15 @@ TEST(Coarse, OptionsValidate) {
   o = CoarseOptions{};
   o.min_explained_fraction = 1.5;
   EXPECT_THROW(o.Validate(), Error);
+  o = CoarseOptions{};
+  o.search_half_size_px = 0;
+  EXPECT_THAT([&] { o.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("search_half_size_px")));
+  o = CoarseOptions{};
+  o.miss_alpha = 0;
+  EXPECT_THAT([&] { o.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("miss_alpha")));
+  EXPECT_NO_THROW(CoarseOptions{}.Validate());
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/localization/geometric_measurer.hpp"
+#include "verge/localization/head_measurers.hpp"
 
 namespace verge::localization {
 namespace {
@@ -199,6 +200,20 @@ TEST(LocalizerCoarse, PurelyPeriodicCorridorIsRefused) {
     EXPECT_FALSE(s.usable()) << Dump(s);
     EXPECT_FALSE(s.reason.empty());
   }
+}
+
+// The miss rate weighs a coarse hypothesis's misses (localizer.cpp): a probability.
+TEST(MeasurerOptions, RefuseAMissProbabilityOutsideZeroToOne) {
+  GeometricMeasurerOptions g;
+  g.miss_probability = 1.0;
+  EXPECT_THAT([&] { g.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("miss_probability")));
+  HeadMeasurerOptions h;
+  h.miss_probability = -0.1;
+  EXPECT_THAT([&] { h.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("miss_probability")));
+  EXPECT_NO_THROW(GeometricMeasurerOptions{}.Validate());
+  EXPECT_NO_THROW(HeadMeasurerOptions{}.Validate());
 }
 
 TEST(Localizer, TooFewJunctionsIsLost) {

@@ -26,7 +26,13 @@ struct CoarseOptions {
   // The coarse stage runs when the median 3-sigma predicted pixel radius of the candidates
   // exceeds the fine stage's largest search window (LocalizerOptions).
   bool enabled = true;
-  int junctions = 8;       // measured by the coarse stage
+  int junctions = 8;  // measured by the coarse stage
+  // The coarse stage's own search windows (half size, px): it takes whatever junction the
+  // window holds (the points are matched to the CAD by AlignPoints, not by identity).
+  // Wider windows gather more points from a poor guess (120 px: two more of eight rendered
+  // stop-0 fixes from 0.3 m / 10 deg) but also more of a periodic copy's: in the periodic
+  // FarGuess room a 0.5 m copy then explained every point and was OK (seeds 25, 26).
+  double search_half_size_px = 48.0;
   int min_inliers = 4;     // points on a CAD junction for a hypothesis to count
   int iterations = 20000;  // pose hypotheses scored at most
   std::uint64_t seed = 1;
@@ -54,6 +60,12 @@ struct CoarseOptions {
   // put no junction.
   int probe_rounds = 3;
   int probes_per_round = 2;
+  // A coarse hypothesis's fix is REJECTED when it missed more junctions in its tight
+  // windows than the measurer's miss rate (JunctionMeasurer::miss_probability) explains
+  // with this probability (binomial tail); any winner when it leaves more pooled
+  // measurements far from every junction than the spurious rate
+  // (JunctionMeasurer::spurious_probability) explains with it.
+  double miss_alpha = 1e-3;
   void Validate() const;  // throws verge::Error naming the field
 };
 

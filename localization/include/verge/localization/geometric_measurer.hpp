@@ -35,8 +35,14 @@ struct GeometricMeasurerOptions {
   double centring_sigma_px = 0.1;   // verging: centring noise per image axis
   double detection_sigma_px = 0.3;  // photogrammetry: detection noise per image axis
   int window_half_size_px = 48;     // default search window around the predicted junction
-  int frames_per_fixation = 4;      // frames grabbed by the loop (head time)
-  double settle_time_s = 0.02;      // after each move
+  // JunctionMeasurer::miss_probability: this simulation misses a visible junction only
+  // when its window does not hold it (or clips it at the image border).
+  double miss_probability = 0.02;
+  // JunctionMeasurer::spurious_probability: every measurement of this simulation is of a
+  // real junction (mis_detected ones lie within mis_detection_offset_m of theirs).
+  double spurious_probability = 0.0;
+  int frames_per_fixation = 4;  // frames grabbed by the loop (head time)
+  double settle_time_s = 0.02;  // after each move
   std::uint64_t seed = 1;
   // Junctions that are mis-detected: their measurement is made on a point offset by
   // mis_detection_offset_m (world frame) from the true junction (for outlier tests).
@@ -56,6 +62,8 @@ class GeometricMeasurer : public JunctionMeasurer {
   // Where the robot really is (the simulation's ground truth).
   void SetRobotPose(const Pose3& world_T_robot);
   std::string method() const override;
+  double miss_probability() const override;
+  double spurious_probability() const override;
   // search_half_size_px <= 0: options.window_half_size_px.
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate,

@@ -26,6 +26,14 @@ struct HeadMeasurerOptions {
   measurement::JunctionTrackerOptions tracker;  // junction tracker
   cad::ViewOptions view;                        // CAD predictions per view
   double centring_sigma_px = 0.1;  // detector accuracy used in the covariance (1 sigma)
+  // JunctionMeasurer::miss_probability. The CAD junction tracker on rendered images of the
+  // mockup missed 5 of 16, 6 of 16 and 7 of 18 junctions predicted visible from fixes
+  // within a millimetre of the truth (docs/localization.md); 0.4 leaves room.
+  double miss_probability = 0.4;
+  // JunctionMeasurer::spurious_probability: on the rendered mockup, 1 of 14 pooled
+  // measurements from a 0.3 m / 10 deg guess lay farther than the coarse tolerance from
+  // every junction under a fix 0.5 mm from the truth, 0 of 46 from a 6 cm guess.
+  double spurious_probability = 0.05;
   // Where the junction detector comes from. Empty (the default): the CAD junction tracker
   // on the images (measurement::CadJunctionDetector with `tracker` and `view`). Tests and
   // benchmarks may plug in another detector (a synthetic one on a geometric head).
@@ -44,6 +52,14 @@ class VergingMeasurer : public JunctionMeasurer {
   std::string method() const override { return "verging"; }
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;
+  // A window wider than the tracker's (options.tracker.window_half_size_px) widens it;
+  // narrower ones leave it (the coarse stage asks for wide windows, the fine stage's are
+  // at most the tracker's).
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate,
+                              double search_half_size_px) override;
+  double miss_probability() const override { return options_.miss_probability; }
+  double spurious_probability() const override { return options_.spurious_probability; }
   measurement::JointVector CurrentEncoders() const override;
   // The loop summary of the last Measure (for reports).
   const measurement::VergeSummary& last_summary() const { return last_; }
@@ -64,6 +80,12 @@ class PhotogrammetryMeasurer : public JunctionMeasurer {
   std::string method() const override { return "photogrammetry"; }
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;
+  // Widens the tracker's window as VergingMeasurer does.
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate,
+                              double search_half_size_px) override;
+  double miss_probability() const override { return options_.miss_probability; }
+  double spurious_probability() const override { return options_.spurious_probability; }
   measurement::JointVector CurrentEncoders() const override;
 
  private:

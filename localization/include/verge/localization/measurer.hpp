@@ -52,6 +52,15 @@ class JunctionMeasurer {
   }
   // Current encoder readings (rad), where the next move starts.
   virtual measurement::JointVector CurrentEncoders() const = 0;
+  // The probability that a junction the CAD predicts visible, searched for from (nearly)
+  // the true pose, comes back NOT_FOUND (occlusion or contrast the CAD view does not
+  // predict, clutter, the tracker's limits). The localiser weighs a pose hypothesis's
+  // misses against it with this rate (localizer.hpp, CoarseOptions::miss_alpha).
+  virtual double miss_probability() const { return 0.05; }
+  // The probability that a measurement reported OK is of no CAD junction at all (a crossing
+  // of lines at different depths, a texture corner): the localiser tolerates that many
+  // pooled measurements far from every junction under a fix (CoarseOptions::miss_alpha).
+  virtual double spurious_probability() const { return 0.02; }
 };
 
 }  // namespace verge::localization
