@@ -158,8 +158,6 @@ int Run(const LocalizeArgs& args) {
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = selection_sigma_px;
-  if (getenv("ISO")) lo.selection.min_isolation_px = atof(getenv("ISO"));
-  if (getenv("OUTF")) lo.max_outlier_fraction = atof(getenv("OUTF"));
   lo.logger = StderrLogger(LogLevel::kWarning);
   Localizer localizer(map, measurer, believed, scene.spec, lo);
 

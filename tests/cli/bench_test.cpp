@@ -153,6 +153,10 @@ BenchOptions TinyOptions(int threads) {
   // bit-reproducible on ATLAS's LAPACK (RigCalibratedFixCarriesTheCalibrationError below
   // covers that path).
   o.head_calibration = "truth";
+  // A good first guess (the bundled walk's): the fine stage alone, which keeps the test
+  // within its time under the sanitizers (the poor-guess path is the localiser's tests').
+  o.guess_translation_m = 0.05;
+  o.guess_rotation_deg = 1.5;
   return o;
 }
 

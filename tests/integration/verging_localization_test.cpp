@@ -45,14 +45,17 @@ Rig MakeRig() {
 TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
   Rig rig = MakeRig();
   // The software knows the head as a section II.B calibration leaves it (the truth), and
-  // starts from a guess 6 cm and 1.5 deg off.
+  // starts from a guess 6 cm and 1.5 deg off, with an uncertainty to match (the bundled
+  // walk's 7 cm / 2 deg): the fine stage alone (the coarse stage, which a 0.3 m / 10 deg
+  // covariance would start, is ConvergesFromAPoorGuessOnRenderedImages below).
   auto measurer =
       std::make_shared<localization::VergingMeasurer>(rig.model, *rig.head, rig.scene.truth);
   localization::LocalizerOptions options;
   localization::Localizer localizer(rig.map, measurer, rig.scene.truth, rig.scene.spec, options);
   const Pose3 truth = rig.scene.world_T_robot;
   const Pose3 guess = PoseFromXyzRpy({0.05, -0.04, 0.01}, {0, 0, DegToRad(1.5)}) * truth;
-  const localization::LocalizationSummary s = localizer.Localize(guess);
+  const localization::LocalizationSummary s =
+      localizer.Localize(guess, localization::DiagonalCovariance(0.07, DegToRad(2.0)));
   const PoseError e = PoseDifference(s.world_T_robot, truth);
   RecordProperty("translation_error_mm", std::to_string(e.translation_m * 1e3));
   RecordProperty("rotation_error_deg", std::to_string(RadToDeg(e.rotation_rad)));
@@ -113,7 +116,8 @@ TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
   localization::Localizer& localizer = *made;
   const Pose3 truth = rig.scene.world_T_robot;
   const Pose3 guess = PoseFromXyzRpy({0.04, 0.04, 0.0}, {0, 0, DegToRad(-1.5)}) * truth;
-  const localization::LocalizationSummary s = localizer.Localize(guess);
+  const localization::LocalizationSummary s =
+      localizer.Localize(guess, localization::DiagonalCovariance(0.07, DegToRad(2.0)));
   const PoseError e = PoseDifference(s.world_T_robot, truth);
   std::printf("%s\nerror %.2f mm, %.4f deg\n", s.BriefReport().c_str(), e.translation_m * 1e3,
               RadToDeg(e.rotation_rad));
