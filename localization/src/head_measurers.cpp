@@ -1,5 +1,6 @@
 #include "verge/localization/head_measurers.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -42,11 +43,14 @@ std::unique_ptr<measurement::JunctionDetector> MakeDetector(
       model, junction_id, world_T_head_estimate, believed, options.tracker, options.view);
 }
 
-// The options with the tracker's window widened to search_half_size_px (never narrowed).
+// The options with the tracker's window widened to search_half_size_px (never narrowed;
+// at most kMaxWindowHalfSizePx, wider than any image the head has).
+constexpr double kMaxWindowHalfSizePx = 4096.0;
 HeadMeasurerOptions WithWindow(const HeadMeasurerOptions& options, double search_half_size_px) {
   HeadMeasurerOptions o = options;
   if (std::isfinite(search_half_size_px) && search_half_size_px > o.tracker.window_half_size_px)
-    o.tracker.window_half_size_px = static_cast<int>(std::ceil(search_half_size_px));
+    o.tracker.window_half_size_px =
+        static_cast<int>(std::ceil(std::min(search_half_size_px, kMaxWindowHalfSizePx)));
   return o;
 }
 
