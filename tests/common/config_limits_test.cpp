@@ -75,6 +75,23 @@ TEST(FuzzRegressions, ImageInputsGiveOnlyVergeErrors) {
   }
 }
 
+// Found by image_fuzzer: a 51-byte BMP whose header declares 892 million pixels made
+// cv::imread allocate 2.7 GB (libFuzzer's malloc limit caught it; scripts/fuzz.sh replays
+// the input under that limit, which is the test of ReadImage's 2^26-pixel limit). Here:
+// refused with the file named.
+TEST(FuzzRegressions, ImageWithAHugeHeaderIsRefusedNamingTheFile) {
+  const std::string f = RegressionDir("image") + "/oom-bmp-header-892-megapixels.bin";
+  ASSERT_TRUE(std::filesystem::is_regular_file(f));
+  for (bool grey : {true, false}) {
+    try {
+      ReadImage(f, grey);
+      ADD_FAILURE() << "accepted " << f;
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), HasSubstr(f));
+    }
+  }
+}
+
 // Found by json_fuzzer: a number too large for a double escaped ParseJson as nlohmann's
 // out_of_range instead of verge::Error.
 TEST(FuzzRegressions, JsonNumberOverflowNamesTheFile) {

@@ -1,5 +1,6 @@
 #include "verge/common/image.hpp"
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -8,7 +9,24 @@
 
 namespace verge {
 
+namespace {
+
+// OpenCV refuses images whose header declares more pixels than OPENCV_IO_MAX_IMAGE_PIXELS
+// (read once, at its first decode; default 2^30, i.e. a 51-byte BMP may ask for 3 GB).
+// verge's limit, kMaxImagePixels, unless the user set the variable.
+constexpr const char* kMaxImagePixels = "67108864";  // 2^26: 8192 x 8192
+void LimitDecodedImageSize() {
+  static const bool once = [] {
+    setenv("OPENCV_IO_MAX_IMAGE_PIXELS", kMaxImagePixels, /*overwrite=*/0);
+    return true;
+  }();
+  (void)once;
+}
+
+}  // namespace
+
 Image ReadImage(const std::string& path, bool grey) {
+  LimitDecodedImageSize();
   {
     std::error_code ec;
     VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
