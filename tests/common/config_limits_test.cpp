@@ -77,8 +77,8 @@ TEST(FuzzRegressions, ImageInputsGiveOnlyVergeErrors) {
 
 // Found by image_fuzzer: a 51-byte BMP whose header declares 892 million pixels made
 // cv::imread allocate 2.7 GB (libFuzzer's malloc limit caught it; scripts/fuzz.sh replays
-// the input under that limit, which is the test of ReadImage's 2^26-pixel limit). Here:
-// refused with the file named.
+// the input under that limit, which is the test of ReadImage's 2^26-pixel limit on BMP
+// headers). Here: refused with the file named and the declared size.
 TEST(FuzzRegressions, ImageWithAHugeHeaderIsRefusedNamingTheFile) {
   const std::string f = RegressionDir("image") + "/oom-bmp-header-892-megapixels.bin";
   ASSERT_TRUE(std::filesystem::is_regular_file(f));
@@ -88,6 +88,7 @@ TEST(FuzzRegressions, ImageWithAHugeHeaderIsRefusedNamingTheFile) {
       ADD_FAILURE() << "accepted " << f;
     } catch (const Error& e) {
       EXPECT_THAT(e.what(), HasSubstr(f));
+      EXPECT_THAT(e.what(), HasSubstr("declares 892482866 pixels"));
     }
   }
 }

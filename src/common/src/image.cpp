@@ -1,5 +1,6 @@
 #include "verge/common/image.hpp"
 
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -11,22 +12,28 @@ namespace verge {
 
 namespace {
 
-// OpenCV refuses images whose header declares more pixels than OPENCV_IO_MAX_IMAGE_PIXELS
-// (read once, at its first decode; default 2^30, i.e. a 51-byte BMP may ask for 3 GB).
-// verge's limit, kMaxImagePixels, unless the user set the variable.
-constexpr const char* kMaxImagePixels = "67108864";  // 2^26: 8192 x 8192
-void LimitDecodedImageSize() {
-  static const bool once = [] {
-    setenv("OPENCV_IO_MAX_IMAGE_PIXELS", kMaxImagePixels, /*overwrite=*/0);
-    return true;
-  }();
-  (void)once;
+// The most pixels an image may declare: 2^26 (8192 x 8192). OpenCV's own limit
+// (OPENCV_IO_MAX_IMAGE_PIXELS, read when the library loads) is 2^30, so a 51-byte BMP could
+// make cv::imread allocate 2.7 GB before it found the data missing (image_fuzzer).
+constexpr std::int64_t kMaxImagePixels = std::int64_t{1} << 26;
+
+// The pixel count a BMP header declares (BITMAPINFOHEADER width and height at bytes 18 and
+// 22, little-endian, height negative for top-down), or -1 when the file is not a BMP.
+std::int64_t BmpDeclaredPixels(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char h[26] = {};
+  if (!in.read(reinterpret_cast<char*>(h), sizeof h) || h[0] != 'B' || h[1] != 'M') return -1;
+  auto le32 = [&](int o) {
+    const std::uint32_t u = std::uint32_t{h[o]} | std::uint32_t{h[o + 1]} << 8 |
+                            std::uint32_t{h[o + 2]} << 16 | std::uint32_t{h[o + 3]} << 24;
+    return static_cast<std::int64_t>(static_cast<std::int32_t>(u));
+  };
+  return std::llabs(le32(18)) * std::llabs(le32(22));
 }
 
 }  // namespace
 
 Image ReadImage(const std::string& path, bool grey) {
-  LimitDecodedImageSize();
   {
     std::error_code ec;
     VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
@@ -34,6 +41,10 @@ Image ReadImage(const std::string& path, bool grey) {
     std::ifstream probe(path);
     VERGE_THROW_IF(!probe, path << ": cannot open image file");
   }
+  const std::int64_t declared = BmpDeclaredPixels(path);
+  VERGE_THROW_IF(declared > kMaxImagePixels, path << ": the BMP header declares " << declared
+                                                  << " pixels, more than the " << kMaxImagePixels
+                                                  << " verge reads");
   cv::Mat m;
   try {
     m = cv::imread(path, grey ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
