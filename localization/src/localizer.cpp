@@ -119,6 +119,17 @@ std::string LocalizationSummary::BriefReport() const {
   return os.str();
 }
 
+// The report of a coarse or probe measurement of candidate c; status prefix + MeasureStatus.
+JunctionReport ReportOf(const Candidate& c, const JunctionMeasurement& m, const char* prefix) {
+  JunctionReport rep;
+  rep.junction_id = c.junction_id;
+  rep.head_time_s = m.head_time_s;
+  rep.distance_m = c.distance_m;
+  rep.message = m.message;
+  rep.status = std::string(prefix) + MeasureStatusName(m.status);
+  return rep;
+}
+
 // A measurement of some junction (which one is not trusted): the raw observation and the
 // point it triangulates to in the head frame (metres).
 struct PooledObservation {
@@ -306,12 +317,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
                                                       o.coarse.search_half_size_px);
     measuring += Clock::now() - t0;
     head_time += m.head_time_s;
-    JunctionReport rep;
-    rep.junction_id = c.junction_id;
-    rep.head_time_s = m.head_time_s;
-    rep.distance_m = c.distance_m;
-    rep.message = m.message;
-    rep.status = std::string("coarse_") + MeasureStatusName(m.status);
+    JunctionReport rep = ReportOf(c, m, "coarse_");
     if (o.progress) o.progress(static_cast<size_t>(++done), order.size(), "localize (coarse)");
     if (m.status == MeasureStatus::kOk) {
       Vec3 p_in_head = Vec3::Zero();
@@ -547,12 +553,7 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
                                 a.fix.world_T_robot * s.calibration.robot_T_head, search_px);
         measuring += Clock::now() - t0;
         probe_head += m.head_time_s;
-        JunctionReport rep;
-        rep.junction_id = c.junction_id;
-        rep.head_time_s = m.head_time_s;
-        rep.distance_m = c.distance_m;
-        rep.message = m.message;
-        rep.status = std::string("probe_") + MeasureStatusName(m.status);
+        JunctionReport rep = ReportOf(c, m, "probe_");
         probe_reports.push_back(rep);
         Vec3 p_in_head = Vec3::Zero();
         if (m.status == MeasureStatus::kOk && s.HeadPoint(m, c.p_in_head, &p_in_head)) {
