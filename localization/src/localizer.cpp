@@ -146,6 +146,18 @@ struct Localizer::Impl {
   bool has_estimate = false;
   Pose3 estimate = Pose3::Identity();
   Mat6 estimate_covariance = Mat6::Identity();
+  // The calibration the measurer reads its pixels through (the one given); `calibration`
+  // departs from it once refined along a walk (LocalizerOptions::refine_calibration).
+  measurement::HeadCalibration measured_with{};
+  bool refined = false;
+
+  // A measurement as this localiser's calibration reads it (its bearing's pixels read
+  // again through the refined intrinsics once the calibration was refined).
+  JunctionMeasurement Read(JunctionMeasurement m) const {
+    if (refined && m.status == MeasureStatus::kOk && m.kind == PoseMeasurement::Kind::kBearing)
+      m.bearing = RereadBearing(m.bearing, measured_with, calibration);
+    return m;
+  }
 
   // 3-sigma radius (px) of the predicted pixel of candidate c under pose covariance P.
   double PredictedRadiusPx(const Candidate& c, const Pose3& world_T_robot, const Mat6& P) const {
@@ -189,6 +201,7 @@ Localizer::Localizer(std::shared_ptr<const JunctionMap> map,
   calibration.right.Validate("Localizer calibration.right");
   impl_ = std::make_unique<Impl>(Impl{std::move(map), std::move(measurer), std::move(calibration),
                                       std::move(spec), std::move(options)});
+  impl_->measured_with = impl_->calibration;
 }
 
 Localizer::~Localizer() = default;
@@ -257,6 +270,31 @@ LocalizationSummary Localizer::Localize(const Pose3& world_T_robot_guess) {
 }
 
 LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_covariance) {
+  LocalizationSummary out = LocalizeOnce(guess, guess_covariance);
+  // The calibration's posterior becomes the next fix's prior. Only OK fixes: a DEGRADED
+  // one does not determine its pose, so its calibration estimate is not worth adopting.
+  // The next fix's pose prior (this estimate composed with the odometry) is correlated
+  // with this calibration estimate; the correlation is dropped, which is harmless while the
+  // odometry's noise (centimetres per stop) dwarfs the fix's (sub-millimetre).
+  if (impl_->options.refine_calibration && out.status == LocalizationStatus::kOk &&
+      out.calibration_error.size() == measurement::kCalibrationErrorSize &&
+      out.calibration_error_covariance.rows() == measurement::kCalibrationErrorSize) {
+    measurement::HeadCalibration refined =
+        measurement::PerturbedCalibration(impl_->calibration, out.calibration_error);
+    refined.error_covariance = out.calibration_error_covariance;
+    refined.vergence_zero_sigma_rad = Eigen::Vector2d(
+        std::sqrt(refined.error_covariance(0, 0)),
+        std::sqrt(refined.error_covariance(measurement::kCalibrationErrorPerCamera,
+                                           measurement::kCalibrationErrorPerCamera)));
+    if (measurement::CheckErrorCovariance(refined.error_covariance).empty()) {
+      impl_->calibration = std::move(refined);
+      impl_->refined = true;
+    }
+  }
+  return out;
+}
+
+LocalizationSummary Localizer::LocalizeOnce(const Pose3& guess, const Mat6& guess_covariance) {
   const Impl& s = *impl_;
   const LocalizerOptions& o = s.options;
   VERGE_THROW_IF(!AllFinite(guess.matrix()), "Localizer::Localize: non-finite guess");
@@ -313,8 +351,8 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
     if (coarse_ok >= o.coarse.junctions) break;
     const Candidate& c = candidates[idx];
     const auto t0 = Clock::now();
-    const JunctionMeasurement m = s.measurer->Measure(c.junction_id, c.p_in_world, world_T_head,
-                                                      o.coarse.search_half_size_px);
+    const JunctionMeasurement m = s.Read(s.measurer->Measure(
+        c.junction_id, c.p_in_world, world_T_head, o.coarse.search_half_size_px));
     measuring += Clock::now() - t0;
     head_time += m.head_time_s;
     JunctionReport rep = ReportOf(c, m, "coarse_");
@@ -548,9 +586,9 @@ LocalizationSummary Localizer::Localize(const Pose3& guess, const Mat6& guess_co
         const double search_px =
             std::clamp(s.PredictedRadiusPx(c, a.fix.world_T_robot, a.fix.covariance),
                        o.min_search_half_size_px, o.max_search_half_size_px);
-        const JunctionMeasurement m =
+        const JunctionMeasurement m = s.Read(
             s.measurer->Measure(c.junction_id, c.p_in_world,
-                                a.fix.world_T_robot * s.calibration.robot_T_head, search_px);
+                                a.fix.world_T_robot * s.calibration.robot_T_head, search_px));
         measuring += Clock::now() - t0;
         probe_head += m.head_time_s;
         JunctionReport rep = ReportOf(c, m, "probe_");
@@ -928,8 +966,8 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
       // Search window: 3 sigma of the predicted pixel under the current uncertainty.
       const double search_px = std::clamp(s.PredictedRadiusPx(c, estimate, P),
                                           o.min_search_half_size_px, o.max_search_half_size_px);
-      const JunctionMeasurement m = s.measurer->Measure(
-          c.junction_id, c.p_in_world, estimate * s.calibration.robot_T_head, search_px);
+      const JunctionMeasurement m = s.Read(s.measurer->Measure(
+          c.junction_id, c.p_in_world, estimate * s.calibration.robot_T_head, search_px));
       measuring += Clock::now() - t0;
       JunctionReport rep;
       rep.junction_id = c.junction_id;
@@ -1025,6 +1063,8 @@ LocalizationSummary Localizer::Impl::Fine(const Pose3& guess, const Mat6& guess_
   const double chi2 = total_chi2(solution, &dof);
   out.chi2 = chi2;
   out.dof = dof;
+  out.calibration_error = solution.calibration_error;
+  out.calibration_error_covariance = solution.calibration_error_covariance;
   const double fraction_rejected =
       measured > 0 ? static_cast<double>(out.junctions_rejected.size()) / measured : 0.0;
   const Vec6 moved = TangentBetween(guess, estimate);

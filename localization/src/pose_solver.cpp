@@ -367,6 +367,19 @@ double ChiSquareQuantile(double probability, int dof) {
   return boost::math::quantile(dist, probability);
 }
 
+measurement::BearingObservation RereadBearing(const measurement::BearingObservation& bearing,
+                                              const HeadCalibration& read_with,
+                                              const HeadCalibration& now) {
+  measurement::BearingObservation out = bearing;
+  const CameraIntrinsics* before[2] = {&read_with.left, &read_with.right};
+  const CameraIntrinsics* after[2] = {&now.left, &now.right};
+  for (int k = 0; k < 2; ++k) {
+    const Vec2 pixel = before[k]->PixelFromNormalized(bearing.xn.segment<2>(2 * k));
+    out.xn.segment<2>(2 * k) = after[k]->NormalizedFromPixel(pixel);
+  }
+  return out;
+}
+
 Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
                                        const Pose3& world_T_robot) {
   return WhitenedSensitivity(m, calibration, CalibrationErrorFactor(calibration), world_T_robot);
@@ -639,6 +652,21 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
     cov_tangent = c;
   }
   out.covariance = 0.5 * (cov_tangent + cov_tangent.transpose());
+  // The calibration error's posterior: the z block of the inverse information (the pose
+  // and the vergence offsets marginalised by the Schur complement), mapped by S.
+  if (nz > 0 && out.covariance_full_rank) {
+    const int nr = static_cast<int>(JtJ.cols()) - nz;
+    const Eigen::MatrixXd Irz = JtJ.topRightCorner(nr, nz);
+    const Eigen::MatrixXd Izz = JtJ.bottomRightCorner(nz, nz);
+    const Eigen::MatrixXd Iz = Izz - Irz.transpose() * JtJ.topLeftCorner(nr, nr).ldlt().solve(Irz);
+    const Eigen::MatrixXd Pzz = Iz.ldlt().solve(Eigen::MatrixXd::Identity(nz, nz));
+    const Eigen::VectorXd zhat = Eigen::Map<const Eigen::VectorXd>(z, nz);
+    if (Pzz.allFinite() && zhat.allFinite()) {
+      out.calibration_error = S * zhat;
+      const Eigen::MatrixXd P = S * Pzz * S.transpose();
+      out.calibration_error_covariance = 0.5 * (P + P.transpose());
+    }
+  }
 
   const double sigma_t =
       std::sqrt(out.covariance.topLeftCorner<3, 3>().eigenvalues().real().maxCoeff());

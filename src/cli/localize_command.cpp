@@ -43,6 +43,7 @@ struct LocalizeArgs {
   std::string simulation = "rendered";
   std::string plot;
   std::string head_calibration;  // empty: the sequence's
+  bool refine_calibration = false;
 };
 
 // The top view of the walk: CAD lines, true and estimated trajectories, ellipses.
@@ -127,6 +128,11 @@ int Run(const LocalizeArgs& args) {
   if (seq.head_calibration != "truth" && seq.head_calibration != "nominal") {
     logger.Info("head calibration from " + seq.head_calibration);
   }
+  if (args.refine_calibration && believed.error_covariance.size() == 0) {
+    throw Error("--refine-calibration: the head calibration '" + seq.head_calibration +
+                "' carries no error covariance to refine (write one with `verge calibrate --out "
+                "DIR`, then pass --head-calibration DIR/head.json)");
+  }
   // The measurer: the full chain on rendered images, or the geometric noise model.
   std::shared_ptr<JunctionMeasurer> measurer;
   std::function<void(const Pose3&)> set_robot_pose;
@@ -158,6 +164,7 @@ int Run(const LocalizeArgs& args) {
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = selection_sigma_px;
+  lo.refine_calibration = args.refine_calibration;
   lo.logger = StderrLogger(LogLevel::kWarning);
   Localizer localizer(map, measurer, believed, scene.spec, lo);
 
@@ -168,6 +175,21 @@ int Run(const LocalizeArgs& args) {
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
   if (!args.truth_out.empty()) WriteTum(args.truth_out, walk, true);
+  if (args.refine_calibration) {
+    // What the walk taught about the vergence zeros (the calibration's depth scale).
+    const measurement::HeadCalibration& now = localizer.calibration();
+    const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
+    const int right_zero = measurement::kCalibrationErrorPerCamera;
+    logger.Info(
+        Format("calibration refined along the walk: vergence zeros moved %.4f / %.4f deg, sigma "
+               "%.4f / %.4f -> %.4f / %.4f deg",
+               RadToDeg(now.geometry.joint_zero[vl] - believed.geometry.joint_zero[vl]),
+               RadToDeg(now.geometry.joint_zero[vr] - believed.geometry.joint_zero[vr]),
+               RadToDeg(std::sqrt(believed.error_covariance(0, 0))),
+               RadToDeg(std::sqrt(believed.error_covariance(right_zero, right_zero))),
+               RadToDeg(std::sqrt(now.error_covariance(0, 0))),
+               RadToDeg(std::sqrt(now.error_covariance(right_zero, right_zero)))));
+  }
   if (!args.plot.empty()) {
     WriteTopView(args.plot, *model, walk, seq.method);
     logger.Info("top view written to " + args.plot);
@@ -243,6 +265,10 @@ CommandJob SetupLocalize(CLI::App& sub) {
                  "What the software believes about the head: truth, nominal, or a calibrated "
                  "head file from `verge calibrate --out DIR` (DIR/head.json); default: the "
                  "sequence's");
+  sub.add_flag("--refine-calibration", args->refine_calibration,
+               "Refine the head calibration along the walk (needs a head file with its error "
+               "covariance, from `verge calibrate`): each OK fix's estimate of the calibration "
+               "error becomes the next fix's prior");
   sub.add_option("--plot", args->plot,
                  "Write a top view (PNG) of the CAD lines with the true and estimated walk");
   return [args]() { return Run(*args); };

@@ -202,6 +202,103 @@ TEST(LocalizerCoarse, PurelyPeriodicCorridorIsRefused) {
   }
 }
 
+// The calibration error of a head calibrated as the mount step leaves it (per camera: zero,
+// mount pitch, roll, offset x y z, cx, cy, focal scale, k1, k2, p1, p2; units of
+// CalibrationErrorNames), the two zeros correlated.
+Eigen::MatrixXd CalibrationErrorCovariance() {
+  const int n = measurement::kCalibrationErrorSize;
+  const int per = measurement::kCalibrationErrorPerCamera;
+  Eigen::VectorXd sigma(per);
+  sigma << 4e-4, 5e-4, 5e-4, 3e-4, 3e-4, 3e-4, 0.5, 0.5, 1e-3, 2e-3, 2e-3, 2e-4, 2e-4;
+  Eigen::MatrixXd L = Eigen::MatrixXd::Zero(n, n);
+  for (int c = 0; c < 2; ++c)
+    for (int i = 0; i < per; ++i) L(c * per + i, c * per + i) = sigma[i];
+  L(per, 0) = 0.8 * sigma[0];
+  L(per, per) = 0.6 * sigma[0];
+  return L * L.transpose();
+}
+
+// LocalizerOptions::refine_calibration: the believed head differs from the true one by a
+// draw from its error covariance. Along a walk of stops around the room every OK fix
+// refines it; the refined vergence zeros' error is consistent with their posterior
+// covariance, which is tighter than the prior; every fix stays honest. Without the option
+// the calibration is left as given.
+TEST(Localizer, RefinesTheCalibrationAlongAWalk) {
+  const std::uint64_t seed = verge::test::TestSeed(31);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  Rng rng(seed);
+  const auto map = MakeRoom();
+  measurement::HeadCalibration believed = NominalHead();
+  believed.error_covariance = CalibrationErrorCovariance();
+  const Eigen::LLT<Eigen::MatrixXd> llt(believed.error_covariance);
+  Eigen::VectorXd draw(measurement::kCalibrationErrorSize);
+  for (int i = 0; i < draw.size(); ++i) draw[i] = StandardNormal(rng);
+  measurement::HeadCalibration truth =
+      measurement::PerturbedCalibration(believed, llt.matrixL() * draw);
+  truth.error_covariance.resize(0, 0);
+  const measurement::HeadSpec spec = measurement::HeadSpec::EuroHead();
+  const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
+  const int right_zero = measurement::kCalibrationErrorPerCamera;
+  for (bool refine : {false, true}) {
+    GeometricMeasurerOptions mo;
+    mo.seed = DeriveSeed(seed, 1);
+    auto measurer = std::make_shared<GeometricMeasurer>(map, truth, believed, spec, mo);
+    LocalizerOptions lo;
+    lo.refine_calibration = refine;
+    Localizer localizer(map, measurer, believed, spec, lo);
+    Rng walk(DeriveSeed(seed, 2));
+    int ok = 0;
+    for (int k = 0; k < 10; ++k) {
+      const Pose3 pose =
+          RobotPose(Uniform(walk, -0.4, 0.4), Uniform(walk, -0.6, 0.6), Uniform(walk, -180, 180));
+      measurer->SetRobotPose(pose);
+      const Vec6 off = (Vec6() << StandardNormal(walk) * 0.01, StandardNormal(walk) * 0.01, 0.0,
+                        0.0, 0.0, StandardNormal(walk) * DegToRad(0.3))
+                           .finished();
+      localizer.SetEstimate(PoseFromTangent(pose, off), DiagonalCovariance(0.02, DegToRad(0.6)));
+      const LocalizationSummary s = localizer.LocalizeTracked();
+      if (s.status != LocalizationStatus::kOk) continue;
+      ++ok;
+      const auto [st, sr] = Sigmas(s.covariance);
+      const PoseError e = PoseDifference(s.world_T_robot, pose);
+      EXPECT_LT(e.translation_m, 4.5 * st) << "stop " << k << " refine " << refine;
+      EXPECT_LT(e.rotation_rad, 4.5 * sr) << "stop " << k << " refine " << refine;
+    }
+    EXPECT_GE(ok, 8);
+    const measurement::HeadCalibration& now = localizer.calibration();
+    const double err_l = now.geometry.joint_zero[vl] - truth.geometry.joint_zero[vl];
+    const double err_r = now.geometry.joint_zero[vr] - truth.geometry.joint_zero[vr];
+    const double was_l = believed.geometry.joint_zero[vl] - truth.geometry.joint_zero[vl];
+    const double was_r = believed.geometry.joint_zero[vr] - truth.geometry.joint_zero[vr];
+    if (!refine) {
+      EXPECT_EQ(now.geometry.joint_zero, believed.geometry.joint_zero);
+      EXPECT_TRUE(now.error_covariance == believed.error_covariance);
+      continue;
+    }
+    // The zeros' error under their posterior covariance (2 dof) is consistent with it, and
+    // the posterior is tighter than the prior: no direction looser (prior - posterior
+    // positive semi-definite), the area of the zeros' error ellipse smaller by 15 % or more.
+    // One fix of this room says about 1.6 mrad about each zero against their 0.4 mrad prior,
+    // so ten fixes shrink the ellipse only a little: area ratio 0.734-0.735 at seeds 1-7 and
+    // 31 (set by the geometry of the stops, not the draw). The difference of the zeros, which
+    // sets every fixation's depth, is the direction the room teaches least (0.253 -> 0.244
+    // mrad); without refinement the ratio is 1.
+    auto zeros = [&](const Eigen::MatrixXd& P) {
+      Eigen::Matrix2d Z;
+      Z << P(0, 0), P(0, right_zero), P(right_zero, 0), P(right_zero, right_zero);
+      return Z;
+    };
+    const Eigen::Matrix2d Zpost = zeros(now.error_covariance);
+    const Eigen::Matrix2d Zprior = zeros(believed.error_covariance);
+    const Eigen::Vector2d err(err_l, err_r), was(was_l, was_r);
+    EXPECT_LT(err.dot(Zpost.ldlt().solve(err)), 13.8)  // chi2_2(0.999)
+        << "zero errors " << err.transpose() << " rad, were " << was.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> shrink(Zprior - Zpost);
+    EXPECT_GE(shrink.eigenvalues().minCoeff(), -1e-3 * Zprior.trace());
+    EXPECT_LT(std::sqrt(Zpost.determinant() / Zprior.determinant()), 0.85);
+  }
+}
+
 // The miss rate weighs a coarse hypothesis's misses (localizer.cpp): a probability.
 TEST(MeasurerOptions, RefuseAMissProbabilityOutsideZeroToOne) {
   GeometricMeasurerOptions g;

@@ -71,6 +71,16 @@ struct LocalizerOptions {
   SelectionOptions selection;
   // The coarse stage for a guess too poor for the fine windows (coarse.hpp).
   CoarseOptions coarse;
+  // Along a walk (the successive Localize / LocalizeTracked calls of one localiser), refine
+  // the head calibration shared by every fix, as
+  // bundle adjustment refines cameras, in its recursive form: when the calibration carries
+  // its error covariance, every OK fix estimates the calibration error with the pose
+  // (PoseSolution::calibration_error), and the localiser adopts the posterior (the estimate
+  // applied with measurement::PerturbedCalibration, its covariance as the new
+  // error_covariance) for the next fix; later bearings are read again from their pixels
+  // through the refined intrinsics (RereadBearing). The measurer keeps driving the head
+  // with the calibration it was given. Off: every fix starts from the given calibration.
+  bool refine_calibration = false;
   Logger logger;              // default: silent
   ProgressCallback progress;  // (tried, max_attempts, "localize"); may be empty
   void Validate() const;      // throws verge::Error naming the field
@@ -105,6 +115,10 @@ struct LocalizationSummary {
   int solves = 0;
   double chi2 = 0.0;  // final whitened residual sum of squares
   int dof = 0;
+  // The calibration error the final solve estimated with its posterior covariance
+  // (PoseSolution::calibration_error); empty when the calibration has no error covariance.
+  Eigen::VectorXd calibration_error;
+  Eigen::MatrixXd calibration_error_covariance;
   bool usable() const {
     return status == LocalizationStatus::kOk || status == LocalizationStatus::kDegraded;
   }
@@ -142,9 +156,13 @@ class Localizer {
   Mat6 estimate_covariance() const;
 
   const LocalizerOptions& options() const;
+  // The calibration the next fix will use: the one given, or its refinement along the walk
+  // (LocalizerOptions::refine_calibration).
   const measurement::HeadCalibration& calibration() const;
 
  private:
+  // One fix, without adopting its calibration estimate (LocalizerOptions::refine_calibration).
+  LocalizationSummary LocalizeOnce(const Pose3& guess, const Mat6& guess_covariance);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -106,6 +106,13 @@ struct PoseSolution {
   int dof = 0;
   // Per measurement, in input order: squared norm of the whitened residual at the solution.
   std::vector<double> residual_chi2;
+  // When the calibration carries its error covariance (the shared nuisance is estimated):
+  // the calibration error this fix estimates (kCalibrationErrorSize, CalibrationErrorNames
+  // order, the delta of measurement::PerturbedCalibration) and its posterior covariance
+  // (the prior HeadCalibration::error_covariance updated by this fix's measurements, the
+  // pose marginalised out). Empty otherwise, or when the pose is not fully determined.
+  Eigen::VectorXd calibration_error;
+  Eigen::MatrixXd calibration_error_covariance;
   double compute_time_s = 0.0;
 };
 
@@ -131,6 +138,13 @@ Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m,
 Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m,
                                        const measurement::HeadCalibration& calibration,
                                        const Pose3& world_T_robot);
+
+// A bearing's normalised image coordinates, read through `read_with`'s intrinsics, read
+// again from the same pixels through `now`'s (the rest unchanged): a measurement made with
+// one calibration, used with a refined one.
+measurement::BearingObservation RereadBearing(const measurement::BearingObservation& bearing,
+                                              const measurement::HeadCalibration& read_with,
+                                              const measurement::HeadCalibration& now);
 
 // Square-root information (inverse of the lower Cholesky factor) of a covariance; false
 // when it is not symmetric positive definite.
