@@ -462,13 +462,13 @@ VergeSummary Verge(HeadDriver& head, JunctionDetector& detector, const HeadCalib
     // the best fixation each camera then sees the point off its centre, where the model
     // projects K(q) (about +-half the skew angle vertically). Servo to those pixels, not to
     // the centres, which no joint setting reaches (the loop would dither on the remainder).
-    Vec4 target = Vec4::Zero();
+    Vec4 target_error = Vec4::Zero();
     if (const FixationPoint f = k.Fixate(q); f.valid) {
       const auto tl = PredictPixel(calibration, k, q, f.p_in_head, Side::kLeft);
       const auto tr = PredictPixel(calibration, k, q, f.p_in_head, Side::kRight);
-      if (tl && tr) target = ErrorFromPixels(calibration, *tl, *tr);
+      if (tl && tr) target_error = ErrorFromPixels(calibration, *tl, *tr);
     }
-    JointVector dq = sum.table.M * (sum.final_error - target);
+    JointVector dq = sum.table.M * (sum.final_error - target_error);
     Eigen::Matrix<double, 4, 1> counts;
     for (int j = 0; j < 4; ++j) counts[j] = std::round(dq[j] / spec.resolution_rad[j]);
     settled = counts.cwiseAbs().maxCoeff() <= 1.0 ? settled + 1 : 0;

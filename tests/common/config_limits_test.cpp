@@ -88,7 +88,7 @@ TEST(FuzzRegressions, ImageWithAHugeHeaderIsRefusedNamingTheFile) {
       ADD_FAILURE() << "accepted " << f;
     } catch (const Error& e) {
       EXPECT_THAT(e.what(), HasSubstr(f));
-      EXPECT_THAT(e.what(), HasSubstr("declares 892482866 pixels"));
+      EXPECT_THAT(e.what(), HasSubstr("BMP header declares 13618 x 65537 = 892482866 pixels"));
     }
   }
 }

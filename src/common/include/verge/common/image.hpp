@@ -26,8 +26,10 @@ struct Image {
   }
 };
 
-// Reads PNG, JPEG, PGM, ... (anything cv::imread reads) as grey (channels = 1) or colour.
-// Throws verge::Error naming the file when it cannot be read or decoded.
+// Reads a PNG, JPEG, BMP, PNM (P1-P6) or TIFF file, 8 bits per channel, as grey
+// (channels = 1) or colour. Throws verge::Error naming the file when it cannot be read or
+// decoded, is another format, or its header declares more than 2^26 pixels (checked before
+// decoding: OpenCV's own limit, 2^30, lets a 51-byte file allocate gigabytes).
 Image ReadImage(const std::string& path, bool grey = true);
 // Writes by extension (.png recommended). Throws verge::Error on failure.
 void WriteImage(const std::string& path, const Image& image);
