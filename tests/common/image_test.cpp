@@ -93,6 +93,20 @@ TEST(ReadImage, HeaderDeclaringTooManyPixelsIsRefusedPerFormat) {
   }
 }
 
+// The largest sizes a PNG header can declare: the product does not fit 63 bits, and the
+// message says so instead of overflowing.
+TEST(ReadImage, HeaderWhosePixelCountOverflowsIsRefused) {
+  const std::string path = test::MakeTempDir("image_overflow") + "/max.png";
+  WriteBytes(path, std::string("\x89PNG\r\n\x1a\n", 8) + Be32(13) + "IHDR" + Be32(0xFFFFFFFFu) +
+                       Be32(0xFFFFFFFFu) + std::string("\x08\x00\x00\x00\x00", 5) + Be32(0));
+  try {
+    ReadImage(path, false);
+    ADD_FAILURE() << "accepted " << path;
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("4294967295 x 4294967295 = over 2^63 pixels"));
+  }
+}
+
 // Another format, or none: named, not handed to OpenCV.
 TEST(ReadImage, OtherFormatsAreRefusedNamingWhatIsRead) {
   const std::string dir = test::MakeTempDir("image_other");

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 
 #include "verge/common/error.hpp"
@@ -165,10 +166,14 @@ Image ReadImage(const std::string& path, bool grey) {
   }
   const DeclaredImage declared = ProbeImage(path);
   VERGE_THROW_IF(!declared.format, path << ": not a PNG, JPEG, BMP, PNM (P1-P6) or TIFF image");
-  VERGE_THROW_IF(declared.width > 0 && declared.height > kMaxImagePixels / declared.width,
-                 path << ": the " << declared.format << " header declares " << declared.width
-                      << " x " << declared.height << " = " << declared.width * declared.height
-                      << " pixels, more than the " << kMaxImagePixels << " verge reads");
+  if (declared.width > 0 && declared.height > kMaxImagePixels / declared.width) {
+    const bool fits = declared.width <= std::numeric_limits<std::int64_t>::max() / declared.height;
+    throw Error(
+        path, std::string("the ") + declared.format + " header declares " +
+                  std::to_string(declared.width) + " x " + std::to_string(declared.height) + " = " +
+                  (fits ? std::to_string(declared.width * declared.height) : "over 2^63") +
+                  " pixels, more than the " + std::to_string(kMaxImagePixels) + " verge reads");
+  }
   cv::Mat m;
   try {
     m = cv::imread(path, grey ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR);
