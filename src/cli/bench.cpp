@@ -42,6 +42,10 @@ void BenchOptions::Validate() const {
   VERGE_THROW_IF(
       head_calibration != "rig" && head_calibration != "truth" && head_calibration != "nominal",
       "--head-calibration must be rig, truth or nominal, got '" << head_calibration << "'");
+  VERGE_THROW_IF(refine_calibration && head_calibration != "rig",
+                 "--refine-calibration needs --head-calibration rig (the only belief with an "
+                 "error covariance to refine), got '"
+                     << head_calibration << "'");
   VERGE_THROW_IF(trials < 1 || trials > 100000, "--trials must be in [1, 100000], got " << trials);
   VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256], got " << threads);
   VERGE_THROW_IF(max_stops < 0, "--stops must be >= 0, got " << max_stops);
@@ -308,6 +312,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
     localization::LocalizerOptions lo;
     lo.max_junctions = seq.max_junctions;
     lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
+    lo.refine_calibration = o.refine_calibration;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
     seq.method = method;
     const localization::WalkSummary walk_summary = localization::RunWalk(
@@ -649,6 +654,7 @@ Json ResultToJson(const BenchResult& r) {
                       {"max_k1", o.max_k1},
                       {"max_joint_zero_deg", o.max_joint_zero_deg},
                       {"head_calibration", o.head_calibration},
+                      {"refine_calibration", o.refine_calibration},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", o.gate_rotation_deg},
                       {"false_accept_probability", o.false_accept_probability}};

@@ -63,6 +63,10 @@ struct BenchOptions {
   // finds the joint zeros and absorbs the mount yaws; "truth" = a perfect calibration;
   // "nominal" = uncalibrated.
   std::string head_calibration = "rig";
+  // Refine the head calibration along each trial's walk (LocalizerOptions::
+  // refine_calibration); needs head_calibration "rig", the only belief with an error
+  // covariance.
+  bool refine_calibration = false;
   // Absolute gate of the false-accept test.
   double gate_translation_m = 0.05;
   double gate_rotation_deg = 1.0;

@@ -37,7 +37,7 @@ CommandJob SetupBench(CLI::App& sub) {
     std::string engine = "geometric", head_calibration = "rig";
     int trials = 20, threads = 0, stops = 0;
     std::uint64_t seed = 1;
-    bool paper = false, no_plots = false, quiet = false;
+    bool paper = false, no_plots = false, quiet = false, refine_calibration = false;
     double guess_m = 0.3, guess_deg = 10.0, misalignment_deg = 1.5;
   };
   auto a = std::make_shared<Args>();
@@ -63,6 +63,10 @@ CommandJob SetupBench(CLI::App& sub) {
                  "nominal")
       ->check(CLI::IsMember({"rig", "truth", "nominal"}))
       ->capture_default_str();
+  sub.add_flag("--refine-calibration", a->refine_calibration,
+               "Refine the head calibration along each trial's walk (with --head-calibration "
+               "rig): each OK fix's estimate of the calibration error becomes the next fix's "
+               "prior");
   sub.add_option("--stops", a->stops, "Use only the first N stops of the walk (0 = all)")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
@@ -105,6 +109,7 @@ CommandJob SetupBench(CLI::App& sub) {
     o.methods = SplitList(a->methods);
     o.engine = a->engine;
     o.head_calibration = a->head_calibration;
+    o.refine_calibration = a->refine_calibration;
     o.trials = a->trials;
     o.seed = a->seed;
     o.threads = a->threads;

@@ -285,6 +285,17 @@ TEST(Bench, BadOptionsNameTheOption) {
   o.trials = 0;
   EXPECT_THROW(o.Validate(), Error);
   o = TinyOptions(1);
+  o.refine_calibration = true;
+  o.head_calibration = "truth";
+  try {
+    o.Validate();
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--refine-calibration needs --head-calibration rig"),
+              std::string::npos)
+        << e.what();
+  }
+  o = TinyOptions(1);
   o.sequence_path = "/nonexistent/walk.json";
   EXPECT_THROW(RunBench(o), Error);
 }
