@@ -7,7 +7,7 @@ target_compile_definitions(verge_test_support PUBLIC
   VERGE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   VERGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
-foreach(_module common cad measurement localization simulation evaluation cli integration docs)
+foreach(_module common cad measurement localization simulation evaluation cli integration docs ros)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_module}/CMakeLists.txt)
     add_subdirectory(${_module})
   endif()
