@@ -9,6 +9,7 @@
 
 #include "support/test_support.hpp"
 #include "verge/cad/model.hpp"
+#include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/navigation.hpp"
 #include "verge/localization/junction_map.hpp"
@@ -59,7 +60,7 @@ TEST(CovarianceLayout, WorldXRotationOfAYawedRobotIsPitch) {
   EXPECT_NEAR(rpy(3, 3), 1e-4, 1e-12);  // roll
   EXPECT_NEAR(rpy(4, 4), 0.01, 1e-12);  // pitch
   EXPECT_NEAR(rpy(5, 5), 1e-4, 1e-12);
-  EXPECT_NEAR(rpy.topLeftCorner<3, 3>().trace(), 3e-4, 1e-15);
+  EXPECT_NEAR((rpy.topLeftCorner<3, 3>().trace()), 3e-4, 1e-15);
 }
 
 TEST(CovarianceLayout, RoundTripAndAgreementWithTheSolverAtNonIdentityPoses) {
@@ -97,7 +98,7 @@ TEST(OdometryIncrement, CovarianceGrowsWithTheDistanceWalked) {
 class NodeLogicOnTheMockup : public ::testing::Test {
  protected:
   void SetUp() override {
-    scene_ = simulation::LoadScene(DatasetPath("mockup/scene.json"));
+    scene_ = simulation::LoadScene(test::DatasetPath("mockup/scene.json"));
     cad::ImportOptions import;
     import.unit = scene_.unit;
     model_ = std::make_shared<const cad::Model>(cad::Model::Load(scene_.model_path, import));

@@ -3,7 +3,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <opencv2/core.hpp>
+#include <sstream>
+#include <vector>
 
 #include "verge/common/error.hpp"
 
@@ -137,7 +140,80 @@ void CheckCameraYamlText(const std::string& path) {
 
 }  // namespace
 
-CameraIntrinsics ReadCameraYaml(const std::string& path) {
+namespace {
+
+// A ROS camera_info matrix field {rows, cols, data}: checks the declared shape against
+// (rows, cols) before reading, and every number.
+std::vector<double> ReadRosMatrix(const cv::FileStorage& fs, const std::string& path,
+                                  const char* field, int rows, int cols, bool required) {
+  const cv::FileNode node = fs[field];
+  if (node.empty() && !required) return {};
+  VERGE_THROW_IF(node.empty() || !node.isMap(),
+                 path << ": missing '" << field << "' (a map with rows, cols and data)");
+  const cv::FileNode r = node["rows"], c = node["cols"], data = node["data"];
+  VERGE_THROW_IF(!r.isInt() || !c.isInt(),
+                 path << ": '" << field << "' needs integer 'rows' and 'cols'");
+  const int nr = static_cast<int>(r), nc = static_cast<int>(c);
+  if (rows > 0) {
+    VERGE_THROW_IF(nr != rows || nc != cols, path << ": '" << field << "' is " << nr << "x" << nc
+                                                  << ", expected " << rows << "x" << cols);
+  } else {
+    VERGE_THROW_IF(nr <= 0 || nc <= 0 || static_cast<long long>(nr) * nc > 14,
+                   path << ": '" << field << "' declares " << nr << "x" << nc
+                        << " elements; at most 14 are allowed");
+  }
+  VERGE_THROW_IF(!data.isSeq() || static_cast<long long>(data.size()) !=
+                                      static_cast<long long>(nr) * nc,
+                 path << ": '" << field << "/data' has " << (data.isSeq() ? data.size() : 0)
+                      << " numbers, rows x cols is " << nr * nc);
+  std::vector<double> out;
+  for (const cv::FileNode& v : data) {
+    VERGE_THROW_IF(!v.isReal() && !v.isInt(),
+                   path << ": '" << field << "/data' holds a value that is not a number");
+    const double x = static_cast<double>(v);
+    VERGE_THROW_IF(!std::isfinite(x), path << ": '" << field << "/data' holds a non-finite number");
+    out.push_back(x);
+  }
+  return out;
+}
+
+void ReadRosCameraInfo(const cv::FileStorage& fs, const std::string& path, CameraIntrinsics* cam) {
+  const std::vector<double> k = ReadRosMatrix(fs, path, "camera_matrix", 3, 3, true);
+  cam->fx = k[0];
+  cam->cx = k[2];
+  cam->fy = k[4];
+  cam->cy = k[5];
+  VERGE_THROW_IF(std::abs(k[1]) > 1e-9, path << ": 'camera_matrix' has a skew term; verge models "
+                                                "zero skew");
+  VERGE_THROW_IF(k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0,
+                 path << ": 'camera_matrix' last rows must be [0 fy cy] and [0 0 1]");
+  std::string model = "plumb_bob";
+  const cv::FileNode m = fs["distortion_model"];
+  if (!m.empty()) {
+    VERGE_THROW_IF(!m.isString(), path << ": 'distortion_model' must be a string");
+    model = static_cast<std::string>(m);
+  }
+  VERGE_THROW_IF(model != "plumb_bob" && model != "rational_polynomial",
+                 path << ": 'distortion_model' is '" << model
+                      << "'; verge reads plumb_bob (and rational_polynomial with k4..k6 zero)");
+  const std::vector<double> d = ReadRosMatrix(fs, path, "distortion_coefficients", 0, 0, false);
+  for (size_t i = 0; i < d.size(); ++i) {
+    if (i < 5) {
+      cam->distortion[i] = d[i];
+    } else {
+      VERGE_THROW_IF(d[i] != 0.0, path << ": 'distortion_coefficients' term " << i
+                                       << " is non-zero; verge supports k1,k2,p1,p2,k3 only");
+    }
+  }
+  ReadRosMatrix(fs, path, "rectification_matrix", 3, 3, false);
+  ReadRosMatrix(fs, path, "projection_matrix", 3, 4, false);
+  const cv::FileNode name = fs["camera_name"];
+  VERGE_THROW_IF(!name.empty() && !name.isString(), path << ": 'camera_name' must be a string");
+}
+
+}  // namespace
+
+CameraIntrinsics ReadCameraYaml(const std::string& path, CameraFileLayout* layout) {
   {
     std::error_code ec;
     VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
@@ -164,6 +240,16 @@ CameraIntrinsics ReadCameraYaml(const std::string& path) {
     VERGE_THROW_IF(h.empty() || !h.isInt(), path << ": missing or non-integer 'image_height'");
     cam.width = static_cast<int>(w);
     cam.height = static_cast<int>(h);
+    // OpenCV writes every matrix with its element type "dt"; camera_calibration_parsers
+    // writes plain {rows, cols, data} maps.
+    const cv::FileNode km = fs["camera_matrix"];
+    const bool ros = km.isMap() && km["dt"].empty();
+    if (layout != nullptr) *layout = ros ? CameraFileLayout::kRosCameraInfo : CameraFileLayout::kOpenCv;
+    if (ros) {
+      ReadRosCameraInfo(fs, path, &cam);
+      cam.Validate(path);
+      return cam;
+    }
     cv::Mat K, D;
     CheckMatrixNode(fs["camera_matrix"], path, "camera_matrix", 9);
     CheckMatrixNode(fs["distortion_coefficients"], path, "distortion_coefficients", 14);
@@ -221,6 +307,54 @@ void WriteCameraYaml(const std::string& path, const CameraIntrinsics& camera) {
   cv::Mat D(1, 5, CV_64F);
   for (int i = 0; i < 5; ++i) D.at<double>(i) = camera.distortion[i];
   fs << "camera_matrix" << K << "distortion_coefficients" << D;
+}
+
+namespace {
+void WriteRosMatrix(std::ostream& out, const char* field, int rows, int cols, const double* data) {
+  out << field << ":\n  rows: " << rows << "\n  cols: " << cols << "\n  data: [";
+  for (int i = 0; i < rows * cols; ++i) out << (i ? ", " : "") << data[i];
+  out << "]\n";
+}
+}  // namespace
+
+void WriteRosCameraInfoYaml(const std::string& path, const CameraIntrinsics& camera,
+                            const std::string& camera_name,
+                            const Eigen::Matrix<double, 3, 4>& projection) {
+  camera.Validate(path);
+  VERGE_THROW_IF(!AllFinite(projection), path << ": projection matrix is not finite");
+  std::ostringstream out;
+  out << std::setprecision(17);
+  out << "image_width: " << camera.width << "\nimage_height: " << camera.height
+      << "\ncamera_name: " << (camera_name.empty() ? "camera" : camera_name) << "\n";
+  const double k[9] = {camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1};
+  WriteRosMatrix(out, "camera_matrix", 3, 3, k);
+  out << "distortion_model: plumb_bob\n";
+  WriteRosMatrix(out, "distortion_coefficients", 1, 5, camera.distortion.data());
+  const double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  WriteRosMatrix(out, "rectification_matrix", 3, 3, r);
+  double p[12];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 4; ++j) p[i * 4 + j] = projection(i, j);
+  }
+  WriteRosMatrix(out, "projection_matrix", 3, 4, p);
+  std::ofstream file(path, std::ios::binary);
+  VERGE_THROW_IF(!file, path << ": cannot write camera file");
+  file << out.str();
+  VERGE_THROW_IF(!file, path << ": cannot write camera file");
+}
+
+void WriteStereoCameraInfoYaml(const std::string& left_path, const std::string& right_path,
+                               const CameraIntrinsics& left, const CameraIntrinsics& right,
+                               const Pose3& right_T_left, const std::string& camera_name) {
+  Mat3 kl, kr;
+  kl << left.fx, 0, left.cx, 0, left.fy, left.cy, 0, 0, 1;
+  kr << right.fx, 0, right.cx, 0, right.fy, right.cy, 0, 0, 1;
+  Eigen::Matrix<double, 3, 4> pl = Eigen::Matrix<double, 3, 4>::Zero(), pr;
+  pl.leftCols<3>() = kl;
+  pr.leftCols<3>() = kr * right_T_left.linear();
+  pr.col(3) = kr * right_T_left.translation();
+  WriteRosCameraInfoYaml(left_path, left, camera_name + "/left", pl);
+  WriteRosCameraInfoYaml(right_path, right, camera_name + "/right", pr);
 }
 
 }  // namespace verge

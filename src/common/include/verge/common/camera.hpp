@@ -45,11 +45,33 @@ struct CameraIntrinsics {
   Vec2 Center() const { return {cx, cy}; }
 };
 
-// OpenCV FileStorage YAML, the layout of OpenCV's calibration tools:
-//   image_width, image_height, camera_matrix (3x3), distortion_coefficients (1x5 or 5x1,
-//   also 4, 8, 12 or 14 long: terms past k3 must be zero here).
+// Camera files, two YAML layouts, told apart by content (the camera_matrix node):
+//  * OpenCV FileStorage, the layout of OpenCV's calibration tools: image_width,
+//    image_height, camera_matrix (!!opencv-matrix 3x3, with "dt"), distortion_coefficients
+//    (1x5 or 5x1, also 4, 8, 12 or 14 long: terms past k3 must be zero here).
+//  * ROS camera_info (camera_calibration_parsers): image_width, image_height, camera_name,
+//    camera_matrix {rows: 3, cols: 3, data: [9]}, distortion_model (plumb_bob, or
+//    rational_polynomial with terms past k3 zero), distortion_coefficients {rows, cols,
+//    data}, rectification_matrix {3x3}, projection_matrix {3x4}. The intrinsics come from
+//    camera_matrix and distortion_coefficients (the raw, unrectified camera);
+//    rectification and projection are checked for shape and finiteness only.
+enum class CameraFileLayout { kOpenCv, kRosCameraInfo };
 // Throws verge::Error naming the file and the missing or malformed field.
-CameraIntrinsics ReadCameraYaml(const std::string& path);
+CameraIntrinsics ReadCameraYaml(const std::string& path, CameraFileLayout* layout = nullptr);
+// Writes the OpenCV FileStorage layout.
 void WriteCameraYaml(const std::string& path, const CameraIntrinsics& camera);
+
+// Writes the ROS camera_info layout. `projection` is the 3x4 projection matrix P (row-major);
+// rectification R is the identity (verge's cameras are not rectified).
+void WriteRosCameraInfoYaml(const std::string& path, const CameraIntrinsics& camera,
+                            const std::string& camera_name,
+                            const Eigen::Matrix<double, 3, 4>& projection);
+// Both cameras of a stereo head as ROS camera_info files, with the stereo extrinsics in the
+// projection matrices (the unrectified form of ROS' stereo convention, the left camera's
+// optical frame as the stereo frame): P_left = K_left [I | 0], P_right = K_right [R | t]
+// with (R, t) = right_T_left, mapping left optical coordinates to right optical ones.
+void WriteStereoCameraInfoYaml(const std::string& left_path, const std::string& right_path,
+                               const CameraIntrinsics& left, const CameraIntrinsics& right,
+                               const Pose3& right_T_left, const std::string& camera_name);
 
 }  // namespace verge

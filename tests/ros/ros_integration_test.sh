@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The whole loop under roscore: verge_sim_node (the rendered simulated head and the walking
+# robot) and verge_node (the localiser behind RosHeadDriver) talk over ROS topics; the walk
+# client checks each fix against the ground truth and the TF tree; a rosbag of the run is
+# re-checked offline (check_bag.py).
+#   ros_integration_test.sh BIN_DIR WALK.json OUT_DIR [STOPS]
+set -euo pipefail
+bin="$1" walk="$2" out="$3" stops="${4:-3}"
+here="$(cd "$(dirname "$0")" && pwd)"
+PY=/usr/bin/python3  # the system interpreter that carries rospy
+rm -rf "$out" && mkdir -p "$out"
+scene="$($PY -c 'import json,os,sys; w=sys.argv[1]; print(os.path.join(os.path.dirname(os.path.abspath(w)), json.load(open(w))["scene"]))' "$walk")"
+
+# A private master on a free port, so parallel runs and a user's roscore do not interfere.
+port=$($PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+export ROS_MASTER_URI="http://127.0.0.1:$port" ROS_HOSTNAME=127.0.0.1
+export ROS_HOME="$out/ros_home" ROS_LOG_DIR="$out/log"
+export PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}"
+pids=()
+cleanup() {
+  for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done
+  sleep 1
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+}
+trap cleanup EXIT
+
+start=$(date +%s.%N)
+roscore -p "$port" >"$out/roscore.log" 2>&1 & pids+=($!)
+for _ in $(seq 100); do
+  $PY -c 'import rosgraph,sys; sys.exit(0 if rosgraph.is_master_online() else 1)' && break
+  sleep 0.2
+done
+"$bin/verge_sim_node" _sequence:="$walk" _stops:="$stops" >"$out/sim.log" 2>&1 & pids+=($!)
+"$bin/verge_node" _scene:="$scene" _head_calibration:=truth >"$out/node.log" 2>&1 & pids+=($!)
+rosbag record -O "$out/run.bag" /verge_node/pose /verge_node/status /verge_sim_node/truth /odom \
+  /tf __name:=verge_recorder >"$out/rosbag.log" 2>&1 & recorder=$!
+pids+=($recorder)
+
+status=0
+$PY "$here/walk_client.py" --walk "$walk" --stops "$stops" --out "$out/report.json" || status=1
+kill -INT "$recorder"
+wait "$recorder" 2>/dev/null || true
+$PY "$here/check_bag.py" "$out/run.bag" --expect "$stops" || status=1
+end=$(date +%s.%N)
+echo "ros_integration: wall time $($PY -c "print(round($end - $start, 1))") s, status $status"
+exit $status
