@@ -5,9 +5,11 @@
 #   scripts/install_deps.sh ci   also clang and its sanitizer/libFuzzer runtimes, for the
 #                                sanitizer build and the fuzzers (scripts/sanitize.sh --clang,
 #                                scripts/fuzz.sh, .ci/run)
+#   scripts/install_deps.sh ros  also Debian's ROS 1 packages for src/ros (verge_node,
+#                                verge_sim_node, the roscore integration test; docs/ros.md)
 set -euo pipefail
 mode="${1:-}"
-case "$mode" in "" | ci) ;; *) echo "usage: scripts/install_deps.sh [ci]" >&2; exit 2 ;; esac
+case "$mode" in "" | ci | ros) ;; *) echo "usage: scripts/install_deps.sh [ci|ros]" >&2; exit 2 ;; esac
 
 PACKAGES=(
   # toolchain
@@ -33,6 +35,14 @@ if [ "$mode" = ci ]; then
   # clang 14 with compiler-rt: ASan/UBSan/LSan runtimes and libFuzzer
   # (libclang_rt.fuzzer*.a): libclang-rt-14-dev, which clang-14 does not depend on.
   PACKAGES+=(clang libclang-rt-14-dev)
+fi
+if [ "$mode" = ros ]; then
+  # ROS 1 (Noetic sources) under Debian names: roscore, roscpp, tf2, message_filters, the
+  # message headers, rosbag and rospy for the integration test (/usr/bin/python3).
+  PACKAGES+=(ros-core libroscpp-dev libtf2-ros-dev libtf2-geometry-msgs-dev
+             libgeometry-msgs-dev libsensor-msgs-dev libnav-msgs-dev libstd-msgs-dev
+             libstd-srvs-dev libmessage-filters-dev python3-rosbag python3-rospy
+             python3-tf2-ros python3-yaml)
 fi
 
 missing=()

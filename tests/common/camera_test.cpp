@@ -183,7 +183,8 @@ TEST(Camera, StereoCameraInfoCarriesTheExtrinsicsInTheProjection) {
   const Vec3 h(p[0] * x_left.x() + p[1] * x_left.y() + p[2] * x_left.z() + p[3],
                p[4] * x_left.x() + p[5] * x_left.y() + p[6] * x_left.z() + p[7],
                p[8] * x_left.x() + p[9] * x_left.y() + p[10] * x_left.z() + p[11]);
-  const Vec2 expected = r.PixelFromNormalized(Vec2(x_right.x() / x_right.z(), x_right.y() / x_right.z()));
+  const Vec2 expected =
+      r.PixelFromNormalized(Vec2(x_right.x() / x_right.z(), x_right.y() / x_right.z()));
   // %.17g keeps every digit: agreement to 1e-9 px.
   EXPECT_NEAR(h.x() / h.z(), expected.x(), 1e-9);
   EXPECT_NEAR(h.y() / h.z(), expected.y(), 1e-9);

@@ -110,8 +110,8 @@ class NodeLogicOnTheMockup : public ::testing::Test {
                                                                 scene_.spec, mo);
     localization::LocalizerOptions lo;
     lo.selection.centring_sigma_px = scene_.centring_noise_px;
-    localizer_ = std::make_unique<localization::Localizer>(map, measurer_, scene_.truth,
-                                                           scene_.spec, lo);
+    localizer_ =
+        std::make_unique<localization::Localizer>(map, measurer_, scene_.truth, scene_.spec, lo);
     logic_ = std::make_unique<NodeLogic>(localizer_.get());
   }
   simulation::Scene scene_;
@@ -172,11 +172,11 @@ TEST_F(NodeLogicOnTheMockup, TrackedFixesGiveMapToOdomAtNonIdentityPoses) {
   e = PoseDifference(fix.map_T_odom, map_T_odom_true);
   EXPECT_LT(e.translation_m, 2e-2);  // the 5 mm fix error levered over the 3 m offset
   EXPECT_LT(e.rotation_rad, 0.1 * kDeg);
-  EXPECT_LT((fix.covariance_xyz_rpy - ConvertTangentToXyzRpy(fix.map_T_base,
-                                                             fix.covariance_tangent))
-                .cwiseAbs()
-                .maxCoeff(),
-            1e-15);
+  EXPECT_LT(
+      (fix.covariance_xyz_rpy - ConvertTangentToXyzRpy(fix.map_T_base, fix.covariance_tangent))
+          .cwiseAbs()
+          .maxCoeff(),
+      1e-15);
 
   // Step to the second stop: the odometry increment predicts it, the fix corrects the drift.
   measurer_->SetRobotPose(truth1);

@@ -17,6 +17,9 @@ export ROS_MASTER_URI="http://127.0.0.1:$port" ROS_HOSTNAME=127.0.0.1
 export ROS_HOME="$out/ros_home" ROS_LOG_DIR="$out/log"
 export PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}"
 pids=()
+# The C++ recorder itself: the rosbag wrapper mishandles SIGINT under Python 3.11.
+rosbag_record=/usr/lib/rosbag/record
+[ -x "$rosbag_record" ] || { echo "ros_integration: $rosbag_record missing (librosbag-dev)" >&2; exit 1; }
 cleanup() {
   for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done
   sleep 1
@@ -32,7 +35,7 @@ for _ in $(seq 100); do
 done
 "$bin/verge_sim_node" _sequence:="$walk" _stops:="$stops" >"$out/sim.log" 2>&1 & pids+=($!)
 "$bin/verge_node" _scene:="$scene" _head_calibration:=truth >"$out/node.log" 2>&1 & pids+=($!)
-rosbag record -O "$out/run.bag" /verge_node/pose /verge_node/status /verge_sim_node/truth /odom \
+"$rosbag_record" -O "$out/run.bag" /verge_node/pose /verge_node/status /verge_sim_node/truth /odom \
   /tf __name:=verge_recorder >"$out/rosbag.log" 2>&1 & recorder=$!
 pids+=($recorder)
 

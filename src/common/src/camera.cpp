@@ -162,10 +162,10 @@ std::vector<double> ReadRosMatrix(const cv::FileStorage& fs, const std::string& 
                    path << ": '" << field << "' declares " << nr << "x" << nc
                         << " elements; at most 14 are allowed");
   }
-  VERGE_THROW_IF(!data.isSeq() || static_cast<long long>(data.size()) !=
-                                      static_cast<long long>(nr) * nc,
-                 path << ": '" << field << "/data' has " << (data.isSeq() ? data.size() : 0)
-                      << " numbers, rows x cols is " << nr * nc);
+  VERGE_THROW_IF(
+      !data.isSeq() || static_cast<long long>(data.size()) != static_cast<long long>(nr) * nc,
+      path << ": '" << field << "/data' has " << (data.isSeq() ? data.size() : 0)
+           << " numbers, rows x cols is " << nr * nc);
   std::vector<double> out;
   for (const cv::FileNode& v : data) {
     VERGE_THROW_IF(!v.isReal() && !v.isInt(),
@@ -244,7 +244,8 @@ CameraIntrinsics ReadCameraYaml(const std::string& path, CameraFileLayout* layou
     // writes plain {rows, cols, data} maps.
     const cv::FileNode km = fs["camera_matrix"];
     const bool ros = km.isMap() && km["dt"].empty();
-    if (layout != nullptr) *layout = ros ? CameraFileLayout::kRosCameraInfo : CameraFileLayout::kOpenCv;
+    if (layout != nullptr)
+      *layout = ros ? CameraFileLayout::kRosCameraInfo : CameraFileLayout::kOpenCv;
     if (ros) {
       ReadRosCameraInfo(fs, path, &cam);
       cam.Validate(path);

@@ -1,7 +1,7 @@
 #include "image_convert.hpp"
 
-#include <cmath>
 #include <sensor_msgs/image_encodings.h>
+#include <cmath>
 
 namespace verge::ros {
 
@@ -32,9 +32,9 @@ bool ImageToGrey(const sensor_msgs::Image& msg, Image* grey, std::string* why) {
     for (size_t x = 0; x < w; ++x) {
       const std::uint8_t* p = row + x * channels;
       grey->pixels[y * w + x] =
-          channels == 1 ? p[0]
-                        : static_cast<std::uint8_t>(
-                              std::lround(0.299 * p[r] + 0.587 * p[g] + 0.114 * p[b]));
+          channels == 1
+              ? p[0]
+              : static_cast<std::uint8_t>(std::lround(0.299 * p[r] + 0.587 * p[g] + 0.114 * p[b]));
     }
   }
   return true;

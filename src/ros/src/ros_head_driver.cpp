@@ -16,8 +16,8 @@
 #include <mutex>
 #include <thread>
 
-#include "verge/common/error.hpp"
 #include "image_convert.hpp"
+#include "verge/common/error.hpp"
 
 namespace verge::ros {
 
@@ -108,8 +108,8 @@ struct RosHeadDriver::Impl {
       bool found = false;
       for (size_t k = 0; k < msg->name.size(); ++k) {
         if (msg->name[k] == options.joint_names[j]) {
-          q[j] = options.encoder_counts ? msg->position[k] * spec.resolution_rad[j]
-                                        : msg->position[k];
+          q[j] =
+              options.encoder_counts ? msg->position[k] * spec.resolution_rad[j] : msg->position[k];
           found = std::isfinite(q[j]);
           break;
         }
@@ -143,9 +143,8 @@ struct RosHeadDriver::Impl {
     cmd.header.stamp = ::ros::Time::now();
     for (int j = 0; j < 4; ++j) {
       cmd.name.push_back(options.joint_names[j]);
-      cmd.position.push_back(options.encoder_counts
-                                 ? std::round(target[j] / spec.resolution_rad[j])
-                                 : target[j]);
+      cmd.position.push_back(options.encoder_counts ? std::round(target[j] / spec.resolution_rad[j])
+                                                    : target[j]);
     }
     command_pub.publish(cmd);
   }
@@ -253,8 +252,9 @@ HeadStatus RosHeadDriver::Grab(measurement::StereoFrame* frame) {
   // A frame must be exposed after the last motion ended and after this request.
   const ::ros::Time request = std::max(d.motion_end, ::ros::Time::now());
   HeadStatus status = HeadStatus::kNoFrame;
-  d.last_error = "no synchronised stereo pair newer than the last motion in time (stale or "
-                 "missing images)";
+  d.last_error =
+      "no synchronised stereo pair newer than the last motion in time (stale or "
+      "missing images)";
   auto next_trigger = start;
   while (::ros::ok()) {
     const auto now = std::chrono::steady_clock::now();
@@ -267,12 +267,12 @@ HeadStatus RosHeadDriver::Grab(measurement::StereoFrame* frame) {
     }
     if (d.has_pair && d.pair_stamp >= request) {
       std::string why;
-      if (!ImageToGrey(*d.left, &frame->left, &why) || !ImageToGrey(*d.right, &frame->right, &why)) {
+      if (!ImageToGrey(*d.left, &frame->left, &why) ||
+          !ImageToGrey(*d.right, &frame->right, &why)) {
         status = HeadStatus::kFault;
         d.last_error = why;
       } else if (d.left_info->width != d.left->width || d.left_info->height != d.left->height ||
-                 d.right_info->width != d.right->width ||
-                 d.right_info->height != d.right->height) {
+                 d.right_info->width != d.right->width || d.right_info->height != d.right->height) {
         status = HeadStatus::kFault;
         d.last_error = "camera_info size differs from the image size";
       } else {

@@ -89,7 +89,8 @@ class SimNode {
     odom_pub_ = nh.advertise<nav_msgs::Odometry>("odom", 10);
     truth_pub_ = pnh.advertise<geometry_msgs::PoseStamped>("truth", 10, true);
     command_sub_ = nh.subscribe("head/joint_command", 10, &SimNode::OnCommand, this);
-    trigger_sub_ = nh.subscribe("head/trigger", 10, &SimNode::OnTrigger, this);
+    // Queue of one: triggers re-sent while a frame renders are answered by that frame.
+    trigger_sub_ = nh.subscribe("head/trigger", 1, &SimNode::OnTrigger, this);
     next_srv_ = pnh.advertiseService("next_stop", &SimNode::OnNextStop, this);
     timer_ = nh.createTimer(::ros::Duration(1.0 / rate_hz), &SimNode::OnTimer, this);
     ROS_INFO("verge_sim_node: %zu stops of %s", seq_.stops.size(), sequence_path.c_str());
@@ -103,9 +104,9 @@ class SimNode {
     const localization::OdometryNoise& n = seq_.odometry;
     Vec6 e;
     e << n.translation_sigma_per_m * d * StandardNormal(rng_),
-        n.translation_sigma_per_m * d * StandardNormal(rng_), n.height_sigma_m * StandardNormal(rng_),
-        n.tilt_sigma_rad * StandardNormal(rng_), n.tilt_sigma_rad * StandardNormal(rng_),
-        n.yaw_sigma_rad_per_m * d * StandardNormal(rng_);
+        n.translation_sigma_per_m * d * StandardNormal(rng_),
+        n.height_sigma_m * StandardNormal(rng_), n.tilt_sigma_rad * StandardNormal(rng_),
+        n.tilt_sigma_rad * StandardNormal(rng_), n.yaw_sigma_rad_per_m * d * StandardNormal(rng_);
     Pose3 noisy = truth;
     noisy.translation() += e.head<3>();
     noisy.linear() = truth.linear() * ExpSO3(e.tail<3>());
@@ -181,8 +182,8 @@ class SimNode {
     for (int j = 0; j < 4; ++j) {
       for (size_t k = 0; k < msg->name.size() && k < msg->position.size(); ++k) {
         if (msg->name[k] == joint_names_[j]) {
-          target[j] = encoder_counts_ ? msg->position[k] * scene_.spec.resolution_rad[j]
-                                      : msg->position[k];
+          target[j] =
+              encoder_counts_ ? msg->position[k] * scene_.spec.resolution_rad[j] : msg->position[k];
         }
       }
     }
@@ -193,7 +194,9 @@ class SimNode {
     PublishJoints();
   }
 
-  void OnTrigger(const std_msgs::Header::ConstPtr&) {
+  void OnTrigger(const std_msgs::Header::ConstPtr& trigger) {
+    // A trigger sent before the last frame was published is answered by that frame.
+    if (trigger->stamp <= last_frame_stamp_) return;
     measurement::StereoFrame frame;
     const measurement::HeadStatus s = head_->Grab(&frame);
     if (s != measurement::HeadStatus::kOk) {
@@ -201,6 +204,7 @@ class SimNode {
       return;
     }
     const ::ros::Time stamp = ::ros::Time::now();
+    last_frame_stamp_ = stamp;
     sensor_msgs::Image left, right;
     verge::ros::GreyToImage(frame.left, &left);
     verge::ros::GreyToImage(frame.right, &right);
@@ -229,6 +233,7 @@ class SimNode {
   Pose3 world_T_robot_ = Pose3::Identity();
   Pose3 odom_T_base_ = Pose3::Identity();
   ::ros::Time stamp_;
+  ::ros::Time last_frame_stamp_;
   ::ros::Publisher joints_pub_, left_pub_, right_pub_, left_info_pub_, right_info_pub_, odom_pub_,
       truth_pub_;
   ::ros::Subscriber command_sub_, trigger_sub_;

@@ -78,13 +78,13 @@ FixStatus ReadFixStatus(const localization::LocalizationSummary& summary);
 std::string FixStatusJson(const std::string& request, double stamp_s, const FixStatus& status);
 
 struct FixOutput {
-  std::string request;  // "localize" or "acquire"
+  std::string request;   // "localize" or "acquire"
   double stamp_s = 0.0;  // time of the odometry the fix belongs to
   FixStatus status;
   Pose3 map_T_base = Pose3::Identity();
   Mat6 covariance_tangent = Mat6::Identity();
   Mat6 covariance_xyz_rpy = Mat6::Identity();  // for PoseWithCovariance
-  bool has_map_T_odom = false;  // a usable fix with odometry: publish map->odom
+  bool has_map_T_odom = false;                 // a usable fix with odometry: publish map->odom
   Pose3 map_T_odom = Pose3::Identity();
   std::string status_json;
   localization::LocalizationSummary summary;

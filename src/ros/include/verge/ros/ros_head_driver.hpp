@@ -44,7 +44,7 @@ struct RosHeadDriverOptions {
   double move_timeout_s = 5.0;
   double frame_timeout_s = 2.0;
   double sync_slop_s = 0.005;
-  double resend_period_s = 0.25;  // commands and triggers are re-sent while waiting
+  double resend_period_s = 0.5;  // commands and triggers are re-sent while waiting
   double position_tolerance_counts = 1.5;
   void Validate() const;  // throws verge::Error naming the field
 };
