@@ -59,6 +59,11 @@ if(NOT VERGE_BUILD_ROS STREQUAL "OFF")
     pkg_check_modules(VERGE_ROS QUIET IMPORTED_TARGET roscpp tf2_ros message_filters)
   endif()
   include(CheckIncludeFileCXX)
+  # A failed check is cached too: clear it, so that a configure after installing the
+  # packages (scripts/install_deps.sh ros) looks again.
+  if(NOT VERGE_HAVE_STD_SRVS)
+    unset(VERGE_HAVE_STD_SRVS CACHE)
+  endif()
   check_include_file_cxx(std_srvs/Trigger.h VERGE_HAVE_STD_SRVS)
   if(VERGE_ROS_FOUND AND VERGE_HAVE_STD_SRVS)
     message(STATUS "verge: building the ROS 1 nodes (src/ros)")

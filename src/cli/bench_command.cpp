@@ -200,12 +200,14 @@ int ReportWalk(const BenchArgs& a, const bench::BenchResult& r) {
     for (const std::string& f : bench::WriteBenchPlots(r, a.out, scene)) files.push_back(f);
   }
   for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());
-  int false_accepts = 0;
-  for (const auto& s : r.summaries) false_accepts += s.false_accepts;
-  if (false_accepts > 0)
-    std::fprintf(stderr, "verge bench: WARNING: %d FALSE ACCEPTS (OK fixes beyond the gates)\n",
-                 false_accepts);
-  return 0;
+  const int code = bench::WalkExitCode(r);
+  if (code != 0) {
+    int false_accepts = 0;
+    for (const auto& s : r.summaries) false_accepts += s.false_accepts;
+    std::fprintf(stderr, "verge bench: %d FALSE ACCEPTS (OK fixes beyond the gates): exit %d\n",
+                 false_accepts, code);
+  }
+  return code;
 }
 
 int RunWalkJob(const BenchArgs& a, const Logger& logger) {

@@ -6,6 +6,12 @@
 
 namespace verge::cli::bench {
 
+int WalkExitCode(const BenchResult& r) {
+  for (const MethodSummary& s : r.summaries)
+    if (s.false_accepts > 0) return kFalseAcceptExit;
+  return 0;
+}
+
 std::string SummaryTable(const BenchResult& r) {
   std::ostringstream os;
   const BenchOptions& o = r.options;

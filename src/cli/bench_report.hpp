@@ -20,6 +20,12 @@ std::string SummaryTable(const BenchResult& result);
 std::vector<std::string> WriteBenchPlots(const BenchResult& result, const std::string& dir,
                                          const std::string& scene_path);
 
+// `verge bench`'s exit status for a finished walk Monte Carlo: 0, or kFalseAcceptExit when
+// any method has a false accept (an OK fix beyond the gates), after every output is written,
+// so that a script or CI job running the bench fails on the one result that must not occur.
+constexpr int kFalseAcceptExit = 3;
+int WalkExitCode(const BenchResult& result);
+
 // The single-junction study's report: Fig. 8 and the section IV table.
 std::string PaperReport(const PaperResult& r);
 // paper_measurements.csv, paper.json and (plots) paper_fig8.png, paper_table.png.

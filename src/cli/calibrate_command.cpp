@@ -8,7 +8,9 @@
 //     the head, the head moved through --mount-views settings, bundle adjustment of each
 //     camera's vergence zero, mount pitch, roll and optical-centre offset.
 // Prints the results beside the scene's truth (stdout) and writes left.yaml, right.yaml
-// (OpenCV format) and head.json (docs/measurement.md, "Calibrated head file") into DIR.
+// (OpenCV format), head.json (docs/measurement.md, "Calibrated head file") and
+// left_camera_info.yaml, right_camera_info.yaml (ROS camera_info, the stereo extrinsics of
+// the head at zero joint angles in the projection matrices) into DIR.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -16,12 +18,14 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "verge/cad/model.hpp"
+#include "verge/common/camera.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/scene_and_model.hpp"
 #include "verge/evaluation/user_calibration.hpp"
+#include "verge/measurement/kinematics.hpp"
 #include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::cli {
@@ -217,7 +221,9 @@ CommandJob SetupCalibrate(CLI::App& sub) {
   };
   auto args = std::make_shared<Args>();
   sub.add_option("scene", args->scene, "Scene file (JSON); default: the bundled mockup scene");
-  sub.add_option("--out", args->out, "Output folder for left.yaml, right.yaml, head.json");
+  sub.add_option("--out", args->out,
+                 "Output folder for left.yaml, right.yaml, head.json and the ROS "
+                 "left_camera_info.yaml, right_camera_info.yaml");
   sub.add_option("--observer", args->observer,
                  "rendered: images and the image detectors; synthetic: no images, the "
                  "detectors project the truth with the scene's noise")
@@ -285,7 +291,18 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       WriteCameraYaml(args->out + "/left.yaml", head.calibrated.left);
       WriteCameraYaml(args->out + "/right.yaml", head.calibrated.right);
       WriteHeadCalibration(args->out + "/head.json", head.calibrated, "left.yaml", "right.yaml");
-      std::fprintf(stderr, "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json}\n",
+      // ROS camera_info for a stereo pipeline: the cameras at true zero joint angles (pan,
+      // tilt and both vergences zero: parallel optical axes, up to the calibrated mounts).
+      const HeadKinematics kinematics(head.calibrated.geometry);
+      const JointVector zero = JointVector::Zero();
+      const Pose3 right_T_left = kinematics.HeadTCamera(zero, Side::kRight).inverse() *
+                                 kinematics.HeadTCamera(zero, Side::kLeft);
+      WriteStereoCameraInfoYaml(args->out + "/left_camera_info.yaml",
+                                args->out + "/right_camera_info.yaml", head.calibrated.left,
+                                head.calibrated.right, right_T_left, "verge_head");
+      std::fprintf(stderr,
+                   "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json,"
+                   "left_camera_info.yaml,right_camera_info.yaml}\n",
                    args->out.c_str());
     }
     return 0;

@@ -143,10 +143,15 @@ void WriteTopView(const std::string& path, const cad::Model& model, const WalkSu
 void WriteTum(const std::string& path, const WalkSummary& walk, bool truth) {
   std::ofstream f(path);
   VERGE_THROW_IF(!f, "cannot write " << path);
-  f << "# timestamp tx ty tz qx qy qz qw (" << (truth ? "ground truth" : "estimate")
+  f << "# timestamp tx ty tz qx qy qz qw ("
+    << (truth ? "ground truth, every stop" : "estimate, usable fixes only (OK, DEGRADED)")
     << ", robot in the CAD frame)\n";
-  for (const StopResult& s : walk.stops)
+  // LOST and REJECTED stops carry the guess, not a fix: they stay out of the estimate file
+  // (evo would score them as poses) and are in the JSON with their status.
+  for (const StopResult& s : walk.stops) {
+    if (!truth && !s.fix.usable()) continue;
     f << TumLine(s.truth.timestamp_s, truth ? s.truth.world_T_robot : s.fix.world_T_robot) << "\n";
+  }
   VERGE_THROW_IF(!f, "error writing " << path);
 }
 

@@ -10,3 +10,7 @@ verge_add_test(cli_bench_tests
 verge_add_test(cli_localize_tests
   SOURCES localize_test.cpp
   LINK verge_cli)
+# verge calibrate as a user runs it: the OpenCV and ROS camera files it writes.
+verge_add_test(cli_calibrate_tests
+  SOURCES calibrate_test.cpp
+  LINK verge_cli)

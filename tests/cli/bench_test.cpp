@@ -137,5 +137,17 @@ TEST(BenchCommand, BadShardIsNamed) {
                Error);
 }
 
+TEST(BenchCommand, AFalseAcceptIsANonZeroExit) {
+  bench::BenchResult r;
+  r.summaries.resize(2);
+  r.summaries[0].method = "verging";
+  r.summaries[1].method = "photogrammetry";
+  EXPECT_EQ(bench::WalkExitCode(r), 0);
+  r.summaries[1].false_accepts = 1;
+  EXPECT_EQ(bench::WalkExitCode(r), bench::kFalseAcceptExit);
+  EXPECT_NE(bench::kFalseAcceptExit, 1);  // not "bad input"
+  EXPECT_NE(bench::kFalseAcceptExit, 2);  // not "bad usage"
+}
+
 }  // namespace
 }  // namespace verge::cli

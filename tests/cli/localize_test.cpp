@@ -69,6 +69,42 @@ TEST(LocalizeCommand, BadAnytimeOptionsAreNamed) {
       ThrowsMessage<Error>(HasSubstr("--head-budget: '-2s' must be positive")));
 }
 
+// The TUM estimate holds usable fixes only: a stop the head cannot see the structure from
+// (50 m outside the mockup) is LOST, in the JSON with its status, and not in the estimate
+// file that evo reads; the truth file keeps every stop.
+TEST(LocalizeCommand, TumEstimateHoldsOnlyUsableFixes) {
+  const std::string dir = test::MakeTempDir("localize_tum");
+  const std::string walk = dir + "/walk.json";
+  {
+    std::ofstream f(walk);
+    f << R"({"scene": ")" << VERGE_DATASETS_DIR << R"(/mockup/scene.json", "seed": 3,
+      "initial_guess": {"error_xyz": [0.02, 0.0, 0.0], "error_rpy_deg": [0, 0, 0.5],
+                        "sigma_translation_m": 0.05, "sigma_rotation_deg": 1.0},
+      "stops": [{"t": 0.0, "pose": {"xyz": [-0.6, -1.2, 0.0], "rpy_deg": [0, 0, 70]}},
+                {"t": 5.0, "pose": {"xyz": [50.0, 50.0, 0.0], "rpy_deg": [0, 0, 70]}}]})";
+  }
+  int code = -1;
+  const Json out =
+      Json::parse(RunLocalize({walk, "--simulation", "geometric", "-q", "--json", "--out",
+                               dir + "/est.tum", "--truth-out", dir + "/truth.tum"},
+                              &code));
+  ASSERT_EQ(code, 0);
+  ASSERT_EQ(out["stops"].size(), 2u);
+  EXPECT_EQ(out["stops"][0]["status"], "OK");
+  EXPECT_EQ(out["stops"][1]["status"], "LOST");
+  auto lines = [](const std::string& path) {
+    std::ifstream f(path);
+    std::vector<std::string> rows;
+    for (std::string line; std::getline(f, line);)
+      if (!line.empty() && line[0] != '#') rows.push_back(line);
+    return rows;
+  };
+  const std::vector<std::string> est = lines(dir + "/est.tum");
+  ASSERT_EQ(est.size(), 1u);
+  EXPECT_EQ(est[0].rfind("0.000000 ", 0), 0u) << est[0];  // the stop at t = 0
+  EXPECT_EQ(lines(dir + "/truth.tum").size(), 2u);
+}
+
 // A bundled walk (8 stops; the mockup and the tank) on the geometric measurer, once in full
 // and once with a 5 s head budget: every stop whose fix ran the fine stage alone stops by
 // the budget and keeps it up to one visit (a stop whose covariance is wider than the fine

@@ -1,5 +1,6 @@
-// verge::ros_core without ROS: the covariance layouts of PoseWithCovariance, the map->odom
-// correction of REP-105, and the node's requests on the geometric simulation of the mockup.
+// verge::ros_core without ROS: the odometry increments, the map->odom correction of REP-105
+// and the node's requests on the geometric simulation of the mockup. The covariance layouts
+// are tested with tangent.hpp (tests/common/geometry_test.cpp).
 #include "verge/ros/node_logic.hpp"
 
 #include <gtest/gtest.h>
@@ -24,63 +25,6 @@ constexpr double kDeg = M_PI / 180.0;
 
 Pose3 Pose(double x, double y, double z, double r_deg, double p_deg, double y_deg) {
   return PoseFromXyzRpy(Vec3(x, y, z), Vec3(r_deg, p_deg, y_deg) * kDeg);
-}
-
-// Numerical d(xyz_rpy)/d(tangent): central differences of XyzRpyFromPose(PerturbPose(T, d)).
-Mat6 NumericalJacobian(const Pose3& pose) {
-  Mat6 j;
-  const double h = 1e-6;
-  for (int k = 0; k < 6; ++k) {
-    Vec6 d = Vec6::Zero();
-    d[k] = h;
-    Vec6 diff = XyzRpyFromPose(PerturbPose(pose, d)) - XyzRpyFromPose(PerturbPose(pose, -d));
-    for (int a = 3; a < 6; ++a) diff[a] = std::remainder(diff[a], 2.0 * M_PI);
-    j.col(k) = diff / (2.0 * h);
-  }
-  return j;
-}
-
-TEST(CovarianceLayout, JacobianMatchesFiniteDifferencesAtNonIdentityPoses) {
-  // Central differences with h = 1e-6 are exact to ~1e-9; 1e-6 leaves room for rounding.
-  for (const Pose3& pose : {Pose(0.3, -1.2, 0.1, 10, -25, 70), Pose(-2, 4, 0, -30, 40, -150),
-                            Pose(0, 0, 0, 5, 60, 100)}) {
-    const Mat6 analytic = XyzRpyFromTangentJacobian(pose);
-    const Mat6 numeric = NumericalJacobian(pose);
-    EXPECT_LT((analytic - numeric).cwiseAbs().maxCoeff(), 1e-6) << analytic << "\n\n" << numeric;
-  }
-}
-
-TEST(CovarianceLayout, WorldXRotationOfAYawedRobotIsPitch) {
-  // A robot yawed 90 deg: a small rotation about the map's X axis is a pitch of the opposite
-  // sign (Exp(a e_x) Rz(90) = Rz(90) Ry(-a)), not a roll. The two layouts differ.
-  const Pose3 pose = Pose(1, 2, 0, 0, 0, 90);
-  Mat6 tangent = Mat6::Identity() * 1e-4;
-  tangent(3, 3) = 0.01;  // world-X rotation, sigma 0.1 rad
-  const Mat6 rpy = ConvertTangentToXyzRpy(pose, tangent);
-  EXPECT_NEAR(rpy(3, 3), 1e-4, 1e-12);  // roll
-  EXPECT_NEAR(rpy(4, 4), 0.01, 1e-12);  // pitch
-  EXPECT_NEAR(rpy(5, 5), 1e-4, 1e-12);
-  EXPECT_NEAR((rpy.topLeftCorner<3, 3>().trace()), 3e-4, 1e-15);
-}
-
-TEST(CovarianceLayout, RoundTripAndAgreementWithTheSolverAtNonIdentityPoses) {
-  Mat6 a = Mat6::Random();
-  const Mat6 tangent = a * a.transpose() + Mat6::Identity() * 0.1;
-  for (const Pose3& pose : {Pose(0.3, -1.2, 0.1, 10, -25, 70), Pose(-2, 4, 0, -30, 40, -150)}) {
-    const Mat6 rpy = ConvertTangentToXyzRpy(pose, tangent);
-    EXPECT_LT((ConvertXyzRpyToTangent(pose, rpy) - tangent).cwiseAbs().maxCoeff(), 1e-9);
-    // The localiser's covariance_xyzrpy (pose_solver.hpp) is the same first-order map.
-    EXPECT_LT((localization::CovarianceXyzRpy(pose, tangent) - rpy).cwiseAbs().maxCoeff(), 1e-9);
-    // And they differ from the tangent itself away from yaw = pitch = 0.
-    EXPECT_GT((rpy - tangent).cwiseAbs().maxCoeff(), 1e-2);
-    const std::array<double, 36> row = RowMajor(rpy);
-    EXPECT_DOUBLE_EQ(row[3 * 6 + 5], rpy(3, 5));
-    EXPECT_LT((FromRowMajor(row) - rpy).cwiseAbs().maxCoeff(), 1e-15);
-  }
-}
-
-TEST(CovarianceLayout, PitchAtNinetyDegreesIsRefused) {
-  EXPECT_THROW(XyzRpyFromTangentJacobian(Pose(0, 0, 0, 0, 90, 0)), Error);
 }
 
 TEST(OdometryIncrement, CovarianceGrowsWithTheDistanceWalked) {
@@ -172,11 +116,10 @@ TEST_F(NodeLogicOnTheMockup, TrackedFixesGiveMapToOdomAtNonIdentityPoses) {
   e = PoseDifference(fix.map_T_odom, map_T_odom_true);
   EXPECT_LT(e.translation_m, 2e-2);  // the 5 mm fix error levered over the 3 m offset
   EXPECT_LT(e.rotation_rad, 0.1 * kDeg);
-  EXPECT_LT(
-      (fix.covariance_xyz_rpy - ConvertTangentToXyzRpy(fix.map_T_base, fix.covariance_tangent))
-          .cwiseAbs()
-          .maxCoeff(),
-      1e-15);
+  EXPECT_LT((fix.covariance_xyz_rpy - CovarianceXyzRpy(fix.map_T_base, fix.covariance_tangent))
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-15);
 
   // Step to the second stop: the odometry increment predicts it, the fix corrects the drift.
   measurer_->SetRobotPose(truth1);

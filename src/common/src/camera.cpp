@@ -106,8 +106,8 @@ namespace {
 // A camera file is one small YAML document as OpenCV writes it: at most one "%YAML"
 // directive, first in the file, and at most one "---" document marker. OpenCV 4.6's parser
 // loops forever on some files with several directives or markers (fuzz finding 5), so those
-// are refused before it sees them, naming the line.
-void CheckCameraYamlText(const std::string& path) {
+// are refused before it sees them, naming the line. Returns the file's text.
+std::string CheckCameraYamlText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   VERGE_THROW_IF(!in, path << ": cannot open camera file");
   constexpr std::size_t kMaxBytes = 1 << 20;
@@ -136,6 +136,7 @@ void CheckCameraYamlText(const std::string& path) {
     }
     start = end + 1;
   }
+  return text;
 }
 
 }  // namespace
@@ -214,15 +215,19 @@ void ReadRosCameraInfo(const cv::FileStorage& fs, const std::string& path, Camer
 }  // namespace
 
 CameraIntrinsics ReadCameraYaml(const std::string& path, CameraFileLayout* layout) {
+  std::string text;
   {
     std::error_code ec;
     VERGE_THROW_IF(!std::filesystem::is_regular_file(path, ec),
                    path << ": no such camera file (or not a regular file)");
-    CheckCameraYamlText(path);
+    text = CheckCameraYamlText(path);
   }
+  // OpenCV tells YAML from XML by the "%YAML" directive; ROS camera_info files have none.
+  if (text.rfind("%YAML", 0) != 0) text = "%YAML:1.0\n" + text;
   cv::FileStorage fs;
   try {
-    if (!fs.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
+    if (!fs.open(text,
+                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML)) {
       throw Error(path, "not an OpenCV FileStorage YAML camera file");
     }
   } catch (const cv::Exception& e) {

@@ -3,6 +3,7 @@
 #include "verge/common/tangent.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <vector>
 
@@ -153,21 +154,38 @@ Vec6 TangentBetween(const Pose3& from, const Pose3& to) {
   return d;
 }
 
+Mat6 XyzRpyFromTangentJacobian(const Pose3& world_T_robot) {
+  const Vec3 rpy = RpyFromRotation(world_T_robot.linear());
+  VERGE_THROW_IF(std::abs(rpy.y()) > DegToRad(89.9),
+                 "xyz_rpy covariance: pitch at +-90 deg, where roll and yaw are not defined");
+  // World-frame angular increment of an Euler-angle increment (R = Rz Ry Rx):
+  // dtheta = d_yaw e_z + d_pitch Rz e_y + d_roll Rz Ry e_x.
+  const Mat3 rz = RotationFromRpy(0.0, 0.0, rpy.z());
+  const Mat3 rzy = RotationFromRpy(0.0, rpy.y(), rpy.z());
+  Mat3 e;
+  e.col(0) = rzy * Vec3::UnitX();
+  e.col(1) = rz * Vec3::UnitY();
+  e.col(2) = Vec3::UnitZ();
+  Mat6 j = Mat6::Identity();
+  j.bottomRightCorner<3, 3>() = e.inverse();
+  return j;
+}
+
 Mat6 CovarianceXyzRpy(const Pose3& world_T_robot, const Mat6& tangent_covariance) {
-  // d(rpy)/d(dtheta) by central differences of the exact map (rpy is smooth away from
-  // pitch = +-90 deg, which a walking robot never reaches).
-  Mat6 J = Mat6::Identity();
-  const double h = 1e-6;
-  for (int k = 0; k < 3; ++k) {
-    Vec3 e = Vec3::Zero();
-    e[k] = h;
-    const Vec3 plus = RpyFromRotation(ExpSO3(e) * world_T_robot.linear());
-    const Vec3 minus = RpyFromRotation(ExpSO3(-e) * world_T_robot.linear());
-    Vec3 d = plus - minus;
-    for (int i = 0; i < 3; ++i) d[i] = std::remainder(d[i], 2.0 * kPi);
-    J.block<3, 1>(3, 3 + k) = d / (2.0 * h);
+  if (std::abs(RpyFromRotation(world_T_robot.linear()).y()) > DegToRad(89.9)) {
+    Mat6 out = Mat6::Constant(std::numeric_limits<double>::infinity());
+    out.topLeftCorner<3, 3>() = tangent_covariance.topLeftCorner<3, 3>();
+    return out;
   }
-  return J * tangent_covariance * J.transpose();
+  const Mat6 j = XyzRpyFromTangentJacobian(world_T_robot);
+  const Mat6 out = j * tangent_covariance * j.transpose();
+  return 0.5 * (out + out.transpose());
+}
+
+Mat6 TangentCovarianceFromXyzRpy(const Pose3& world_T_robot, const Mat6& xyz_rpy_covariance) {
+  const Mat6 j_inv = XyzRpyFromTangentJacobian(world_T_robot).inverse();
+  const Mat6 out = j_inv * xyz_rpy_covariance * j_inv.transpose();
+  return 0.5 * (out + out.transpose());
 }
 
 }  // namespace verge

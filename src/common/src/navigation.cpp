@@ -20,14 +20,7 @@ Mat6 FromPoseWithCovarianceArray(const std::array<double, 36>& row_major) {
   for (int r = 0; r < 6; ++r) {
     for (int c = 0; c < 6; ++c) m(r, c) = row_major[6 * r + c];
   }
-  return m;
-}
-
-Pose3 PerturbPose(const Pose3& pose, const Vec6& delta) {
-  Pose3 out = pose;
-  out.linear() = ExpSO3(delta.tail<3>()) * pose.linear();
-  out.translation() = pose.translation() + delta.head<3>();
-  return out;
+  return 0.5 * (m + m.transpose());
 }
 
 Mat6 MapFromOdomCovariance(const Pose3& map_T_base_link, const Pose3& odom_T_base_link,

@@ -11,60 +11,12 @@
 namespace verge::ros {
 
 namespace {
-constexpr double kMaxPitchRad = 89.9 * M_PI / 180.0;
-
 void RequireNonNegative(double value, const char* field) {
   if (!std::isfinite(value) || value < 0.0) {
     throw Error(std::string("node options: ") + field + " must be finite and >= 0");
   }
 }
 }  // namespace
-
-Mat6 XyzRpyFromTangentJacobian(const Pose3& map_T_base) {
-  const Vec3 rpy = RpyFromRotation(map_T_base.linear());
-  if (std::abs(rpy.y()) > kMaxPitchRad) {
-    throw Error("xyz_rpy covariance: pitch at +-90 deg, where roll and yaw are not defined");
-  }
-  // Map-frame angular increment of an Euler-angle increment (R = Rz Ry Rx):
-  // dtheta = d_yaw e_z + d_pitch Rz e_y + d_roll Rz Ry e_x.
-  const Mat3 rz = RotationFromRpy(0.0, 0.0, rpy.z());
-  const Mat3 rzy = RotationFromRpy(0.0, rpy.y(), rpy.z());
-  Mat3 e;
-  e.col(0) = rzy * Vec3::UnitX();
-  e.col(1) = rz * Vec3::UnitY();
-  e.col(2) = Vec3::UnitZ();
-  Mat6 j = Mat6::Identity();
-  j.bottomRightCorner<3, 3>() = e.inverse();
-  return j;
-}
-
-Mat6 ConvertTangentToXyzRpy(const Pose3& map_T_base, const Mat6& tangent_covariance) {
-  const Mat6 j = XyzRpyFromTangentJacobian(map_T_base);
-  const Mat6 out = j * tangent_covariance * j.transpose();
-  return 0.5 * (out + out.transpose());
-}
-
-Mat6 ConvertXyzRpyToTangent(const Pose3& map_T_base, const Mat6& xyz_rpy_covariance) {
-  const Mat6 j_inv = XyzRpyFromTangentJacobian(map_T_base).inverse();
-  const Mat6 out = j_inv * xyz_rpy_covariance * j_inv.transpose();
-  return 0.5 * (out + out.transpose());
-}
-
-std::array<double, 36> RowMajor(const Mat6& m) {
-  std::array<double, 36> a{};
-  for (int r = 0; r < 6; ++r) {
-    for (int c = 0; c < 6; ++c) a[r * 6 + c] = 0.5 * (m(r, c) + m(c, r));
-  }
-  return a;
-}
-
-Mat6 FromRowMajor(const std::array<double, 36>& a) {
-  Mat6 m;
-  for (int r = 0; r < 6; ++r) {
-    for (int c = 0; c < 6; ++c) m(r, c) = a[r * 6 + c];
-  }
-  return 0.5 * (m + m.transpose());
-}
 
 void OdometryIncrementNoise::Validate() const {
   RequireNonNegative(translation_sigma_per_m, "odometry.translation_sigma_per_m");
@@ -151,7 +103,7 @@ bool NodeLogic::map_T_odom(Pose3* map_T_odom) const {
 void NodeLogic::OnInitialPose(double stamp_s, const Pose3& map_T_base,
                               const Mat6& covariance_xyz_rpy) {
   std::lock_guard<std::mutex> fix_lock(fix_mutex_);
-  const Mat6 tangent = ConvertXyzRpyToTangent(map_T_base, covariance_xyz_rpy);
+  const Mat6 tangent = TangentCovarianceFromXyzRpy(map_T_base, covariance_xyz_rpy);
   localizer_->SetEstimate(map_T_base, tangent);
   std::lock_guard<std::mutex> lock(odom_mutex_);
   if (has_odom_) {
@@ -215,7 +167,7 @@ FixOutput NodeLogic::Fix(const std::string& request, double now_s, bool acquire)
   out.map_T_base = summary.world_T_robot;
   out.covariance_tangent = summary.covariance;
   if (out.status.usable) {
-    out.covariance_xyz_rpy = ConvertTangentToXyzRpy(out.map_T_base, out.covariance_tangent);
+    out.covariance_xyz_rpy = summary.covariance_xyzrpy;
     out.has_map_T_odom = true;
     out.map_T_odom = MapFromOdom(out.map_T_base, odom_T_base);
     std::lock_guard<std::mutex> lock(odom_mutex_);

@@ -23,6 +23,7 @@
 #include "ros_params.hpp"
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/navigation.hpp"
 #include "verge/localization/head_measurers.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/ros/node_logic.hpp"
@@ -113,7 +114,7 @@ class VergeNode {
     std::copy(msg->pose.covariance.begin(), msg->pose.covariance.end(), cov.begin());
     try {
       logic_->OnInitialPose(msg->header.stamp.toSec(), verge::ros::PoseFromMsg(msg->pose.pose),
-                            verge::ros::FromRowMajor(cov));
+                            verge::FromPoseWithCovarianceArray(cov));
       ROS_INFO("verge_node: initial pose set");
     } catch (const std::exception& e) {
       ROS_WARN("verge_node: /initialpose refused: %s", e.what());
@@ -142,7 +143,7 @@ class VergeNode {
     pose.header.stamp = ::ros::Time(fix.stamp_s);
     pose.header.frame_id = map_frame_;
     pose.pose.pose = verge::ros::MsgFromPose(fix.map_T_base);
-    const std::array<double, 36> cov = verge::ros::RowMajor(fix.covariance_xyz_rpy);
+    const std::array<double, 36> cov = verge::ToPoseWithCovarianceArray(fix.covariance_xyz_rpy);
     std::copy(cov.begin(), cov.end(), pose.pose.covariance.begin());
     pose_pub_.publish(pose);
     SendTf();

@@ -7,16 +7,9 @@
 // correction map_T_odom = map_T_base_link * odom_T_base_link^-1, where odom_T_base_link is
 // the odometry at the instant of the fix (the robot stands still while the head measures).
 //
-// Covariance conventions (two different 6x6 matrices, named for what they are):
-//  * tangent: verge's solvers, over (dt, dtheta) with the translation perturbed in the map
-//    frame and the rotation a small rotation about the map's fixed axes applied on the left:
-//    T = (Exp(dtheta) R, t + dt) (navigation.hpp, pose_solver.hpp).
-//  * xyz_rpy: over (x, y, z, roll, pitch, yaw) of the REP-103 Euler angles, R = Rz(yaw)
-//    Ry(pitch) Rx(roll): what robot_localization and AMCL read from (and write into)
-//    geometry_msgs/PoseWithCovariance::covariance, row-major.
-//  They agree at yaw = pitch = 0 only; ConvertTangentToXyzRpy maps between them to first
-//  order: d(rpy) = E(rpy)^-1 dtheta, where dtheta = E(rpy) d(rpy) is the map-frame angular
-//  increment of an Euler-angle increment.
+// Covariances: the fix's tangent covariance (verge's solvers) and the xyz_rpy covariance
+// PoseWithCovariance carries (robot_localization, AMCL, RViz's /initialpose) are different
+// matrices; verge/common/tangent.hpp defines both and converts between them.
 // Thread safety: NodeLogic is safe to call from several threads (odometry callbacks while
 // a fix runs); fixes are serialised.
 #pragma once
@@ -31,17 +24,6 @@
 #include "verge/localization/localizer.hpp"
 
 namespace verge::ros {
-
-// Jacobian of the xyz_rpy coordinates with respect to the tangent at `map_T_base`.
-// Precondition: |pitch| < 89.9 deg (the Euler angles are singular at +-90 deg); throws
-// verge::Error otherwise.
-Mat6 XyzRpyFromTangentJacobian(const Pose3& map_T_base);
-// tangent covariance -> xyz_rpy covariance (J P J^T) and back.
-Mat6 ConvertTangentToXyzRpy(const Pose3& map_T_base, const Mat6& tangent_covariance);
-Mat6 ConvertXyzRpyToTangent(const Pose3& map_T_base, const Mat6& xyz_rpy_covariance);
-// Row-major 36 numbers of a PoseWithCovariance and back (symmetrised).
-std::array<double, 36> RowMajor(const Mat6& m);
-Mat6 FromRowMajor(const std::array<double, 36>& a);
 
 // Odometry drift model for the increment between two fixes (1 sigma), as
 // localization::OdometryNoise: horizontal translation and yaw grow with the distance walked;
