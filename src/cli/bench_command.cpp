@@ -1,5 +1,5 @@
 // verge bench [--scene SCENE] [--sequence SEQ] [--methods verging,photogrammetry]
-//             [--trials N] [--seed S] [--out DIR] [--threads N] [--engine E] [--paper]
+//             [--trials N] [--seed S] [--out DIR] [--threads N] [--simulation S] [--paper]
 //             [--shard K/N] [--merge DIR...]
 // Monte Carlo of whole localisation fixes along the bundled walk (evaluation/walk_bench.hpp),
 // or with --paper the paper's single-junction experiments (evaluation/junction_study.hpp).
@@ -20,6 +20,7 @@
 #include "verge/common/error.hpp"
 #include "verge/evaluation/bench_shards.hpp"
 #include "verge/localization/sequence.hpp"
+#include "verge/measurement/calibration.hpp"
 
 namespace verge::cli {
 
@@ -36,10 +37,10 @@ std::vector<std::string> SplitList(const std::string& text) {
 
 struct BenchArgs {
   std::string scene, sequence, methods = "verging,photogrammetry", out = "bench-out";
-  std::string engine = "geometric", head_calibration = "rig";
+  std::string simulation = "geometric", head_calibration = "rig";
   int trials = 20, threads = 0, stops = 0;
   std::uint64_t seed = 1;
-  bool paper = false, no_plots = false, quiet = false, refine_calibration = false;
+  bool paper = false, no_plots = false, quiet = false, json = false, refine_calibration = false;
   double guess_m = 0.3, guess_deg = 10.0, misalignment_deg = 1.5;
   int paper_junctions = 6, paper_repeats = 4;
   std::string paper_misalignments;  // empty: the study's default
@@ -79,15 +80,16 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
   sub.add_option("--threads", a->threads, "Worker threads (0 = all cores)")
       ->check(CLI::Range(0, 256))
       ->capture_default_str();
-  sub.add_option("--engine", a->engine,
-                 "Measurement engine: geometric (noise model), synthetic (the verging loop and "
-                 "photogrammetry code on a geometric head), rendered (on rendered images)")
+  sub.add_option("--simulation", a->simulation,
+                 "What measures: geometric (fixations drawn from the noise model), synthetic "
+                 "(the verging loop and photogrammetry code on a geometric head, detectors "
+                 "projecting the truth with noise), rendered (the same on rendered images)")
       ->check(CLI::IsMember({"geometric", "synthetic", "rendered"}))
       ->capture_default_str();
   sub.add_option("--head-calibration", a->head_calibration,
                  "What the software believes: rig (section II.B calibration per trial), truth, "
-                 "nominal")
-      ->check(CLI::IsMember({"rig", "truth", "nominal"}))
+                 "nominal, or a head file from `verge calibrate --out DIR` (DIR/head.json; the "
+                 "trials' head is then the scene's own, as calibrated)")
       ->capture_default_str();
   sub.add_flag("--refine-calibration", a->refine_calibration,
                "Refine the head calibration along each trial's walk (with --head-calibration "
@@ -128,7 +130,10 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
   paper->excludes(shard);
   paper->excludes(merge);
   sub.add_flag("--no-plots", a->no_plots, "Do not write PNG plots");
-  sub.add_flag("--quiet", a->quiet, "No progress bar");
+  AddJsonFlag(sub, &a->json,
+              "the results (bench.json, or paper.json with --paper) instead of "
+              "the table");
+  AddQuietFlag(sub, &a->quiet);
 }
 
 int RunPaperJob(const BenchArgs& a, const Logger& logger) {
@@ -136,7 +141,7 @@ int RunPaperJob(const BenchArgs& a, const Logger& logger) {
   po.scene_path = a.scene.empty() ? DefaultScenePath() : a.scene;
   po.seed = a.seed;
   po.threads = a.threads;
-  po.rendered = a.engine == "rendered";
+  po.rendered = a.simulation == "rendered";
   po.head_calibration = a.head_calibration;
   po.junctions_per_bin = a.paper_junctions;
   po.table_repeats = a.paper_repeats;
@@ -157,9 +162,13 @@ int RunPaperJob(const BenchArgs& a, const Logger& logger) {
   po.progress = bar.Callback();
   const bench::PaperResult r = bench::RunPaper(po);
   bar.Finish();
-  std::printf("%s", bench::PaperReport(r).c_str());
+  if (a.json)
+    std::printf("%s\n", bench::PaperJson(r).dump(2).c_str());
+  else
+    std::printf("%s", bench::PaperReport(r).c_str());
   const std::vector<std::string> files = bench::WritePaperOutputs(r, a.out, !a.no_plots);
-  for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());
+  if (!a.quiet)
+    for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());
   return 0;
 }
 
@@ -168,8 +177,14 @@ bench::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   o.sequence_path = a.sequence.empty() ? DefaultSequencePath() : a.sequence;
   o.scene_path = a.scene;
   o.methods = SplitList(a.methods);
-  o.engine = a.engine;
+  o.engine = a.simulation;
   o.head_calibration = a.head_calibration;
+  if (a.head_calibration != "rig" && a.head_calibration != "truth" &&
+      a.head_calibration != "nominal") {
+    o.head_calibration = "given";
+    o.given_belief = measurement::ReadHeadCalibration(a.head_calibration);
+    o.given_belief_path = a.head_calibration;
+  }
   o.refine_calibration = a.refine_calibration;
   o.trials = a.trials;
   o.seed = a.seed;
@@ -185,7 +200,10 @@ bench::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
 
 // The table on stdout; CSV, JSON and plots into a.out.
 int ReportWalk(const BenchArgs& a, const bench::BenchResult& r) {
-  std::printf("%s", bench::SummaryTable(r).c_str());
+  if (a.json)
+    std::printf("%s\n", bench::ResultToJson(r).dump(2).c_str());
+  else
+    std::printf("%s", bench::SummaryTable(r).c_str());
   const std::string fixes_csv = a.out + "/fixes.csv";
   const std::string summary_csv = a.out + "/summary.csv";
   const std::string json = a.out + "/bench.json";
@@ -199,7 +217,8 @@ int ReportWalk(const BenchArgs& a, const bench::BenchResult& r) {
                                   : r.options.scene_path;
     for (const std::string& f : bench::WriteBenchPlots(r, a.out, scene)) files.push_back(f);
   }
-  for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());
+  if (!a.quiet)
+    for (const std::string& f : files) std::fprintf(stderr, "verge bench: wrote %s\n", f.c_str());
   const int code = bench::WalkExitCode(r);
   if (code != 0) {
     int false_accepts = 0;
@@ -221,7 +240,7 @@ int RunWalkJob(const BenchArgs& a, const Logger& logger) {
     std::printf("%s", bench::SummaryTable(r).c_str());
     const std::string path = a.out + "/" + bench::ShardFileName(o.shard_index, o.shard_count);
     bench::WriteShard(path, r);
-    std::fprintf(stderr, "verge bench: wrote %s\n", path.c_str());
+    if (!a.quiet) std::fprintf(stderr, "verge bench: wrote %s\n", path.c_str());
     return 0;
   }
   return ReportWalk(a, r);
@@ -232,8 +251,9 @@ int RunMergeJob(const BenchArgs& a) {
   std::vector<bench::BenchResult> shards;
   for (const std::string& f : files) shards.push_back(bench::ReadShard(f));
   const bench::BenchResult r = bench::MergeShards(shards, files);
-  std::fprintf(stderr, "verge bench: merged %zu shards (%zu fixes)\n", shards.size(),
-               r.fixes.size());
+  if (!a.quiet)
+    std::fprintf(stderr, "verge bench: merged %zu shards (%zu fixes)\n", shards.size(),
+                 r.fixes.size());
   return ReportWalk(a, r);
 }
 

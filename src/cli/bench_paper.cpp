@@ -60,24 +60,7 @@ std::string PaperReport(const PaperResult& r) {
   return os.str();
 }
 
-std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::string& dir,
-                                           bool plots) {
-  std::vector<std::string> files;
-  const std::string csv = dir + "/paper_measurements.csv";
-  {
-    std::ofstream out(csv);
-    VERGE_THROW_IF(!out, csv << ": cannot open for writing");
-    out << "experiment,setting,misalignment_deg,method,junction_id,distance_m,status,error_m,"
-           "range_error_m,error_percent,head_time_s\n";
-    for (const PaperMeasurement& m : r.measurements)
-      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method << ","
-          << m.junction_id << "," << m.distance_m << ","
-          << (m.status.find(',') == std::string::npos ? m.status : "\"" + m.status + "\"") << ","
-          << m.error_m << "," << m.range_error_m << "," << (m.ok ? m.error_percent() : 0.0) << ","
-          << m.head_time_s << "\n";
-    VERGE_THROW_IF(!out, csv << ": write failed");
-  }
-  files.push_back(csv);
+Json PaperJson(const PaperResult& r) {
   Json j;
   j["fig8"] = Json::array();
   const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
@@ -109,10 +92,32 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
   j["seed"] = r.options.seed;
   j["rendered"] = r.options.rendered;
   j["wall_time_s"] = r.wall_time_s;
+  return j;
+}
+
+std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::string& dir,
+                                           bool plots) {
+  std::vector<std::string> files;
+  const std::string csv = dir + "/paper_measurements.csv";
+  {
+    std::ofstream out(csv);
+    VERGE_THROW_IF(!out, csv << ": cannot open for writing");
+    out << "experiment,setting,misalignment_deg,method,junction_id,distance_m,status,error_m,"
+           "range_error_m,error_percent,head_time_s\n";
+    for (const PaperMeasurement& m : r.measurements)
+      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method << ","
+          << m.junction_id << "," << m.distance_m << ","
+          << (m.status.find(',') == std::string::npos ? m.status : "\"" + m.status + "\"") << ","
+          << m.error_m << "," << m.range_error_m << "," << (m.ok ? m.error_percent() : 0.0) << ","
+          << m.head_time_s << "\n";
+    VERGE_THROW_IF(!out, csv << ": write failed");
+  }
+  files.push_back(csv);
   const std::string json = dir + "/paper.json";
-  WriteJsonFile(json, j);
+  WriteJsonFile(json, PaperJson(r));
   files.push_back(json);
   if (!plots) return files;
+  const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
 
   // Fig. 8 beside ours.
   Plot fig8;

@@ -8,7 +8,7 @@ namespace verge::cli::bench {
 
 int WalkExitCode(const BenchResult& r) {
   for (const MethodSummary& s : r.summaries)
-    if (s.false_accepts > 0) return kFalseAcceptExit;
+    if (FalseAcceptsBeyondChance(s, r.options.false_accept_probability)) return kFalseAcceptExit;
   return 0;
 }
 
@@ -52,6 +52,17 @@ std::string SummaryTable(const BenchResult& r) {
       os << Format(" %s %d (Mahalanobis %d, absolute %d)", s.method.c_str(), s.false_accepts,
                    s.false_accepts_mahalanobis, s.false_accepts_gate);
     os << " !!!\n";
+    // An honest covariance puts 1 - p of the OK fixes beyond the Mahalanobis gate.
+    for (const MethodSummary& s : r.summaries) {
+      if (s.false_accepts == 0) continue;
+      os << Format("    %s: %.2f expected by chance over %d OK fixes, P(>= %d) = %.3g: %s\n",
+                   s.method.c_str(), (1.0 - o.false_accept_probability) * s.ok, s.ok,
+                   s.false_accepts_mahalanobis,
+                   MahalanobisTail(s.false_accepts_mahalanobis, s.ok, o.false_accept_probability),
+                   FalseAcceptsBeyondChance(s, o.false_accept_probability)
+                       ? "BEYOND CHANCE (exit 3)"
+                       : "within chance");
+    }
   } else {
     os << "false accepts: 0 (no OK fix beyond chi2_6(" << o.false_accept_probability << ") nor "
        << 1e3 * o.gate_translation_m << " mm / " << o.gate_rotation_deg << " deg)\n";

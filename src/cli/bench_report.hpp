@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "verge/common/json.hpp"
 #include "verge/evaluation/junction_study.hpp"
 #include "verge/evaluation/walk_bench.hpp"
 
@@ -21,13 +22,16 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& result, const std::s
                                          const std::string& scene_path);
 
 // `verge bench`'s exit status for a finished walk Monte Carlo: 0, or kFalseAcceptExit when
-// any method has a false accept (an OK fix beyond the gates), after every output is written,
-// so that a script or CI job running the bench fails on the one result that must not occur.
+// any method's false accepts are beyond chance (FalseAcceptsBeyondChance: a fix beyond the
+// absolute gate, or more beyond the Mahalanobis gate than an honest covariance explains),
+// after every output is written, so that a script or CI job fails on a covariance that lies.
 constexpr int kFalseAcceptExit = 3;
 int WalkExitCode(const BenchResult& result);
 
 // The single-junction study's report: Fig. 8 and the section IV table.
 std::string PaperReport(const PaperResult& r);
+// What paper.json holds: Fig. 8 and the table with the paper's claims beside them.
+Json PaperJson(const PaperResult& r);
 // paper_measurements.csv, paper.json and (plots) paper_fig8.png, paper_table.png.
 std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::string& dir,
                                            bool plots);

@@ -1,4 +1,4 @@
-// verge calibrate [SCENE] [--out DIR] [--observer rendered|synthetic] [--seed S] [--json]
+// verge calibrate [SCENE] [--out DIR] [--simulation rendered|synthetic] [--seed S] [--json] [-q]
 // Calibrates the simulated head of a scene as a user would calibrate a real one:
 //  1. cameras: checkerboard views in front of the head, cv::calibrateCamera per camera and
 //     cv::stereoCalibrate (the photogrammetry baseline's "well-calibrated cameras");
@@ -215,6 +215,7 @@ CommandJob SetupCalibrate(CLI::App& sub) {
     std::uint64_t seed = 0;
     bool seed_set = false;
     bool json = false;
+    bool quiet = false;
     int views = 12;
     int mount_views = 32;
     bool skip_mounts = false;
@@ -224,7 +225,7 @@ CommandJob SetupCalibrate(CLI::App& sub) {
   sub.add_option("--out", args->out,
                  "Output folder for left.yaml, right.yaml, head.json and the ROS "
                  "left_camera_info.yaml, right_camera_info.yaml");
-  sub.add_option("--observer", args->observer,
+  sub.add_option("--simulation", args->observer,
                  "rendered: images and the image detectors; synthetic: no images, the "
                  "detectors project the truth with the scene's noise")
       ->check(CLI::IsMember({"rendered", "synthetic"}));
@@ -237,10 +238,11 @@ CommandJob SetupCalibrate(CLI::App& sub) {
   sub.add_flag("--skip-mounts", args->skip_mounts,
                "Section II.B only: no mount calibration (the optical centres are taken to lie "
                "on the vergence axes)");
-  sub.add_flag("--json", args->json, "Print the results as JSON");
+  AddJsonFlag(sub, &args->json, "the results beside the scene's truth");
+  AddQuietFlag(sub, &args->quiet);
   return [args]() -> int {
     const std::string scene_path = args->scene.empty() ? DefaultScenePath() : args->scene;
-    Logger log = StderrLogger();
+    const Logger log = StderrLogger(args->quiet ? LogLevel::kWarning : LogLevel::kInfo);
     const evaluation::SceneAndModel loaded = evaluation::LoadSceneAndModel(scene_path);
     const Scene& scene = loaded.scene;
     const std::uint64_t seed = args->seed_set ? args->seed : scene.seed;
@@ -300,10 +302,11 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       WriteStereoCameraInfoYaml(args->out + "/left_camera_info.yaml",
                                 args->out + "/right_camera_info.yaml", head.calibrated.left,
                                 head.calibrated.right, right_T_left, "verge_head");
-      std::fprintf(stderr,
-                   "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json,"
-                   "left_camera_info.yaml,right_camera_info.yaml}\n",
-                   args->out.c_str());
+      if (!args->quiet)
+        std::fprintf(stderr,
+                     "verge calibrate: wrote %s/{left.yaml,right.yaml,head.json,"
+                     "left_camera_info.yaml,right_camera_info.yaml}\n",
+                     args->out.c_str());
     }
     return 0;
   };

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdlib>
@@ -38,29 +39,39 @@ ProgressBar::ProgressBar(std::string label, bool enabled)
 
 ProgressBar::~ProgressBar() { Finish(); }
 
-void ProgressBar::Update(size_t done, size_t total) {
+void ProgressBar::Update(double done, size_t total, const std::string& detail) {
   if (!enabled_ || total == 0) return;
   std::lock_guard<std::mutex> lock(mutex_);
   const auto now = std::chrono::steady_clock::now();
-  const int percent = static_cast<int>(100.0 * done / total);
+  const double fraction = std::clamp(done / static_cast<double>(total), 0.0, 1.0);
+  const int percent = static_cast<int>(100.0 * fraction);
   const double elapsed = std::chrono::duration<double>(now - start_).count();
+  const bool complete = fraction >= 1.0;
+  // Time left from the rate so far; none before the first step.
+  std::string eta;
+  if (!complete && fraction > 0.0)
+    eta = Format(" ~%.0fs left", elapsed * (1.0 - fraction) / fraction);
+  const std::string count =
+      done == std::floor(done) ? Format("%.0f/%zu", done, total) : Format("%.1f/%zu", done, total);
+  const std::string tail = detail.empty() ? "" : " " + detail;
   if (tty_) {
-    if (done < total && now - last_draw_ < std::chrono::milliseconds(100)) return;
+    if (!complete && now - last_draw_ < std::chrono::milliseconds(100)) return;
     last_draw_ = now;
     const int width = 30;
-    const int filled = static_cast<int>(width * done / total);
-    std::fprintf(stderr, "\r%s [%s%s] %zu/%zu %3d%% %.1fs", label_.c_str(),
-                 std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(), done,
-                 total, percent, elapsed);
-    if (done >= total) std::fprintf(stderr, "\n");
+    const int filled = static_cast<int>(width * fraction);
+    // \033[K clears what a longer previous line left.
+    std::fprintf(stderr, "\r%s [%s%s] %s %3d%% %.1fs%s%s\033[K", label_.c_str(),
+                 std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(),
+                 count.c_str(), percent, elapsed, eta.c_str(), tail.c_str());
+    if (complete) std::fprintf(stderr, "\n");
   } else {
     // One line per 10 % so that logs stay short.
-    if (percent / 10 == last_percent_ / 10 && done < total) return;
-    std::fprintf(stderr, "%s: %zu/%zu (%d%%) %.1fs\n", label_.c_str(), done, total, percent,
-                 elapsed);
+    if (percent / 10 == last_percent_ / 10 && !complete) return;
+    std::fprintf(stderr, "%s: %s (%d%%) %.1fs%s%s\n", label_.c_str(), count.c_str(), percent,
+                 elapsed, eta.c_str(), tail.c_str());
   }
   last_percent_ = percent;
-  if (done >= total) finished_ = true;
+  if (complete) finished_ = true;
   std::fflush(stderr);
 }
 

@@ -21,13 +21,15 @@ std::string DefaultModelPath();
 // Logger printing "verge: <level>: message" on stderr for levels >= min_level.
 Logger StderrLogger(LogLevel min_level = LogLevel::kInfo);
 
-// A progress bar on stderr, redrawn at most 10 times a second; plain lines when stderr is
-// not a terminal. Thread-safe.
+// A progress bar on stderr, redrawn at most 10 times a second; plain lines (one per 10 %) when
+// stderr is not a terminal. Thread-safe.
 class ProgressBar {
  public:
   explicit ProgressBar(std::string label, bool enabled = true);
   ~ProgressBar();
-  void Update(size_t done, size_t total);
+  // `done` of `total` steps (fractional within a step), with the time so far, the time left
+  // at the rate so far, and an optional detail ("stop 3, junction 5").
+  void Update(double done, size_t total, const std::string& detail = "");
   ProgressCallback Callback();
   void Finish();
 

@@ -7,10 +7,22 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
 
 namespace verge::cli {
 
 using CommandJob = std::function<int()>;
+
+// The two output flags every subcommand takes, in one wording:
+//   --json      the results as one JSON document on stdout instead of the table
+//   -q,--quiet  no progress or info messages on stderr (warnings and errors stay)
+inline CLI::Option* AddJsonFlag(CLI::App& sub, bool* json, const std::string& what) {
+  return sub.add_flag("--json", *json, "Print " + what + " as one JSON document on stdout");
+}
+inline CLI::Option* AddQuietFlag(CLI::App& sub, bool* quiet) {
+  return sub.add_flag("-q,--quiet", *quiet,
+                      "No progress or info messages on stderr (warnings and errors stay)");
+}
 
 CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
 CommandJob SetupMockup(CLI::App& sub);     // verge mockup --out FILE

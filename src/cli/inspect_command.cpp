@@ -25,6 +25,7 @@ CommandJob SetupInspect(CLI::App& sub) {
     std::string unit;  // empty: the declared unit
     std::string up_axis = "as-written";
     bool json = false;
+    bool quiet = false;
     double feature_angle_deg = 30.0;
   };
   auto args = std::make_shared<Args>();
@@ -42,9 +43,9 @@ CommandJob SetupInspect(CLI::App& sub) {
   sub.add_option("--feature-angle", args->feature_angle_deg,
                  "Dihedral angle above which an edge is a feature edge (deg)")
       ->capture_default_str();
-  sub.add_flag("--json", args->json,
-               "Print one JSON object: counts, bbox, junctions (id, position, line_ids) and "
-               "lines (id, a, b)");
+  AddJsonFlag(sub, &args->json,
+              "counts, bbox, junctions (id, position, line_ids) and lines (id, a, b)");
+  AddQuietFlag(sub, &args->quiet);
   return [args]() -> int {
     cad::ImportOptions import_options;
     if (!args->unit.empty()) import_options.unit = cad::ParseLengthUnit(args->unit);

@@ -106,6 +106,7 @@ CommandJob SetupJunctions(CLI::App& sub) {
     std::string image, model, camera, pose, overlay, crops;
     std::string unit = "m";
     bool json = false;
+    bool quiet = false;
     int window = 48;
     double brightness_threshold = measurement::SusanOptions{}.brightness_threshold;
   };
@@ -129,7 +130,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
                                    "fainter edges. Default: from each window's noise, at most this")
                         ->capture_default_str()
                         ->check(CLI::Range(1.0, 128.0));
-  sub.add_flag("--json", args->json, "Print JSON instead of a table");
+  AddJsonFlag(sub, &args->json, "every predicted junction with its detection");
+  AddQuietFlag(sub, &args->quiet);
   sub.add_option("--overlay", args->overlay, "Write the image with predictions and detections");
   sub.add_option("--crops", args->crops,
                  "Write each junction's window, magnified, with its edges and lines, to DIR");
@@ -248,7 +250,8 @@ CommandJob SetupJunctions(CLI::App& sub) {
                     cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);
       }
       WriteImage(args->overlay, canvas);
-      std::fprintf(stderr, "verge junctions: overlay written to %s\n", args->overlay.c_str());
+      if (!args->quiet)
+        std::fprintf(stderr, "verge junctions: overlay written to %s\n", args->overlay.c_str());
     }
     if (!args->crops.empty()) {
       std::error_code ec;
@@ -265,8 +268,9 @@ CommandJob SetupJunctions(CLI::App& sub) {
         }
         WriteImage(path, JunctionCrop(image, view.junctions[i], detections[i], susan));
       }
-      std::fprintf(stderr, "verge junctions: %zu crops written to %s\n", view.junctions.size(),
-                   args->crops.c_str());
+      if (!args->quiet)
+        std::fprintf(stderr, "verge junctions: %zu crops written to %s\n", view.junctions.size(),
+                     args->crops.c_str());
     }
     return found > 0 || view.junctions.empty() ? 0 : 1;
   };

@@ -13,6 +13,7 @@
 // reports its head time beside the motion bound of the junctions it visited (the joints'
 // minimal trapezoidal times plus one frame a junction); --time-plot draws the anytime curve
 // (error and predicted sigma of each fix after every solve, against its head time).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -265,11 +266,26 @@ int Run(const LocalizeArgs& args) {
   lo.selection.centring_sigma_px = selection_sigma_px;
   lo.refine_calibration = args.refine_calibration;
   lo.logger = StderrLogger(LogLevel::kWarning);
-  Localizer localizer(map, measurer, believed, scene.spec, lo);
-
+  // Progress per junction: the stops done plus the fraction of this stop's junction attempts
+  // (a fix that ends early jumps to the next stop), the time left at the rate so far.
   ProgressBar bar("localize", !args.quiet);
+  const size_t stop_count = seq.stops.size();
+  size_t stops_done = 0;
+  lo.progress = [&bar, &stops_done, stop_count](size_t tried, size_t cap,
+                                                const std::string& stage) {
+    if (cap == 0) return;
+    const double within = std::min(0.99, static_cast<double>(tried) / static_cast<double>(cap));
+    bar.Update(static_cast<double>(stops_done) + within, stop_count,
+               Format("stop %zu: %s %zu/%zu", stops_done + 1, stage.c_str(), tried, cap));
+  };
+  Localizer localizer(map, measurer, believed, scene.spec, lo);
+  const ProgressCallback stop_done = [&bar, &stops_done](size_t done, size_t total,
+                                                         const std::string&) {
+    stops_done = done;
+    bar.Update(static_cast<double>(done), total);
+  };
   const WalkSummary walk =
-      RunWalk(seq, localizer, set_robot_pose, bar.Callback(), StderrLogger(LogLevel::kWarning));
+      RunWalk(seq, localizer, set_robot_pose, stop_done, StderrLogger(LogLevel::kWarning));
   bar.Finish();
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
@@ -358,10 +374,10 @@ CommandJob SetupLocalize(CLI::App& sub) {
       ->check(CLI::IsMember({"verging", "photogrammetry"}));
   sub.add_option("--out", args->out, "Write the estimated trajectory (TUM format)");
   sub.add_option("--truth-out", args->truth_out, "Write the ground-truth trajectory (TUM format)");
-  sub.add_flag("--json", args->json, "Print the results as JSON");
+  AddJsonFlag(sub, &args->json, "every stop with every junction tried, and the summary");
   sub.add_option("--seed", args->seed, "Seed of the odometry and measurement noise")
       ->check(CLI::NonNegativeNumber);
-  sub.add_flag("-q,--quiet", args->quiet, "No progress or info messages");
+  AddQuietFlag(sub, &args->quiet);
   sub.add_option("--simulation", args->simulation,
                  "rendered: the full chain on images the simulated head renders; geometric: "
                  "fixations drawn from the noise model, no images (fast)")

@@ -381,6 +381,7 @@ struct MeasureArgs {
   std::uint64_t seed = 1;
   std::string out;
   bool json = false;
+  bool quiet = false;
   bool full = false;
 };
 
@@ -409,7 +410,8 @@ void AddMeasureOptions(CLI::App& sub, MeasureArgs* args) {
       ->check(CLI::Range(0, 1000));
   sub.add_option("--seed", args->seed, "Seed of the placements and noise");
   sub.add_option("--out", args->out, "Folder for measure.csv and the plots");
-  sub.add_flag("--json", args->json, "Print the table as JSON");
+  AddJsonFlag(sub, &args->json, "the table");
+  AddQuietFlag(sub, &args->quiet);
   sub.add_flag("--full", args->full,
                "Full run: 25 synthetic trials, rendered distances 0.7:4:0.3 with 3 trials");
 }
@@ -448,7 +450,7 @@ std::vector<Row> RunSweeps(const MeasureArgs* args, const evaluation::SceneAndMo
   std::vector<Row> rows;
   const size_t total = distances.size() * args->trials + misalignments.size() * args->trials +
                        rendered.size() * args->rendered_trials;
-  ProgressBar bar("verge measure");
+  ProgressBar bar("verge measure", !args->quiet);
   size_t done = 0;
   Rng place_rng(DeriveSeed(args->seed, 1000));
 
@@ -746,8 +748,9 @@ void WriteMeasureOutputs(const MeasureArgs* args, const Scene& scene, const std:
       p.series.push_back(pp);
       WritePlotPng(p, args->out + "/percent_vs_distance.png");
     }
-    std::fprintf(stderr, "verge measure: wrote %s/{measure.csv,measure.json,*.png}\n",
-                 args->out.c_str());
+    if (!args->quiet)
+      std::fprintf(stderr, "verge measure: wrote %s/{measure.csv,measure.json,*.png}\n",
+                   args->out.c_str());
   }
 }
 
@@ -759,7 +762,7 @@ CommandJob SetupMeasure(CLI::App& sub) {
   return [args]() -> int {
     const MeasurePlan plan = ParsePlan(args.get());
     const std::string scene_path = args->scene.empty() ? DefaultScenePath() : args->scene;
-    Logger log = StderrLogger();
+    const Logger log = StderrLogger(args->quiet ? LogLevel::kWarning : LogLevel::kInfo);
     const evaluation::SceneAndModel loaded = evaluation::LoadSceneAndModel(scene_path);
     const std::vector<Row> rows = RunSweeps(args.get(), loaded, plan, log);
     const StatMap stats = Aggregate(rows);

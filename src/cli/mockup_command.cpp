@@ -7,6 +7,7 @@
 #include "commands.hpp"
 #include "verge/cad/mockup.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
 
 namespace verge::cli {
 
@@ -15,6 +16,8 @@ CommandJob SetupMockup(CLI::App& sub) {
     std::string out;
     cad::MockupOptions options;
     bool no_stringers = false;
+    bool json = false;
+    bool quiet = false;
   };
   auto args = std::make_shared<Args>();
   cad::MockupOptions& o = args->options;
@@ -49,13 +52,24 @@ CommandJob SetupMockup(CLI::App& sub) {
   sub.add_option("--manhole-width", o.manhole_width_m, "Manhole width (m)")->capture_default_str();
   sub.add_option("--manhole-height", o.manhole_height_m, "Manhole height (m)")
       ->capture_default_str();
+  AddJsonFlag(sub, &args->json, "the file written, its vertex and triangle counts and size");
+  AddQuietFlag(sub, &args->quiet);
   return [args]() -> int {
     cad::MockupOptions options = args->options;
     if (args->no_stringers) options.stringers = false;
     const cad::TriangleMesh mesh = cad::MakeMockup(options);
     cad::WriteObj(args->out, mesh, cad::MockupObjHeader(options));
-    std::fprintf(stderr, "verge mockup: wrote %s (%zu vertices, %zu triangles)\n",
-                 args->out.c_str(), mesh.num_vertices(), mesh.num_triangles());
+    if (args->json) {
+      Json j;
+      j["path"] = args->out;
+      j["vertices"] = mesh.num_vertices();
+      j["triangles"] = mesh.num_triangles();
+      j["inner_size_m"] = {options.length_x_m, options.width_y_m, options.height_z_m};
+      std::printf("%s\n", j.dump(2).c_str());
+    }
+    if (!args->quiet)
+      std::fprintf(stderr, "verge mockup: wrote %s (%zu vertices, %zu triangles)\n",
+                   args->out.c_str(), mesh.num_vertices(), mesh.num_triangles());
     return 0;
   };
 }

@@ -13,6 +13,7 @@
 #include "verge/common/camera.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/image.hpp"
+#include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
 #include "verge/simulation/scene.hpp"
 #include "verge/simulation/simulated_head.hpp"
@@ -44,6 +45,8 @@ CommandJob SetupSimulate(CLI::App& sub) {
     std::string joints;
     std::string robot_pose;
     std::string out;
+    bool json = false;
+    bool quiet = false;
   };
   auto args = std::make_shared<Args>();
   sub.add_option("scene", args->scene,
@@ -55,6 +58,8 @@ CommandJob SetupSimulate(CLI::App& sub) {
                  "Robot pose in the world: x,y,z,roll,pitch,yaw (m, deg) or x,y,z,qx,qy,qz,qw; "
                  "default: the scene's robot_pose");
   sub.add_option("--out", args->out, "Output folder (created if missing)")->required();
+  AddJsonFlag(sub, &args->json, "the joints, the robot and camera poses and the files written");
+  AddQuietFlag(sub, &args->quiet);
   return [args]() -> int {
     const std::string scene_path = args->scene.empty() ? DefaultScenePath() : args->scene;
     const simulation::Scene scene = simulation::LoadScene(scene_path);
@@ -87,6 +92,25 @@ CommandJob SetupSimulate(CLI::App& sub) {
     WriteCameraYaml(dir + "right_true.yaml", scene.truth.right);
     const measurement::JointVector q = head.TrueJointAngles();
     const measurement::JointVector e = head.ReadEncoders();
+    const std::vector<std::string> files = {dir + "left.png", dir + "right.png",
+                                            dir + "left_true.yaml", dir + "right_true.yaml"};
+    if (args->json) {
+      auto deg = [](const measurement::JointVector& v) {
+        return std::vector<double>{RadToDeg(v[0]), RadToDeg(v[1]), RadToDeg(v[2]), RadToDeg(v[3])};
+      };
+      Json j;
+      j["scene"] = scene_path;
+      j["model"] = scene.model_path;
+      j["triangles"] = mesh->num_triangles();
+      j["world_T_robot"] = PoseToJson(head.robot_pose());
+      j["encoders_deg"] = deg(e);
+      j["true_joints_deg"] = deg(q);
+      j["world_T_cam_left"] = PoseToJson(head.WorldTCamera(measurement::Side::kLeft));
+      j["world_T_cam_right"] = PoseToJson(head.WorldTCamera(measurement::Side::kRight));
+      j["files"] = files;
+      std::printf("%s\n", j.dump(2).c_str());
+      return 0;
+    }
     std::printf("scene: %s\nmodel: %s (%zu triangles)\n", scene_path.c_str(),
                 scene.model_path.c_str(), mesh->num_triangles());
     std::printf("world_T_robot: %s\n", FormatPose(head.robot_pose()).c_str());

@@ -53,6 +53,7 @@ CommandJob SetupView(CLI::App& sub) {
     std::string unit;  // empty: the declared unit
     std::string up_axis = "as-written";
     bool json = false;
+    bool quiet = false;
     cad::ViewOptions view;
   };
   auto args = std::make_shared<Args>();
@@ -83,7 +84,8 @@ CommandJob SetupView(CLI::App& sub) {
   sub.add_option("--min-segment", args->view.min_segment_px,
                  "Shortest visible line piece that counts (px)")
       ->capture_default_str();
-  sub.add_flag("--json", args->json, "Print one JSON object");
+  AddJsonFlag(sub, &args->json, "the view (camera, junctions with branches, line segments)");
+  AddQuietFlag(sub, &args->quiet);
   sub.add_option("--image", args->image,
                  "Write the predicted wireframe with the junctions marked (PNG)");
   return [args]() -> int {
@@ -159,7 +161,7 @@ CommandJob SetupView(CLI::App& sub) {
         }
       }
       VERGE_THROW_IF(!cv::imwrite(args->image, img), args->image << ": cannot write the image");
-      std::fprintf(stderr, "verge view: wrote %s\n", args->image.c_str());
+      if (!args->quiet) std::fprintf(stderr, "verge view: wrote %s\n", args->image.c_str());
     }
     return 0;
   };

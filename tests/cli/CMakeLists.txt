@@ -14,3 +14,9 @@ verge_add_test(cli_localize_tests
 verge_add_test(cli_calibrate_tests
   SOURCES calibrate_test.cpp
   LINK verge_cli)
+# The `verge` binary as a script sees it (exit codes, --help, --json, -q): the build's copy, or
+# $VERGE_BIN (CI runs it again against the installed binary).
+verge_add_test(cli_contract_tests
+  SOURCES contract_test.cpp
+  LINK verge::common nlohmann_json::nlohmann_json)
+add_dependencies(cli_contract_tests verge)

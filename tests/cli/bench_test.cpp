@@ -15,6 +15,7 @@
 #include "run_command.hpp"
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/json.hpp"
 
 namespace verge::cli {
 namespace {
@@ -48,7 +49,7 @@ TEST(BenchCommand, PaperTableHasAVergingColumn) {
   int code = -1;
   const std::string text = RunBenchCommand(
       {"--paper", "--paper-misalignments", "0", "--paper-junctions", "2", "--paper-repeats", "1",
-       "--threads", "2", "--quiet", "--no-plots", "--engine", "synthetic", "--out", out},
+       "--threads", "2", "--quiet", "--no-plots", "--simulation", "synthetic", "--out", out},
       &code);
   ASSERT_EQ(code, 0) << text;
   const std::vector<std::string> lines = Lines(text);
@@ -137,16 +138,56 @@ TEST(BenchCommand, BadShardIsNamed) {
                Error);
 }
 
-TEST(BenchCommand, AFalseAcceptIsANonZeroExit) {
+TEST(BenchCommand, AFalseAcceptBeyondChanceIsANonZeroExit) {
   bench::BenchResult r;
   r.summaries.resize(2);
   r.summaries[0].method = "verging";
   r.summaries[1].method = "photogrammetry";
+  r.summaries[0].ok = r.summaries[1].ok = 40;
   EXPECT_EQ(bench::WalkExitCode(r), 0);
-  r.summaries[1].false_accepts = 1;
+  // One fix of 40 beyond the Mahalanobis gate is chance (10 % of honest runs): exit 0.
+  r.summaries[1].false_accepts = r.summaries[1].false_accepts_mahalanobis = 1;
+  EXPECT_EQ(bench::WalkExitCode(r), 0);
+  // One beyond the absolute gate is not.
+  r.summaries[1].false_accepts_gate = 1;
   EXPECT_EQ(bench::WalkExitCode(r), bench::kFalseAcceptExit);
   EXPECT_NE(bench::kFalseAcceptExit, 1);  // not "bad input"
   EXPECT_NE(bench::kFalseAcceptExit, 2);  // not "bad usage"
+}
+
+// A head file from `verge calibrate` is what the bench's software believes: the trials run
+// on the scene's own head (the one calibrated), every fix is OK within the limits of a
+// calibrated head, and the JSON records the file. A missing file is an error naming it.
+TEST(BenchCommand, TakesAHeadFileFromCalibrate) {
+  const std::string cal = test::MakeTempDir("bench_head_file_cal");
+  int code = -1;
+  RunSubcommand(
+      "calibrate", &SetupCalibrate,
+      {"--simulation", "synthetic", "-q", "--views", "6", "--mount-views", "8", "--out", cal},
+      &code);
+  ASSERT_EQ(code, 0);
+  const std::string head = cal + "/head.json";
+  const Json j =
+      Json::parse(RunBenchCommand({"--head-calibration", head, "--trials", "2", "--stops", "3",
+                                   "--methods", "verging", "--threads", "2", "-q", "--json",
+                                   "--no-plots", "--out", test::MakeTempDir("bench_head_file")},
+                                  &code));
+  ASSERT_EQ(code, 0);
+  EXPECT_EQ(j["options"]["head_calibration"], "given");
+  EXPECT_EQ(j["options"]["head_calibration_file"], head);
+  ASSERT_EQ(j["fixes"].size(), 6u);
+  for (const Json& f : j["fixes"]) {
+    EXPECT_EQ(f["status"], "OK") << f["reason"];
+    // The head every trial runs is the scene's own: the conditions do not vary.
+    EXPECT_EQ(f["left_ypr_deg"], j["fixes"][0]["left_ypr_deg"]);
+    EXPECT_EQ(f["focal_scale"], j["fixes"][0]["focal_scale"]);
+  }
+  EXPECT_EQ(j["summaries"][0]["false_accepts"], 0);
+  EXPECT_THAT(
+      [&] {
+        RunBenchCommand({"--head-calibration", cal + "/none.json", "-q", "--out", cal}, &code);
+      },
+      testing::ThrowsMessage<Error>(testing::HasSubstr(cal + "/none.json")));
 }
 
 }  // namespace

@@ -39,9 +39,10 @@ TEST(CalibrateCommand, WritesOpenCvAndCameraInfoFilesThatAgree) {
   const std::string dir = test::MakeTempDir("calibrate_cli");
   int code = -1;
   // The synthetic observer (no images) with few views: seconds, and every file is written.
-  RunSubcommand("calibrate", SetupCalibrate,
-                {"--observer", "synthetic", "--views", "6", "--mount-views", "8", "--out", dir},
-                &code);
+  RunSubcommand(
+      "calibrate", SetupCalibrate,
+      {"--simulation", "synthetic", "-q", "--views", "6", "--mount-views", "8", "--out", dir},
+      &code);
   ASSERT_EQ(code, 0);
   const measurement::HeadCalibration head = measurement::ReadHeadCalibration(dir + "/head.json");
   for (const char* side : {"left", "right"}) {

@@ -63,6 +63,26 @@ TEST(BenchStatistics, PercentileInterpolatesLinearly) {
   EXPECT_THROW(Percentile(v, 101), Error);
 }
 
+TEST(BenchStatistics, FalseAcceptsAreJudgedAgainstChance) {
+  // P(X >= 1), X ~ B(40, 0.0027): 1 - 0.9973^40.
+  EXPECT_NEAR(MahalanobisTail(1, 40, 0.9973), 1.0 - std::pow(0.9973, 40), 1e-12);
+  EXPECT_DOUBLE_EQ(MahalanobisTail(0, 40, 0.9973), 1.0);
+  EXPECT_DOUBLE_EQ(MahalanobisTail(41, 40, 0.9973), 0.0);
+  // P(X >= 2) = 1 - P(0) - P(1) with P(1) = n q (1 - q)^(n-1).
+  const double q = 0.0027;
+  EXPECT_NEAR(MahalanobisTail(2, 40, 0.9973),
+              1.0 - std::pow(1 - q, 40) - 40 * q * std::pow(1 - q, 39), 1e-12);
+  MethodSummary s;
+  s.ok = 40;
+  s.false_accepts = s.false_accepts_mahalanobis = 1;  // one in ten honest runs of 40 fixes
+  EXPECT_FALSE(FalseAcceptsBeyondChance(s, 0.9973));
+  s.false_accepts = s.false_accepts_mahalanobis = 4;  // P ~ 2e-4: the covariance is too small
+  EXPECT_TRUE(FalseAcceptsBeyondChance(s, 0.9973));
+  s.false_accepts = s.false_accepts_gate = 1;
+  s.false_accepts_mahalanobis = 0;  // beyond 50 mm / 1 deg: never chance
+  EXPECT_TRUE(FalseAcceptsBeyondChance(s, 0.9973));
+}
+
 TEST(BenchStatistics, NeesIsTheMahalanobisNormInTheCovarianceLayout) {
   Vec6 e;
   e << 0.02, 0, 0, 0, 0, DegToRad(0.3);

@@ -121,19 +121,19 @@ std::unique_ptr<TrialMeasurer> MakeEngine(const EngineOptions& options, const Sc
     return std::make_unique<LoopTrial>(Observer::kSynthetic, options, env, scene);
   if (options.engine == "rendered")
     return std::make_unique<LoopTrial>(Observer::kRendered, options, env, scene);
-  throw Error("--engine: unknown engine '" + options.engine + "' (geometric, synthetic, rendered)");
+  throw Error("--simulation: unknown kind '" + options.engine +
+              "' (geometric, synthetic, rendered)");
 }
 
-std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(const std::string& engine,
-                                                 const std::string& method,
-                                                 const BenchEnvironment& env,
-                                                 const simulation::Scene& scene,
-                                                 const std::string& head_calibration,
-                                                 std::uint64_t seed, const Logger& logger) {
+std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(
+    const std::string& engine, const std::string& method, const BenchEnvironment& env,
+    const simulation::Scene& scene, const std::string& head_calibration, std::uint64_t seed,
+    const Logger& logger, const measurement::HeadCalibration& given_belief) {
   EngineOptions o;
   o.engine = engine;
   o.method = method;
   o.head_calibration = head_calibration;
+  o.given_belief = given_belief;
   o.seed = seed;
   o.logger = logger;
   return MakeEngine(o, env, scene);

@@ -33,6 +33,27 @@ double Percentile(std::vector<double> values, double p) {
   return values[lo] + f * (values[hi] - values[lo]);
 }
 
+double MahalanobisTail(int beyond, int ok, double false_accept_probability) {
+  if (beyond <= 0) return 1.0;
+  if (beyond > ok) return 0.0;
+  const double q = 1.0 - false_accept_probability;
+  if (q <= 0.0) return 0.0;
+  if (q >= 1.0) return 1.0;
+  // 1 - sum_{k < beyond} C(ok, k) q^k (1 - q)^(ok - k), each term in log space.
+  double below = 0.0;
+  for (int k = 0; k < beyond; ++k) {
+    below += std::exp(std::lgamma(ok + 1.0) - std::lgamma(k + 1.0) - std::lgamma(ok - k + 1.0) +
+                      k * std::log(q) + (ok - k) * std::log1p(-q));
+  }
+  return std::max(0.0, 1.0 - below);
+}
+
+bool FalseAcceptsBeyondChance(const MethodSummary& s, double false_accept_probability,
+                              double alpha) {
+  return s.false_accepts_gate > 0 ||
+         MahalanobisTail(s.false_accepts_mahalanobis, s.ok, false_accept_probability) < alpha;
+}
+
 double Nees(const Vec6& e, const Mat6& P) {
   const Eigen::LDLT<Mat6> ldlt(0.5 * (P + P.transpose()));
   if (ldlt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();

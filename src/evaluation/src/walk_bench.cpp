@@ -38,10 +38,11 @@ void BenchOptions::Validate() const {
                    "--methods: unknown method '" << m << "' (verging, photogrammetry)");
   const auto engines = EngineNames();
   VERGE_THROW_IF(std::find(engines.begin(), engines.end(), engine) == engines.end(),
-                 "--engine: unknown engine '" << engine << "'");
-  VERGE_THROW_IF(
-      head_calibration != "rig" && head_calibration != "truth" && head_calibration != "nominal",
-      "--head-calibration must be rig, truth or nominal, got '" << head_calibration << "'");
+                 "--simulation: unknown kind '" << engine << "' (geometric, synthetic, rendered)");
+  VERGE_THROW_IF(head_calibration != "rig" && head_calibration != "truth" &&
+                     head_calibration != "nominal" && head_calibration != "given",
+                 "--head-calibration must be rig, truth, nominal or a head file, got '"
+                     << head_calibration << "'");
   VERGE_THROW_IF(refine_calibration && head_calibration != "rig",
                  "--refine-calibration needs --head-calibration rig (the only belief with an "
                  "error covariance to refine), got '"
@@ -139,13 +140,26 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
   measurement::JointVector zero;
   for (int i = 0; i < 4; ++i)
     zero[i] = DegToRad(Uniform(imp_rng, -o.max_joint_zero_deg, o.max_joint_zero_deg));
-  const simulation::Scene scene = env.scene.WithImperfections(left, right, zero);
-  cond.left_ypr_deg = left.mount_ypr_deg;
-  cond.right_ypr_deg = right.mount_ypr_deg;
-  cond.left_focal_scale = left.focal_scale;
-  cond.right_focal_scale = right.focal_scale;
-  cond.left_k1 = left.distortion[0];
-  cond.right_k1 = right.distortion[0];
+  // A given head file was calibrated on the scene's head: that head, as written.
+  const bool given = o.head_calibration == "given";
+  const simulation::Scene scene =
+      given ? env.scene : env.scene.WithImperfections(left, right, zero);
+  if (given) {
+    const measurement::HeadGeometry& g = scene.truth.geometry;
+    cond.left_ypr_deg = g.left_mount_ypr * (180.0 / kPi);
+    cond.right_ypr_deg = g.right_mount_ypr * (180.0 / kPi);
+    cond.left_focal_scale = scene.truth.left.fx / scene.nominal.left.fx;
+    cond.right_focal_scale = scene.truth.right.fx / scene.nominal.right.fx;
+    cond.left_k1 = scene.truth.left.distortion[0];
+    cond.right_k1 = scene.truth.right.distortion[0];
+  } else {
+    cond.left_ypr_deg = left.mount_ypr_deg;
+    cond.right_ypr_deg = right.mount_ypr_deg;
+    cond.left_focal_scale = left.focal_scale;
+    cond.right_focal_scale = right.focal_scale;
+    cond.left_k1 = left.distortion[0];
+    cond.right_k1 = right.distortion[0];
+  }
 
   Rng guess_rng(DeriveSeed(trial_seed, kGuess));
   cond.guess_error = DrawGuessError(o, guess_rng);
@@ -166,7 +180,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
     // Each method calibrates its own head (same truth) as a user of that method would.
     std::unique_ptr<TrialMeasurer> measurer =
         MakeTrialMeasurer(o.engine, method, env, scene, o.head_calibration,
-                          DeriveSeed(trial_seed, kMeasurerBase + mi), o.logger);
+                          DeriveSeed(trial_seed, kMeasurerBase + mi), o.logger, o.given_belief);
     const measurement::HeadCalibration& belief = measurer->belief();
     localization::LocalizerOptions lo;
     lo.max_junctions = seq.max_junctions;
@@ -511,6 +525,7 @@ Json ResultToJson(const BenchResult& r) {
                       {"max_k1", o.max_k1},
                       {"max_joint_zero_deg", o.max_joint_zero_deg},
                       {"head_calibration", o.head_calibration},
+                      {"head_calibration_file", o.given_belief_path},
                       {"refine_calibration", o.refine_calibration},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", o.gate_rotation_deg},

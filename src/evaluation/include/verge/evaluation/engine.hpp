@@ -59,13 +59,12 @@ struct EngineOptions {
 std::unique_ptr<TrialMeasurer> MakeEngine(const EngineOptions& options, const SceneAndModel& env,
                                           const simulation::Scene& scene);
 
-// The same with the walk's arguments (head_calibration "rig", "truth" or "nominal").
-std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(const std::string& engine,
-                                                 const std::string& method,
-                                                 const BenchEnvironment& env,
-                                                 const simulation::Scene& scene,
-                                                 const std::string& head_calibration,
-                                                 std::uint64_t seed, const Logger& logger);
+// The same with the walk's arguments (head_calibration "rig", "truth", "nominal", or "given"
+// with `given_belief`).
+std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(
+    const std::string& engine, const std::string& method, const BenchEnvironment& env,
+    const simulation::Scene& scene, const std::string& head_calibration, std::uint64_t seed,
+    const Logger& logger, const measurement::HeadCalibration& given_belief = {});
 
 std::vector<std::string> EngineNames();
 

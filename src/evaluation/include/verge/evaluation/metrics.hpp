@@ -91,6 +91,15 @@ struct MethodSummary {
   int false_accepts = 0, false_accepts_mahalanobis = 0, false_accepts_gate = 0;
 };
 
+// Whether a method's false accepts are more than chance: any OK fix beyond the absolute
+// gate, or more OK fixes beyond the Mahalanobis gate than an honest covariance gives with
+// probability `alpha` (each OK fix is beyond it with probability 1 - false_accept_probability,
+// so 0.27 % of honest fixes are: one in 40 fixes happens one time in ten). The binomial
+// upper tail P(X >= k), X ~ B(ok, 1 - false_accept_probability), is MahalanobisTail.
+double MahalanobisTail(int beyond, int ok, double false_accept_probability);
+bool FalseAcceptsBeyondChance(const MethodSummary& s, double false_accept_probability,
+                              double alpha = 1e-3);
+
 // Statistics (pure functions, tested on hand-made fixes).
 double Percentile(std::vector<double> values, double p);  // p in [0, 100], linear
 double Nees(const Vec6& error_tangent, const Mat6& covariance);

@@ -57,8 +57,13 @@ struct BenchOptions {
   // What the software believes about the head: "rig" = calibrated before the walk by the
   // section II.B procedure (hard stops + three-crosses plate) on the synthetic rig, which
   // finds the joint zeros and absorbs the mount yaws; "truth" = a perfect calibration;
-  // "nominal" = uncalibrated.
+  // "nominal" = uncalibrated; "given" = `given_belief` (a head file from verge calibrate,
+  // calibrated on the scene's own head): every trial's head is then the scene's truth as
+  // written (no drawn imperfections or joint zeros), and trials differ in the first guess,
+  // the odometry and the measurement noise.
   std::string head_calibration = "rig";
+  measurement::HeadCalibration given_belief;
+  std::string given_belief_path;  // where given_belief came from (reports only)
   // Refine the head calibration along each trial's walk (LocalizerOptions::
   // refine_calibration); needs head_calibration "rig", the only belief with an error
   // covariance.
