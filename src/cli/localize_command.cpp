@@ -266,22 +266,25 @@ int Run(const LocalizeArgs& args) {
   lo.selection.centring_sigma_px = selection_sigma_px;
   lo.refine_calibration = args.refine_calibration;
   lo.logger = StderrLogger(LogLevel::kWarning);
-  // Progress per junction: the stops done plus the fraction of this stop's junction attempts
-  // (a fix that ends early jumps to the next stop), the time left at the rate so far.
+  // Progress per junction: the stops done plus the fraction of this stop's junction attempts,
+  // never moving back when a later stage (coarse, hypotheses) starts its own count; a fix
+  // that ends early jumps to the next stop. The time left is at the rate so far.
   ProgressBar bar("localize", !args.quiet);
   const size_t stop_count = seq.stops.size();
   size_t stops_done = 0;
-  lo.progress = [&bar, &stops_done, stop_count](size_t tried, size_t cap,
-                                                const std::string& stage) {
+  double within = 0.0;
+  lo.progress = [&bar, &stops_done, &within, stop_count](size_t tried, size_t cap,
+                                                         const std::string& stage) {
     if (cap == 0) return;
-    const double within = std::min(0.99, static_cast<double>(tried) / static_cast<double>(cap));
+    within = std::max(within, std::min(0.99, static_cast<double>(tried) / cap));
     bar.Update(static_cast<double>(stops_done) + within, stop_count,
                Format("stop %zu: %s %zu/%zu", stops_done + 1, stage.c_str(), tried, cap));
   };
   Localizer localizer(map, measurer, believed, scene.spec, lo);
-  const ProgressCallback stop_done = [&bar, &stops_done](size_t done, size_t total,
-                                                         const std::string&) {
+  const ProgressCallback stop_done = [&bar, &stops_done, &within](size_t done, size_t total,
+                                                                  const std::string&) {
     stops_done = done;
+    within = 0.0;
     bar.Update(static_cast<double>(done), total);
   };
   const WalkSummary walk =
