@@ -183,6 +183,34 @@ bool RosHeadDriver::WaitForHead(double timeout_s) {
   return false;
 }
 
+namespace {
+
+// Sends with `send` at once and again every `resend` (the lock released while sending:
+// a silent or slow peer misses nothing) and waits on `changed` until `done` (called with the
+// lock held) is true or `deadline` passes. Both waits of the driver (joints reaching a
+// target, a fresh stereo pair) are this loop.
+template <class Send, class Done>
+void ResendUntil(std::unique_lock<std::mutex>& lock, std::condition_variable& changed,
+                 std::chrono::steady_clock::time_point start,
+                 std::chrono::steady_clock::time_point deadline,
+                 std::chrono::steady_clock::duration resend, Send send, Done done) {
+  auto next_send = start;
+  while (::ros::ok()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) return;
+    if (now >= next_send) {
+      lock.unlock();
+      send();
+      lock.lock();
+      next_send = now + resend;
+    }
+    if (done()) return;
+    changed.wait_until(lock, std::min(deadline, next_send));
+  }
+}
+
+}  // namespace
+
 HeadStatus RosHeadDriver::MoveTo(const JointVector& target) {
   Impl& d = *impl_;
   for (int j = 0; j < 4; ++j) {
@@ -203,35 +231,24 @@ HeadStatus RosHeadDriver::MoveTo(const JointVector& target) {
   const auto resend = Seconds(d.options.resend_period_s);
   std::unique_lock<std::mutex> lock(d.mutex);
   HeadStatus status = HeadStatus::kTimeout;
-  auto next_send = start;
-  while (::ros::ok()) {
-    const auto now = std::chrono::steady_clock::now();
-    if (now >= deadline) break;
-    if (now >= next_send) {
-      lock.unlock();
-      d.SendCommand(rounded);
-      lock.lock();
-      next_send = now + resend;
-    }
-    if (d.joints_fault) {
-      status = HeadStatus::kFault;
-      d.last_error = "joint states without the joints " + d.options.joint_names[0] + ", ...";
-      break;
-    }
-    if (d.has_joints && d.joints_stamp >= sent) {
-      bool reached = true;
-      for (int j = 0; j < 4; ++j) {
-        reached = reached && std::abs(d.encoders[j] - rounded[j]) <=
-                                 d.options.position_tolerance_counts * d.spec.resolution_rad[j];
-      }
-      if (reached) {
+  ResendUntil(
+      lock, d.changed, start, deadline, resend, [&] { d.SendCommand(rounded); },
+      [&] {
+        if (d.joints_fault) {
+          status = HeadStatus::kFault;
+          d.last_error = "joint states without the joints " + d.options.joint_names[0] + ", ...";
+          return true;
+        }
+        if (!d.has_joints || d.joints_stamp < sent) return false;
+        for (int j = 0; j < 4; ++j) {
+          if (std::abs(d.encoders[j] - rounded[j]) >
+              d.options.position_tolerance_counts * d.spec.resolution_rad[j])
+            return false;
+        }
         status = HeadStatus::kOk;
         d.motion_end = d.joints_stamp;
-        break;
-      }
-    }
-    d.changed.wait_until(lock, std::min(deadline, next_send));
-  }
+        return true;
+      });
   if (status == HeadStatus::kTimeout) d.last_error = "joints did not reach the target in time";
   d.head_time_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return status;
@@ -255,36 +272,30 @@ HeadStatus RosHeadDriver::Grab(measurement::StereoFrame* frame) {
   d.last_error =
       "no synchronised stereo pair newer than the last motion in time (stale or "
       "missing images)";
-  auto next_trigger = start;
-  while (::ros::ok()) {
-    const auto now = std::chrono::steady_clock::now();
-    if (now >= deadline) break;
-    if (now >= next_trigger) {
-      lock.unlock();
-      d.SendTrigger();
-      lock.lock();
-      next_trigger = now + resend;
-    }
-    if (d.has_pair && d.pair_stamp >= request) {
-      std::string why;
-      if (!ImageToGrey(*d.left, &frame->left, &why) ||
-          !ImageToGrey(*d.right, &frame->right, &why)) {
-        status = HeadStatus::kFault;
-        d.last_error = why;
-      } else if (d.left_info->width != d.left->width || d.left_info->height != d.left->height ||
-                 d.right_info->width != d.right->width || d.right_info->height != d.right->height) {
-        status = HeadStatus::kFault;
-        d.last_error = "camera_info size differs from the image size";
-      } else {
-        frame->timestamp_s = d.pair_stamp.toSec();
-        frame->encoders = d.encoders;
-        status = HeadStatus::kOk;
-        d.last_error.clear();
-      }
-      break;
-    }
-    d.changed.wait_until(lock, std::min(deadline, next_trigger));
-  }
+  ResendUntil(
+      lock, d.changed, start, deadline, resend, [&] { d.SendTrigger(); },
+      [&] {
+        if (!d.has_pair || d.pair_stamp < request) return false;
+        {
+          std::string why;
+          if (!ImageToGrey(*d.left, &frame->left, &why) ||
+              !ImageToGrey(*d.right, &frame->right, &why)) {
+            status = HeadStatus::kFault;
+            d.last_error = why;
+          } else if (d.left_info->width != d.left->width || d.left_info->height != d.left->height ||
+                     d.right_info->width != d.right->width ||
+                     d.right_info->height != d.right->height) {
+            status = HeadStatus::kFault;
+            d.last_error = "camera_info size differs from the image size";
+          } else {
+            frame->timestamp_s = d.pair_stamp.toSec();
+            frame->encoders = d.encoders;
+            status = HeadStatus::kOk;
+            d.last_error.clear();
+          }
+          return true;
+        }
+      });
   d.head_time_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return status;
 }
