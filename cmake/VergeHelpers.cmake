@@ -31,6 +31,16 @@ if(VERGE_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# verge_unoptimised_when_instrumented(): in a sanitized or fuzz build, the calling
+# directory (the tests, the command-line tool) compiles at -O0. Their own code is not where
+# the run time goes (that is the libraries, which keep the build type's -O1), and unoptimised
+# the instrumented build of these directories takes about a quarter less compile time.
+macro(verge_unoptimised_when_instrumented)
+  if(VERGE_SANITIZE OR VERGE_FUZZ)
+    add_compile_options(-O0)
+  endif()
+endmacro()
+
 # verge_add_fuzzer(<name> SOURCES ... [LINK ...]): a libFuzzer harness in bin/fuzz/.
 function(verge_add_fuzzer name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LINK" ${ARGN})

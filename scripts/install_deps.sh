@@ -7,9 +7,17 @@
 #                                scripts/fuzz.sh, .ci/run)
 #   scripts/install_deps.sh ros  also Debian's ROS 1 packages for src/ros (verge_node,
 #                                verge_sim_node, the roscore integration test; docs/ros.md)
+#   scripts/install_deps.sh ci ros  both, in one apt transaction (.ci/run)
 set -euo pipefail
-mode="${1:-}"
-case "$mode" in "" | ci | ros) ;; *) echo "usage: scripts/install_deps.sh [ci|ros]" >&2; exit 2 ;; esac
+want_ci=0
+want_ros=0
+for mode in "$@"; do
+  case "$mode" in
+    ci) want_ci=1 ;;
+    ros) want_ros=1 ;;
+    *) echo "usage: scripts/install_deps.sh [ci] [ros]" >&2; exit 2 ;;
+  esac
+done
 
 PACKAGES=(
   # toolchain
@@ -31,12 +39,12 @@ PACKAGES=(
   # tooling (clang-format: the format check of .ci/run)
   clang-format
 )
-if [ "$mode" = ci ]; then
+if [ "$want_ci" = 1 ]; then
   # clang 14 with compiler-rt: ASan/UBSan/LSan runtimes and libFuzzer
   # (libclang_rt.fuzzer*.a): libclang-rt-14-dev, which clang-14 does not depend on.
   PACKAGES+=(clang libclang-rt-14-dev)
 fi
-if [ "$mode" = ros ]; then
+if [ "$want_ros" = 1 ]; then
   # ROS 1 (Noetic sources) under Debian names: roscore, roscpp, tf2, message_filters, the
   # message headers, rosbag and rospy for the integration test (/usr/bin/python3).
   PACKAGES+=(ros-core libroscpp-dev libtf2-ros-dev libtf2-geometry-msgs-dev

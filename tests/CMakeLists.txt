@@ -1,3 +1,5 @@
+verge_unoptimised_when_instrumented()
+
 # Shared test helpers (tests/support) and one folder of suites per module.
 add_library(verge_test_support STATIC support/test_support.cpp)
 target_include_directories(verge_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,5 +1,6 @@
 # The `verge` command: a thin main that dispatches to RunX functions kept in the
 # verge_cli library, so that tests can call them.
+verge_unoptimised_when_instrumented()
 add_library(verge_cli STATIC
   cli_util.cpp
   inspect_command.cpp
