@@ -1,4 +1,4 @@
-// Vision benchmarks (issue 4): SUSAN against cv::Canny and our normalised Hough against
+// Vision benchmarks: SUSAN against cv::Canny and our normalised Hough against
 // cv::HoughLines on the same frames (a 640x480 synthetic structure of many lines, and a
 // 97x97 junction window), and the junction tracker on the two windows of one verging
 // iteration. Run: build/benchmarks/measurement_vision_benchmarks

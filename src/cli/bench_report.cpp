@@ -34,9 +34,12 @@ std::string SummaryTable(const BenchResult& r) {
         s.compute_time_mean_s, s.false_accepts);
   }
   os << "statuses:";
-  for (const MethodSummary& s : r.summaries)
-    os << Format("  %s OK %d / DEGRADED %d / LOST %d / REJECTED %d;", s.method.c_str(), s.ok,
+  for (const MethodSummary& s : r.summaries) {
+    os << Format("  %s OK %d / DEGRADED %d / LOST %d / REJECTED %d", s.method.c_str(), s.ok,
                  s.degraded, s.lost, s.rejected);
+    if (s.calibration_failed > 0) os << Format(" / CALIBRATION_FAILED %d", s.calibration_failed);
+    os << ";";
+  }
   os << "\nNEES: mean over OK fixes (6 for an honest covariance); 95 % band of the mean:";
   for (const MethodSummary& s : r.summaries)
     os << Format(" %s [%.2f, %.2f]", s.method.c_str(), s.nees_mean_lo, s.nees_mean_hi);

@@ -9,6 +9,7 @@
 
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
+#include "verge/evaluation/metrics.hpp"
 
 namespace verge::evaluation {
 namespace {
@@ -62,6 +63,20 @@ TEST(JunctionStudy, SectionIvTableHasAVergingColumn) {
       MeanErrorPercent(r, "fig8", "verging", 0, r.bins.front().lo_m, r.bins.back().hi_m, &n8);
   EXPECT_GT(n8, 0);
   EXPECT_LT(v8, 5.0);
+}
+
+// A setting whose calibration fails is not measured on a fallback head: with the plate out
+// of view every measurement of every method says CALIBRATION_FAILED, none is OK.
+TEST(JunctionStudy, AFailedCalibrationIsNotMeasured) {
+  PaperOptions o = SmallPaper();
+  o.rig.plate_offset_m = 1.5;
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  const PaperResult r = RunPaper(o);
+  ASSERT_FALSE(r.measurements.empty());
+  for (const PaperMeasurement& m : r.measurements) {
+    EXPECT_EQ(m.status, kCalibrationFailed) << m.method << " junction " << m.junction_id;
+    EXPECT_FALSE(m.ok);
+  }
 }
 
 TEST(JunctionStudy, BadOptionsAreNamed) {

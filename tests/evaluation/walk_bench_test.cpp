@@ -216,8 +216,21 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
   EXPECT_EQ(a.fixes[4].trial, 1);
   // The two trials differ (their own draws).
   EXPECT_NE(a.fixes[0].conditions.left_ypr_deg, a.fixes[4].conditions.left_ypr_deg);
-  // Each fix is real: a dozen junctions at most, head time spent, the truth recorded.
+  // Each fix is real and right: from the walk's 5 cm / 1.5 deg guess with the true head every
+  // fix is OK and within its own covariance, verging within 2 mm / 0.05 deg and
+  // photogrammetry within 5 mm / 0.2 deg. `verge bench --sequence datasets/<walk>
+  // --head-calibration truth --guess-error 0.05 --guess-rotation 1.5 --trials 5 --seed 1` (40 fixes
+  // a method): verging at most 0.83 / 0.84 mm and 0.018 / 0.019 deg (mockup / tank), photogrammetry
+  // at most 2.79 / 2.50 mm and 0.064 / 0.079 deg.
   for (const FixRecord& f : a.fixes) {
+    SCOPED_TRACE(f.method + " trial " + std::to_string(f.trial) + " stop " +
+                 std::to_string(f.stop) + ": " + f.status + ", " + f.reason);
+    const bool verging = f.method == "verging";
+    EXPECT_TRUE(f.ok());
+    EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
+    EXPECT_LT(f.translation_error_m, verging ? 0.002 : 0.005);
+    EXPECT_LT(f.rotation_error_deg, verging ? 0.05 : 0.2);
+    EXPECT_GE(f.junctions_used, 8);
     EXPECT_GT(f.junctions_tried, 0);
     EXPECT_GT(f.head_time_s, 0.0);
     // The joints' limits bound the head time from below, with a frame a junction.
@@ -257,13 +270,11 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
 
 // The bench's default belief: every trial's head calibrated by the rig (cameras, section
 // II.B, camera mounts), whose error covariance the fixes carry. From a 5 cm / 1.5 deg guess,
-// three trials of one verging fix: none is a false accept (an OK fix beyond 3 sigma or
-// 50 mm), every OK fix is within the few millimetres of docs/method.md, and one at least is OK
-// (a first fix from such a guess is OK 15 times in 20 with the rig's calibration as with
-// the truth, `verge bench --trials 20 --stops 1 --methods verging --guess-error 0.05
-// --guess-rotation 1.5 --seed 6`; the others are LOST or REJECTED, never wrong). Not
-// bit-reproducible across runs on ATLAS's LAPACK (cv::calibrateCamera's last bits move);
-// the assertions hold far from those bits.
+// three trials of one verging fix: each is OK, within its own covariance (no false accept)
+// and within 2 mm. `verge bench --trials 20 --stops 1 --methods verging --guess-error 0.05
+// --guess-rotation 1.5 --seed 6` gives 20/20 OK, p95 0.79 mm, max 0.97 mm, mean NEES 5.98.
+// Not bit-reproducible across runs on ATLAS's LAPACK (cv::calibrateCamera's last bits
+// move); the assertions hold far from those bits.
 TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
   BenchOptions o;
   o.sequence_path = test::DatasetPath("mockup/walk.json");
@@ -279,16 +290,44 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
   o.guess_rotation_deg = 1.5;
   const BenchResult r = RunBench(o);
   ASSERT_EQ(r.fixes.size(), 3u);
-  int ok = 0;
   for (const FixRecord& f : r.fixes) {
     SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + f.status + ", " + f.reason);
+    EXPECT_TRUE(f.ok());
     EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
-    if (!f.ok()) continue;
-    ++ok;
-    EXPECT_LT(f.translation_error_m, 0.005);
+    EXPECT_LT(f.translation_error_m, 0.002);
     EXPECT_GE(f.junctions_used, 8);
   }
-  EXPECT_GE(ok, 1);
+}
+
+// A trial whose head calibration fails is a failed trial, never a walk on a fallback head:
+// with the three-crosses plate put 1.5 m to the side of the head (out of both cameras'
+// view at 0.7 m) section II.B cannot find its crosses, and every fix of the trial is
+// CALIBRATION_FAILED with the calibration's reason, none OK, none a false accept.
+TEST(Bench, AFailedCalibrationIsAFailedTrialNotAFallback) {
+  BenchOptions o;
+  o.sequence_path = test::DatasetPath("mockup/walk.json");
+  o.trials = 1;
+  o.max_stops = 2;
+  o.threads = 1;
+  o.methods = {"verging"};
+  o.seed = test::TestSeed(5);
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  o.engine = "geometric";
+  o.head_calibration = "rig";
+  o.rig.plate_offset_m = 1.5;
+  const BenchResult r = RunBench(o);
+  ASSERT_EQ(r.fixes.size(), 2u);
+  for (const FixRecord& f : r.fixes) {
+    EXPECT_EQ(f.status, kCalibrationFailed);
+    EXPECT_THAT(f.reason, ::testing::HasSubstr("head calibration failed"));
+    EXPECT_THAT(f.reason, ::testing::HasSubstr("cross")) << f.reason;
+    EXPECT_EQ(f.head_time_s, 0.0);
+    EXPECT_FALSE(f.false_accept());
+  }
+  ASSERT_EQ(r.summaries.size(), 1u);
+  EXPECT_EQ(r.summaries[0].calibration_failed, 2);
+  EXPECT_EQ(r.summaries[0].ok, 0);
+  EXPECT_DOUBLE_EQ(r.summaries[0].success_rate, 0.0);
 }
 
 TEST(BenchShards, SlicesAreDisjointAndCoverEveryTrial) {

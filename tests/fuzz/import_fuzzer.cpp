@@ -5,7 +5,7 @@
 // to other files resolve only inside the input's folder (the fuzzer's temporary directory):
 // an input naming ../../etc/passwd is an error, never vertices.
 // In-process assimp parsing is not fuzzed: Debian's assimp 5.2.5 is known to crash on
-// malformed input in every reader verge uses (issue 2), which is why the import is isolated.
+// malformed input in every reader verge uses, which is why the import is isolated.
 // What runs in this process is verge's own code: DetectFormat's content sniffing, the reply
 // protocol and the mesh validation.
 //

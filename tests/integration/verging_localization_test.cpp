@@ -28,9 +28,10 @@ struct Rig {
   std::unique_ptr<simulation::SimulatedHead> head;
 };
 
-Rig MakeRig() {
+// The bundled scene `name` (datasets/<name>/scene.json) at its own robot pose.
+Rig MakeRig(const std::string& name = "mockup") {
   Rig rig;
-  rig.scene = simulation::LoadScene(test::DatasetPath("mockup/scene.json"));
+  rig.scene = simulation::LoadScene(test::DatasetPath(name + "/scene.json"));
   cad::ImportOptions import;
   import.unit = rig.scene.unit;
   rig.model = std::make_shared<const cad::Model>(cad::Model::Load(rig.scene.model_path, import));
@@ -40,8 +41,8 @@ Rig MakeRig() {
   return rig;
 }
 
-// The acceptance test of issue 5 on rendered images: the whole chain (CAD prediction, SUSAN,
-// Hough, tracker, loop, solver) at the scene's true pose.
+// The whole chain on rendered images (CAD prediction, SUSAN, Hough, tracker, loop, solver)
+// at the scene's true pose.
 TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
   Rig rig = MakeRig();
   // The software knows the head as a section II.B calibration leaves it (the truth), and
@@ -77,8 +78,8 @@ TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
   EXPECT_LT(e6.dot(s.covariance.ldlt().solve(e6)), 22.46);
 }
 
-// Issue 5's poor guess on rendered images: stop 0 of the bundled walk from 0.30 m and
-// 10 deg off, with the issue's 0.3 m / 10 deg uncertainty (walk_poor_guess.json): the
+// A poor guess on rendered images: stop 0 of the bundled walk from 0.30 m and 10 deg off,
+// with a 0.3 m / 10 deg uncertainty to match (walk_poor_guess.json): the
 // predicted pixels are ~100 px off, beyond every search window, so only the coarse stage
 // (docs/localization.md) can find the pose. Same tolerances as the test above.
 TEST(VergingLocalization, ConvergesFromAPoorGuessOnRenderedImages) {
@@ -122,8 +123,14 @@ TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
   std::printf("%s\nerror %.2f mm, %.4f deg\n", s.BriefReport().c_str(), e.translation_m * 1e3,
               RadToDeg(e.rotation_rad));
   ASSERT_TRUE(s.usable()) << s.BriefReport();
-  // Photogrammetry with parallel cameras at 1-4 m: ~cm per junction; the fix within 5 cm.
-  EXPECT_LT(e.translation_m, 0.05);
+  // The covariance is honest: the error within its 99.9 % ellipsoid (6 dof: 22.46).
+  const Vec6 e6 = localization::TangentBetween(truth, s.world_T_robot);
+  EXPECT_LT(e6.dot(s.covariance.ldlt().solve(e6)), 22.46);
+  // With the true calibration photogrammetry is sub-millimetre per fix: its largest error in
+  // 160 synthetic fixes of the bundled walk is 1.3 mm, its rotation p95 0.017 deg
+  // (docs/benchmarks.md); 2 mm and 0.05 deg hold that with room for rendered images.
+  EXPECT_LT(e.translation_m, 0.002);
+  EXPECT_LT(RadToDeg(e.rotation_rad), 0.05);
 }
 
 }  // namespace
@@ -132,15 +139,16 @@ TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
 namespace verge {
 namespace {
 
-// What does work end to end on rendered images today: the measurers drive the simulated
-// head through HeadDriver, every attempt ends in a status (never an exception), and every
-// junction the loop reports CONVERGED agrees with the CAD model at the true pose within
-// its covariance (chi-square gate of the localiser, 4 dof at 99.9 %: 18.5).
-// (It once failed: it compared the raw K(q) with the CAD point; with the cameras' mount
-// pitch the axes are skew and the raw K(q) of floor junctions was 5-20 cm off. The measured
-// point is K(q) refined by the last residual.)
-TEST(VergingLocalization, EveryConvergedFixationOnRenderedImagesIsConsistent) {
-  Rig rig = MakeRig();
+// The measurers drive the simulated head through HeadDriver on rendered images of both
+// bundled scenes: every attempt ends in a status (never an exception), and every junction the
+// loop reports CONVERGED agrees with the CAD model at the true pose within its own point
+// covariance (3 dof, 99.9 %: 16.27). The measured point is K(q) refined by the last
+// detection's residual: with the cameras' mount pitch the optical axes are skew by ~0.9 deg,
+// which the symmetric loop cannot null, and the raw K(q) is centimetres off.
+class RenderedFixations : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(RenderedFixations, EveryConvergedFixationIsWithinItsCovariance) {
+  Rig rig = MakeRig(GetParam());
   localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
   const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
   int converged = 0, tried = 0;
@@ -155,25 +163,19 @@ TEST(VergingLocalization, EveryConvergedFixationOnRenderedImagesIsConsistent) {
     const auto m = measurer.Measure(j.id, j.position, world_T_head);
     if (m.status != localization::MeasureStatus::kOk) continue;
     ++converged;
-    // The measured point (K(q) refined by the last detection's residual: with the cameras'
-    // mount pitch the axes are skew by ~0.9 deg and the symmetric loop cannot null that)
-    // against the CAD position: within 4 sigma of the reported point covariance plus the
-    // 2 mm the tracker's sub-pixel bias on renderings may add.
     const Vec3 err = m.point.p_in_head - p_in_head;
-    const double sigma = std::sqrt(m.point.covariance.trace()) + 0.002;
-    EXPECT_LT(err.norm(), 4.0 * sigma + 0.01) << "junction " << j.id << ": " << m.message;
+    const double d2 = err.dot(m.point.covariance.ldlt().solve(err));
+    std::printf("junction %d at %.2f m: %.2f mm off, sigma %.2f mm, d2 %.2f\n", j.id,
+                p_in_head.norm(), err.norm() * 1e3, std::sqrt(m.point.covariance.trace()) * 1e3,
+                d2);
+    EXPECT_LT(d2, 16.27) << "junction " << j.id << ": " << m.message;
   }
   std::printf("%d of %d junctions converged\n", converged, tried);
-  // 5 of 13 converge today (the rest end in a status: lines not matching, not visible);
-  // fewer than 4 would starve the localiser of its dozen junctions per fix.
+  // Fewer than 4 of the 12 tried would starve the localiser, which needs min_junctions.
   EXPECT_GE(converged, 4);
 }
 
-}  // namespace
-}  // namespace verge
-
-namespace verge {
-namespace {
+INSTANTIATE_TEST_SUITE_P(Bundled, RenderedFixations, ::testing::Values("mockup", "tank"));
 
 TEST(MakeLocalizer, RefusesAnUnknownMethodAndANullModel) {
   Rig rig = MakeRig();

@@ -116,25 +116,45 @@ TEST(FaultyHead, RejectsBadOptions) {
   EXPECT_THROW(FaultyHead(head, o), Error);
 }
 
-// A stuck pan encoder: the motor moves, the reading does not. The loop must not report a
-// converged point computed from the stale reading.
-TEST(FaultyHead, StuckEncoderIsFlaggedOrHarmless) {
+// A stuck encoder (pan, tilt, left vergence): the motor moves, the reading does not. The
+// loop compares every reading with the count it commanded, so a stuck joint that had to move
+// is a head fault naming it. The only other outcome allowed: the joint's corrections after the
+// pointing move stayed within the loop's tolerance of 1.5 counts (verging.cpp, CheckReached),
+// the stale reading is the true angle to that tolerance, and the point is within 3 sigma of
+// its covariance plus that joint's 1.5 counts carried through dK/dq. A stale vergence reading
+// a count off moves the point by up to 3 covariance sigmas in depth at 2 m (seed 6), which the
+// reported covariance alone does not hold.
+TEST(FaultyHead, StuckEncoderIsAHeadFaultNamingTheJointOrWithinACount) {
+  const char* names[] = {"pan", "tilt", "verge_left"};
   for (int joint : {kPan, kTilt, kVergeLeft}) {
     const std::uint64_t seed = verge::test::TestSeed(200 + joint);
     SCOPED_TRACE(verge::test::SeedTrace(seed));
-    SCOPED_TRACE("stuck joint " + std::to_string(joint));
+    SCOPED_TRACE(std::string("stuck joint ") + names[joint]);
     FaultOptions o;
     o.stuck_joint = joint;
     o.stuck_after_moves = 1;  // after the pointing move
     Rig rig(seed, o);
     SyntheticDetector det = rig.Detector(kTarget, DeriveSeed(seed, 1));
     const VergeSummary s = RunVerge(rig, det);
-    EXPECT_TRUE(ConsistentOrFlagged(s, kTarget)) << s.BriefReport();
+    if (s.status == VergeStatus::kHeadFault) {
+      EXPECT_THAT(s.message, ::testing::HasSubstr(std::string(names[joint]) + " encoder reads"))
+          << s.BriefReport();
+      EXPECT_THAT(s.message, ::testing::HasSubstr("stuck encoder")) << s.BriefReport();
+      continue;
+    }
+    ASSERT_EQ(s.status, VergeStatus::kConverged) << s.BriefReport();
+    const double resolution = HeadSpec::EuroHead().resolution_rad[joint];
+    EXPECT_LE(std::abs(rig.faulty->ReadEncoders()[joint] - rig.head.ReadEncoders()[joint]),
+              1.5 * resolution)
+        << s.BriefReport();
+    const HeadKinematics kin(rig.truth.geometry);
+    const Vec3 dp_dq = kin.Fixate(kin.TrueFromEncoder(s.encoders)).jacobian.col(joint);
+    const Mat3 stale = dp_dq * dp_dq.transpose() * std::pow(1.5 * resolution, 2);
+    const double d2 = Mahalanobis2(s.p_in_head - kTarget, s.covariance + stale);
+    EXPECT_LE(d2, kChi2_3dof_3sigma) << s.BriefReport();
   }
 }
 
-// A motor that silently stops half way: the encoder tells the truth, so the loop just
-// needs more iterations and the point stays right.
 // A motor that silently stops short (the encoder tells the truth): the loop compares every
 // encoder with the count it commanded and reports a head fault naming the joint, rather
 // than measuring from a head that is not where it was sent.

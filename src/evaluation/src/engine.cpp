@@ -24,9 +24,10 @@ std::vector<std::string> EngineNames() { return {"geometric", "synthetic", "rend
 namespace {
 
 // The walk preset of the user's calibration: the cameras, section II.B and the mounts, with
-// the nominal baseline. `rig` is used only for "rig".
-HeadCalibration Believe(SimulationRig* rig, const simulation::Scene& scene,
-                        const EngineOptions& o) {
+// the nominal baseline. `rig` is used only for "rig"; *failure says why its calibration
+// failed ("" when it succeeded).
+HeadCalibration Believe(SimulationRig* rig, const simulation::Scene& scene, const EngineOptions& o,
+                        std::string* failure) {
   if (o.head_calibration == "truth") return scene.truth;
   if (o.head_calibration == "nominal") return scene.nominal;
   if (o.head_calibration == "given") return o.given_belief;
@@ -37,7 +38,9 @@ HeadCalibration Believe(SimulationRig* rig, const simulation::Scene& scene,
   uo.calibrate_mounts = true;
   uo.mounts.seed = DeriveSeed(seed, 7);
   uo.logger = o.logger;
-  return CalibrateAsUser(*rig, scene, uo).calibrated;
+  const UserCalibration cal = CalibrateAsUser(*rig, scene, uo);
+  if (!cal.ok) *failure = cal.message.empty() ? "head calibration failed" : cal.message;
+  return cal.calibrated;
 }
 
 class GeometricTrial : public TrialMeasurer {
@@ -45,10 +48,10 @@ class GeometricTrial : public TrialMeasurer {
   GeometricTrial(const EngineOptions& o, const BenchEnvironment& env,
                  const simulation::Scene& scene) {
     if (o.head_calibration == "rig") {
-      SimulationRig rig(env.model, scene, Observer::kSynthetic, DeriveSeed(o.seed, 1));
-      belief_ = Believe(&rig, scene, o);
+      SimulationRig rig(env.model, scene, Observer::kSynthetic, DeriveSeed(o.seed, 1), o.rig);
+      belief_ = Believe(&rig, scene, o, &calibration_failure_);
     } else {
-      belief_ = Believe(nullptr, scene, o);
+      belief_ = Believe(nullptr, scene, o, &calibration_failure_);
     }
     simulation::GeometricMeasurerOptions mo;
     mo.method = o.method;
@@ -70,10 +73,10 @@ class LoopTrial : public TrialMeasurer {
  public:
   LoopTrial(Observer observer, const EngineOptions& o, const BenchEnvironment& env,
             const simulation::Scene& scene)
-      : rig_(env.model, scene, observer, DeriveSeed(o.seed, 1)) {
+      : rig_(env.model, scene, observer, DeriveSeed(o.seed, 1), o.rig) {
     const std::string& method = o.method;
     const std::uint64_t seed = o.seed;
-    belief_ = Believe(&rig_, scene, o);
+    belief_ = Believe(&rig_, scene, o, &calibration_failure_);
     // The library's head measurers (the closed loop, or one photogrammetry shot) on the
     // rig's head, with the rig's detector (synthetic or the CAD tracker on renderings).
     // Both use the scene's centring noise as the detector's accuracy.
@@ -123,20 +126,6 @@ std::unique_ptr<TrialMeasurer> MakeEngine(const EngineOptions& options, const Sc
     return std::make_unique<LoopTrial>(Observer::kRendered, options, env, scene);
   throw Error("--simulation: unknown kind '" + options.engine +
               "' (geometric, synthetic, rendered)");
-}
-
-std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(
-    const std::string& engine, const std::string& method, const BenchEnvironment& env,
-    const simulation::Scene& scene, const std::string& head_calibration, std::uint64_t seed,
-    const Logger& logger, const measurement::HeadCalibration& given_belief) {
-  EngineOptions o;
-  o.engine = engine;
-  o.method = method;
-  o.head_calibration = head_calibration;
-  o.given_belief = given_belief;
-  o.seed = seed;
-  o.logger = logger;
-  return MakeEngine(o, env, scene);
 }
 
 }  // namespace verge::evaluation

@@ -18,6 +18,7 @@
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/engine.hpp"
+#include "verge/evaluation/metrics.hpp"
 #include "verge/evaluation/user_calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/verging.hpp"
@@ -31,6 +32,7 @@ using measurement::JointVector;
 using measurement::Side;
 
 void PaperOptions::Validate() const {
+  rig.Validate();
   VERGE_THROW_IF(misalignments_deg.empty(), "--paper: no misalignments");
   for (double m : misalignments_deg)
     VERGE_THROW_IF(!(std::abs(m) <= 10), "--paper: misalignment " << m << " deg out of [-10, 10]");
@@ -123,7 +125,7 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
   simulation::SimulationRig rig(
       env.model, scene,
       o.rendered ? simulation::Observer::kRendered : simulation::Observer::kSynthetic,
-      DeriveSeed(seed, 1));
+      DeriveSeed(seed, 1), o.rig);
   // Each method as its user calibrates it (user_calibration.hpp, the `verge calibrate`
   // preset: stereo baseline and camera mounts). Verging: the calibrated head.
   UserCalibrationOptions uo;
@@ -150,6 +152,26 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
   const double sigma_px = scene.centring_noise_px;
 
   std::vector<PaperMeasurement> out;
+  if (!cal.ok && o.head_calibration != "truth") {
+    // No measurement on a head whose calibration failed: each target and method says so.
+    for (const Target& t : targets) {
+      rig.SetRobotPose(t.world_T_robot);
+      PaperMeasurement m;
+      m.experiment = experiment;
+      m.setting = setting;
+      m.misalignment_deg = misalignment_deg;
+      m.junction_id = t.junction_id;
+      m.distance_m = (rig.WorldTHeadTrue().inverse() * t.p_in_world).norm();
+      m.status = kCalibrationFailed;
+      for (const char* method : {"verging", "photogrammetry", "triangulation"}) {
+        m.method = method;
+        out.push_back(m);
+      }
+    }
+    o.logger.Warning("head calibration failed (" + cal.message +
+                     "): " + std::to_string(targets.size()) + " targets not measured");
+    return out;
+  }
   std::uint64_t stream = 10;
   for (const Target& t : targets) {
     rig.SetRobotPose(t.world_T_robot);

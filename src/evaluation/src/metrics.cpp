@@ -126,6 +126,7 @@ std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,
       if (f.status == "DEGRADED") ++s.degraded;
       if (f.status == "LOST") ++s.lost;
       if (f.status == "REJECTED") ++s.rejected;
+      if (f.status == kCalibrationFailed) ++s.calibration_failed;
       head += f.head_time_s;
       motion_bound += f.motion_bound_s;
       compute += f.compute_time_s;

@@ -22,8 +22,7 @@ UserCalibration CalibrateAsUser(simulation::SimulationRig& rig, const simulation
                  : rig.CalibrateHead(out.intrinsics, options.vergence);
   if (!out.head.ok) {
     if (out.message.empty()) out.message = out.head.BriefReport();
-    options.logger.Warning("head calibration failed (" + out.head.BriefReport() +
-                           "); the nominal head with the calibrated intrinsics");
+    options.logger.Warning("head calibration failed: " + out.head.BriefReport());
     out.calibrated = out.intrinsics;
     return out;
   }

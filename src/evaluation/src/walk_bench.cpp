@@ -47,6 +47,7 @@ void BenchOptions::Validate() const {
                  "--refine-calibration needs --head-calibration rig (the only belief with an "
                  "error covariance to refine), got '"
                      << head_calibration << "'");
+  rig.Validate();
   VERGE_THROW_IF(trials < 1 || trials > 100000, "--trials must be in [1, 100000], got " << trials);
   VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256], got " << threads);
   VERGE_THROW_IF(max_stops < 0, "--stops must be >= 0, got " << max_stops);
@@ -178,9 +179,33 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
   for (size_t mi = 0; mi < o.methods.size(); ++mi) {
     const std::string& method = o.methods[mi];
     // Each method calibrates its own head (same truth) as a user of that method would.
-    std::unique_ptr<TrialMeasurer> measurer =
-        MakeTrialMeasurer(o.engine, method, env, scene, o.head_calibration,
-                          DeriveSeed(trial_seed, kMeasurerBase + mi), o.logger, o.given_belief);
+    EngineOptions eo;
+    eo.engine = o.engine;
+    eo.method = method;
+    eo.head_calibration = o.head_calibration;
+    eo.given_belief = o.given_belief;
+    eo.seed = DeriveSeed(trial_seed, kMeasurerBase + mi);
+    eo.rig = o.rig;
+    eo.logger = o.logger;
+    std::unique_ptr<TrialMeasurer> measurer = MakeEngine(eo, env, scene);
+    if (!measurer->calibration_failure().empty()) {
+      // No walk on a head whose calibration failed: every stop is a failed fix, with why.
+      for (size_t k = 0; k < seq.stops.size(); ++k) {
+        FixRecord f;
+        f.trial = trial;
+        f.method = method;
+        f.stop = static_cast<int>(k);
+        f.timestamp_s = seq.stops[k].timestamp_s;
+        f.status = kCalibrationFailed;
+        f.reason = "head calibration failed: " + measurer->calibration_failure();
+        f.truth = seq.stops[k].world_T_robot;
+        f.estimate = localization::PoseFromTangent(f.truth, cond.guess_error);  // no fix ran
+        f.conditions = cond;
+        ScoreFix(o, &f);
+        out.push_back(f);
+      }
+      continue;
+    }
     const measurement::HeadCalibration& belief = measurer->belief();
     localization::LocalizerOptions lo;
     lo.max_junctions = seq.max_junctions;
@@ -451,6 +476,7 @@ Json SummaryJson(const MethodSummary& s) {
               {"degraded", s.degraded},
               {"lost", s.lost},
               {"rejected", s.rejected},
+              {"calibration_failed", s.calibration_failed},
               {"success_rate", s.success_rate},
               {"usable_rate", s.usable_rate},
               {"translation_p50_m", s.translation_p50_m},

@@ -22,6 +22,7 @@
 #include "verge/evaluation/scene_and_model.hpp"
 #include "verge/localization/measurer.hpp"
 #include "verge/measurement/calibration.hpp"
+#include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::evaluation {
 
@@ -39,6 +40,13 @@ class TrialMeasurer {
   virtual void SetRobotPose(const Pose3& world_T_robot) = 0;
   // What the software believes about the head (after the calibration of `head_calibration`).
   virtual const measurement::HeadCalibration& belief() const = 0;
+  // Why the calibration behind belief() failed ("" when it succeeded or none was run): a
+  // head whose calibration failed is not to be walked with (the bench records its fixes as
+  // CALIBRATION_FAILED), and belief() is then only the best guess so far.
+  const std::string& calibration_failure() const { return calibration_failure_; }
+
+ protected:
+  std::string calibration_failure_;
 };
 
 struct EngineOptions {
@@ -51,6 +59,8 @@ struct EngineOptions {
   std::uint64_t seed = 1;  // the rig, calibration and detector streams derive from it
   // The geometric measurer's stream; 0 = DeriveSeed(seed, 3).
   std::uint64_t measurer_seed = 0;
+  // Where the calibration rig puts its targets ("rig" belief).
+  simulation::RigOptions rig;
   Logger logger;
 };
 
@@ -58,13 +68,6 @@ struct EngineOptions {
 // Throws verge::Error on an unknown engine.
 std::unique_ptr<TrialMeasurer> MakeEngine(const EngineOptions& options, const SceneAndModel& env,
                                           const simulation::Scene& scene);
-
-// The same with the walk's arguments (head_calibration "rig", "truth", "nominal", or "given"
-// with `given_belief`).
-std::unique_ptr<TrialMeasurer> MakeTrialMeasurer(
-    const std::string& engine, const std::string& method, const BenchEnvironment& env,
-    const simulation::Scene& scene, const std::string& head_calibration, std::uint64_t seed,
-    const Logger& logger, const measurement::HeadCalibration& given_belief = {});
 
 std::vector<std::string> EngineNames();
 

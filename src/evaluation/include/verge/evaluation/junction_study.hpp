@@ -23,6 +23,7 @@
 
 #include "verge/common/geometry.hpp"
 #include "verge/common/log.hpp"
+#include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::evaluation {
 
@@ -37,8 +38,11 @@ struct PaperOptions {
   int junctions_per_bin = 6;  // per distance bin (~1 m, ~2 m, >= 3 m)
   int table_repeats = 4;      // independent rigs (calibration + noise) for the table
   // "rig": each method calibrated as its user would (above); "truth": both given the true
-  // head (separates the calibration's error from the measurement's).
+  // head (separates the calibration's error from the measurement's). A setting whose "rig"
+  // calibration fails is not measured: its measurements have status kCalibrationFailed.
   std::string head_calibration = "rig";
+  // Where the calibration rig puts its checkerboard and three-crosses plate.
+  simulation::RigOptions rig;
   ProgressCallback progress;
   Logger logger;
   void Validate() const;
@@ -53,7 +57,7 @@ struct PaperMeasurement {
   int junction_id = -1;
   double distance_m = 0.0;  // true range from the head origin
   bool ok = false;
-  std::string status;
+  std::string status;          // OK, the measurer's status, or kCalibrationFailed (not measured)
   double error_m = 0.0;        // |p_est - p_true| (head frame)
   double range_error_m = 0.0;  // |p_est| - |p_true| (signed)
   double error_percent() const { return 100.0 * error_m / distance_m; }

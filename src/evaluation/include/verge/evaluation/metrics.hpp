@@ -34,13 +34,16 @@ struct TrialConditions {
   double max_misalignment_deg() const;
 };
 
+// The status of every fix of a trial whose head calibration failed (no walk was run).
+inline constexpr const char* kCalibrationFailed = "CALIBRATION_FAILED";
+
 // One fix of one method at one stop of one trial.
 struct FixRecord {
   int trial = 0;
   std::string method;
   int stop = 0;
   double timestamp_s = 0.0;
-  std::string status;  // OK, DEGRADED, LOST, REJECTED
+  std::string status;  // OK, DEGRADED, LOST, REJECTED, or kCalibrationFailed
   std::string reason;
   Pose3 truth = Pose3::Identity();
   Pose3 estimate = Pose3::Identity();
@@ -71,8 +74,9 @@ struct FixRecord {
 struct MethodSummary {
   std::string method;
   int fixes = 0, ok = 0, degraded = 0, lost = 0, rejected = 0;
-  double success_rate = 0.0;  // ok / fixes
-  double usable_rate = 0.0;   // (ok + degraded) / fixes
+  int calibration_failed = 0;  // fixes of trials whose head calibration failed
+  double success_rate = 0.0;   // ok / fixes
+  double usable_rate = 0.0;    // (ok + degraded) / fixes
   // Over OK fixes: percentiles (linear interpolation, Percentile()) and maxima.
   double translation_p50_m = 0, translation_p95_m = 0, translation_max_m = 0;
   double rotation_p50_deg = 0, rotation_p95_deg = 0, rotation_max_deg = 0;

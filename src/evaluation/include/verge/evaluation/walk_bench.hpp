@@ -26,6 +26,7 @@
 #include "verge/common/log.hpp"
 #include "verge/evaluation/metrics.hpp"
 #include "verge/localization/sequence.hpp"
+#include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::evaluation {
 
@@ -61,7 +62,11 @@ struct BenchOptions {
   // calibrated on the scene's own head): every trial's head is then the scene's truth as
   // written (no drawn imperfections or joint zeros), and trials differ in the first guess,
   // the odometry and the measurement noise.
+  // A trial whose "rig" calibration fails is not walked: each of its fixes is recorded as
+  // CALIBRATION_FAILED with the reason (never a walk on a fallback head).
   std::string head_calibration = "rig";
+  // Where the calibration rig puts its checkerboard and three-crosses plate ("rig").
+  simulation::RigOptions rig;
   measurement::HeadCalibration given_belief;
   std::string given_belief_path;  // where given_belief came from (reports only)
   // Refine the head calibration along each trial's walk (LocalizerOptions::

@@ -1,4 +1,4 @@
-// Fault injection for reliability tests (issue 8, docs/reliability.md): decorators that make
+// Fault injection for reliability tests (docs/reliability.md): decorators that make
 // any HeadDriver or JunctionDetector misbehave the way real hardware and vision do, with
 // every random choice seeded, so that a test can check that each fault gives a clear
 // status upstream and never a silently wrong measurement.

@@ -1,4 +1,4 @@
-// The simulated Euro-Head behind the HeadDriver interface (issue 3, paper section II):
+// The simulated Euro-Head behind the HeadDriver interface (paper section II):
 //  * Encoder quantisation: MoveTo rounds the target to encoder counts; the motor's true
 //    angle is counts * resolution - joint_zero plus a uniform offset in +-resolution/2 drawn
 //    (seeded) for each joint that moves: the encoder cannot tell where inside a count the
