@@ -319,7 +319,7 @@ TEST(Bench, AFailedCalibrationIsAFailedTrialNotAFallback) {
   ASSERT_EQ(r.fixes.size(), 2u);
   for (const FixRecord& f : r.fixes) {
     EXPECT_EQ(f.status, kCalibrationFailed);
-    EXPECT_THAT(f.reason, ::testing::HasSubstr("head calibration failed"));
+    EXPECT_THAT(f.reason, ::testing::HasSubstr("head calibration FAILED"));
     EXPECT_THAT(f.reason, ::testing::HasSubstr("cross")) << f.reason;
     EXPECT_EQ(f.head_time_s, 0.0);
     EXPECT_FALSE(f.false_accept());

@@ -197,7 +197,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
         f.stop = static_cast<int>(k);
         f.timestamp_s = seq.stops[k].timestamp_s;
         f.status = kCalibrationFailed;
-        f.reason = "head calibration failed: " + measurer->calibration_failure();
+        f.reason = measurer->calibration_failure();
         f.truth = seq.stops[k].world_T_robot;
         f.estimate = localization::PoseFromTangent(f.truth, cond.guess_error);  // no fix ran
         f.conditions = cond;
