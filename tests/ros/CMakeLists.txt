@@ -11,7 +11,9 @@ if(VERGE_ROS_FOUND)
              COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ros_integration_test.sh
                      ${CMAKE_BINARY_DIR}/bin ${VERGE_DATASETS_DIR}/${_env}/walk.json
                      ${CMAKE_BINARY_DIR}/ros_integration_${_env})
+    # Each test has its own roscore on a free port, so they run alongside each other and the
+    # rest of the suite; the cost makes a fresh ctest start them first (the longest tests).
     set_tests_properties(ros_integration_${_env} PROPERTIES TIMEOUT 900 LABELS "ros;slow"
-                                                            RUN_SERIAL ON)
+                                                            COST 1000)
   endforeach()
 endif()
