@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Sanitizer build (docs/reliability.md): the whole project and its test suite built with
 # AddressSanitizer + UndefinedBehaviorSanitizer, then ctest with leak detection on. Tests
-# labelled "slow" are skipped unless SANITIZE_ALL=1. The ROS 1 nodes are not built here
-# (their middleware-free logic, verge::ros_core, and its tests are); .ci/run tests the nodes
-# in the Release build. System libraries (assimp, OpenCV, CGAL's GMP, Ceres) are not
+# labelled "slow" are skipped unless SANITIZE_ALL=1. The ROS 1 nodes and the `verge` command
+# are not built here (verge::ros_core and its tests are; the command's file readers are
+# library code): .ci/run tests both in the Release build. System libraries (assimp, OpenCV, CGAL's GMP, Ceres) are not
 # instrumented: errors inside them are found only where they touch verge's memory.
 #   scripts/sanitize.sh            the system compiler (GCC 12), VERGE_SANITIZE=ON, -O1 -g1,
 #                                  in BUILD_DIR (default build-asan)
@@ -28,13 +28,13 @@ if [ "$compiler" = clang ]; then
     { echo "sanitize.sh: clang++ not found (scripts/install_deps.sh ci)" >&2; exit 1; }
   CC=clang CXX=clang++ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only -DNDEBUG" \
-    -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON \
+    -DVERGE_FUZZ=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF \
     -DVERGE_BUILD_ROS=OFF
 else
   BUILD_DIR="${BUILD_DIR:-build-asan}"
   cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
-    -DVERGE_SANITIZE=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=ON \
+    -DVERGE_SANITIZE=ON -DVERGE_BUILD_TESTS=ON -DVERGE_BUILD_BENCHMARKS=OFF -DVERGE_BUILD_CLI=OFF \
     -DVERGE_BUILD_ROS=OFF
 fi
 cmake --build "$BUILD_DIR" -j "$JOBS"

@@ -10,6 +10,10 @@ target_compile_definitions(verge_test_support PUBLIC
   VERGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
 foreach(_module common cad measurement localization simulation evaluation cli integration docs ros)
+  # The CLI's tests and the docs' commands need the `verge` command.
+  if(NOT VERGE_BUILD_CLI AND (_module STREQUAL "cli" OR _module STREQUAL "docs"))
+    continue()
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${_module}/CMakeLists.txt)
     add_subdirectory(${_module})
   endif()
