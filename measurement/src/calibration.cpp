@@ -175,6 +175,10 @@ void VergenceCalibrationOptions::Validate() const {
                  "VergenceCalibrationOptions.averaging_frames must be in [1, 1000]");
   VERGE_THROW_IF(!(equal_tolerance_m > 0),
                  "VergenceCalibrationOptions.equal_tolerance_m must be > 0");
+  VERGE_THROW_IF(!(plate_search_step_rad > 0 && plate_search_step_rad <= 0.2),
+                 "VergenceCalibrationOptions.plate_search_step_rad must be in (0, 0.2] rad");
+  VERGE_THROW_IF(plate_search_steps < 0 || plate_search_steps > 20,
+                 "VergenceCalibrationOptions.plate_search_steps must be in [0, 20]");
 }
 
 namespace {
@@ -207,15 +211,84 @@ bool ObserveCrosses(HeadDriver& head, CrossDetector& detector, CrossView* view, 
   return true;
 }
 
+// VergenceCalibrationOptions::plate_search_*: each camera that does not see three crosses
+// turns its vergence by hint, then hint +1, -1, +2, -2, ... steps from where it is (within
+// the joint's range) until it does, and then one step more the same way. hint (left, right
+// vergence, rad) undoes a pan step: the gaze of the left camera is pan - verge_left, of the right
+// one pan + verge_right. False with the reason when a camera never sees three crosses or the head
+// fails.
+bool SearchCrossesByVergence(HeadDriver& head, CrossDetector& detector,
+                             const VergenceCalibrationOptions& o, const Vec2& hint, int* frames,
+                             std::string* message) {
+  const HeadSpec& spec = head.spec();
+  for (Side side : {Side::kLeft, Side::kRight}) {
+    const int joint = side == Side::kLeft ? kVergeLeft : kVergeRight;
+    const char* name = side == Side::kLeft ? "left" : "right";
+    const JointVector start = head.ReadEncoders();
+    std::string reason;
+    bool seen = false;
+    for (int k = 0; k <= 2 * o.plate_search_steps && !seen; ++k) {
+      const int m = (k + 1) / 2 * (k % 2 == 1 ? 1 : -1);
+      JointVector target = start;
+      target[joint] += hint[side == Side::kLeft ? 0 : 1] + m * o.plate_search_step_rad;
+      if (target[joint] < spec.min_rad[joint] || target[joint] > spec.max_rad[joint]) continue;
+      if (target != start) {
+        const HeadStatus hs = head.MoveTo(target);
+        if (hs != HeadStatus::kOk) {
+          *message = std::string(name) + " vergence search move: " + HeadStatusName(hs);
+          return false;
+        }
+      }
+      StereoFrame frame;
+      const HeadStatus hs = head.Grab(&frame);
+      ++*frames;
+      if (hs != HeadStatus::kOk) {
+        *message = std::string("grab: ") + HeadStatusName(hs);
+        return false;
+      }
+      std::array<Vec2, 3> px;
+      seen = detector.Detect(frame, side, &px, &reason);
+      if (seen && m != 0) {
+        // The first setting that shows three crosses has one at the border: one step more
+        // the same way brings it well into view (the plate spans less than the image).
+        target[joint] += (m > 0 ? 1 : -1) * o.plate_search_step_rad;
+        if (target[joint] >= spec.min_rad[joint] && target[joint] <= spec.max_rad[joint]) {
+          const HeadStatus step = head.MoveTo(target);
+          if (step != HeadStatus::kOk) {
+            *message = std::string(name) + " vergence search move: " + HeadStatusName(step);
+            return false;
+          }
+        }
+      }
+    }
+    if (!seen) {
+      std::ostringstream os;
+      os << name << " camera: " << reason << " (vergence searched over +-"
+         << RadToDeg(o.plate_search_steps * o.plate_search_step_rad) << " deg)";
+      *message = os.str();
+      return false;
+    }
+  }
+  return true;
+}
+
 // Closed loop on each vergence joint until the central cross sits on the principal point's
-// column of its camera (x only: the plate is on the cameras' horizontal plane).
+// column of its camera (x only: the plate is on the cameras' horizontal plane). A first
+// observation that misses a cross starts SearchCrossesByVergence once, from `hint`.
 bool CentreCentralCross(HeadDriver& head, CrossDetector& detector, const HeadCalibration& c,
-                        const VergenceCalibrationOptions& o, CrossView* view, int* frames,
-                        std::string* message) {
+                        const VergenceCalibrationOptions& o, const Vec2& hint, CrossView* view,
+                        int* frames, std::string* message) {
   const HeadKinematics k(c.geometry);
   const HeadSpec& spec = head.spec();
+  bool searched = false;
   for (int it = 0; it <= o.max_centring_iterations; ++it) {
-    if (!ObserveCrosses(head, detector, view, frames, message)) return false;
+    if (!ObserveCrosses(head, detector, view, frames, message)) {
+      const bool head_failed = message->rfind("grab", 0) == 0;
+      if (head_failed || searched || o.plate_search_steps == 0) return false;
+      searched = true;
+      if (!SearchCrossesByVergence(head, detector, o, hint, frames, message)) return false;
+      if (!ObserveCrosses(head, detector, view, frames, message)) return false;
+    }
     // d x / d verge from the model at the current angles for a point 1 m ahead; only its
     // sign and rough size matter, the loop closes on the image.
     const JointVector q = k.TrueFromEncoder(view->encoders);
@@ -266,8 +339,10 @@ VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetecto
   }
   CrossView view;
   double dl = 0, dr = 0;
+  Vec2 search_hint = Vec2::Zero();  // the vergences that undo the last pan step
   for (int round = 0;; ++round) {
-    if (!CentreCentralCross(head, detector, calibration, options, &view, &s.frames, &s.message)) {
+    if (!CentreCentralCross(head, detector, calibration, options, search_hint, &view, &s.frames,
+                            &s.message)) {
       return s;
     }
     dl = dr = 0;
@@ -297,6 +372,7 @@ VergenceCalibrationSummary CalibrateVergenceZeros(HeadDriver& head, CrossDetecto
     if (dpan == 0) break;
     target = view.encoders;
     target[kPan] += dpan;
+    search_hint = Vec2(dpan, -dpan);
     hs = head.MoveTo(target);
     if (hs != HeadStatus::kOk) {
       s.message = std::string("pan equalisation move: ") + HeadStatusName(hs);

@@ -89,6 +89,73 @@ TEST(ThreeCrosses, RecoverVergenceZerosWithinAFewResolutions) {
   }
 }
 
+// The synthetic crosses, refused as a camera would miss them when one is less than an arm's
+// length (30 px) from the image border.
+class InViewCrosses : public CrossDetector {
+ public:
+  InViewCrosses(SyntheticCrossDetector inner, const CameraIntrinsics& camera)
+      : inner_(std::move(inner)), width_(camera.width), height_(camera.height) {}
+  bool Detect(const StereoFrame& frame, Side side, std::array<Vec2, 3>* pixels,
+              std::string* reason) override {
+    if (!inner_.Detect(frame, side, pixels, reason)) return false;
+    for (const Vec2& p : *pixels) {
+      if (p.x() < 30 || p.x() > width_ - 30 || p.y() < 30 || p.y() > height_ - 30) {
+        *reason = "a cross out of view";
+        return false;
+      }
+    }
+    return true;
+  }
+
+ private:
+  SyntheticCrossDetector inner_;
+  double width_, height_;
+};
+
+// The plate put well off the middle (12 cm to the side at 0.72 m): at the start pose an outer
+// cross is out of both cameras' view. Without the vergence search the calibration stops
+// there, naming the camera; with it each camera turns towards the plate and the zeros come
+// out within the same few counts as from a plate in front.
+TEST(ThreeCrosses, APlateOffTheMiddleIsFoundByTurningTheCameras) {
+  const std::uint64_t seed = verge::test::TestSeed(8);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const HeadCalibration truth = TrueHead(0.8, -0.3);
+  const Vec3 plate(0.72, 0.12, truth.geometry.tilt_axis_height_m + truth.geometry.camera_up_m);
+  HeadCalibration nominal;
+  nominal.geometry.camera_forward_m = 0.02;
+  for (int steps : {0, VergenceCalibrationOptions{}.plate_search_steps}) {
+    SCOPED_TRACE("plate_search_steps " + std::to_string(steps));
+    FakeHead head(truth, DeriveSeed(seed, 1));
+    InViewCrosses det(CrossesDetector(head, plate, 0.2, 0.05, DeriveSeed(seed, 2)), truth.left);
+    VergenceCalibrationOptions o;
+    o.plate_search_steps = steps;
+    const HeadCalibrationSummary s = CalibrateHead(head, det, nominal, o);
+    if (steps == 0) {
+      EXPECT_FALSE(s.ok);
+      EXPECT_THAT(s.BriefReport(), ::testing::HasSubstr("a cross out of view"));
+      continue;
+    }
+    ASSERT_TRUE(s.ok) << s.BriefReport();
+    const double res = HeadSpec::EuroHead().resolution_rad[kVergeLeft];
+    EXPECT_NEAR(s.calibrated.geometry.joint_zero[kVergeLeft], EffectiveZero(truth, Side::kLeft),
+                3 * res)
+        << s.BriefReport();
+    EXPECT_NEAR(s.calibrated.geometry.joint_zero[kVergeRight], EffectiveZero(truth, Side::kRight),
+                3 * res)
+        << s.BriefReport();
+    EXPECT_NEAR(s.vergence.distance_left_m, s.vergence.distance_right_m, 1e-3);
+  }
+}
+
+TEST(VergenceCalibrationOptions, SearchOptionsAreValidated) {
+  VergenceCalibrationOptions o;
+  o.plate_search_step_rad = 0.0;
+  EXPECT_THROW(o.Validate(), Error);
+  o = VergenceCalibrationOptions{};
+  o.plate_search_steps = 21;
+  EXPECT_THROW(o.Validate(), Error);
+}
+
 TEST(ThreeCrosses, AfterCalibrationTheYawNoLongerBiasesVerging) {
   // 1.2 deg of left-camera yaw: verging with the nominal belief is biased by ~Z^2/b * yaw
   // (0.47 m at 2 m); after the head calibration it is within a few limit sigmas.

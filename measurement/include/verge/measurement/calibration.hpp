@@ -22,6 +22,7 @@
 #include "verge/common/image.hpp"
 #include "verge/common/log.hpp"
 #include "verge/common/random.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/kinematics.hpp"
 #include "verge/measurement/mount_calibration.hpp"
@@ -80,9 +81,14 @@ HardStopSummary CalibratePanTiltZeros(HeadDriver& head);
 
 struct VergenceCalibrationOptions {
   double cross_spacing_m = 0.2;  // distance between neighbouring crosses on the plate
-  // Rough distance of the plate: the cameras start verged on a point this far ahead (all
-  // three crosses must be in view to begin with).
+  // Rough distance of the plate: the cameras start verged on a point this far ahead.
   double plate_distance_guess_m = 0.7;
+  // A camera that does not see all three crosses when the centring starts (the plate put off
+  // the middle, a mount yaw, a pan step) turns its own vergence by +-1, +-2, ...
+  // +-plate_search_steps times plate_search_step_rad, the other camera staying, until it
+  // does, as a person turns a camera towards the plate. Once per centring; 0 steps: none.
+  double plate_search_step_rad = DegToRad(1.5);
+  int plate_search_steps = 4;
   int max_centring_iterations = 30;
   int equalise_iterations = 4;      // pan corrections to make the distances equal
   double equal_tolerance_m = 2e-4;  // |d_left - d_right| accepted as equal
