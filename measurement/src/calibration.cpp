@@ -188,12 +188,14 @@ struct CrossView {
   JointVector encoders;
 };
 
-// Grabs and detects the crosses in both images.
+// Grabs and detects the crosses in both images. *head_failed (when given): the grab failed,
+// as opposed to a camera not seeing the crosses.
 bool ObserveCrosses(HeadDriver& head, CrossDetector& detector, CrossView* view, int* frames,
-                    std::string* message) {
+                    std::string* message, bool* head_failed = nullptr) {
   StereoFrame frame;
   const HeadStatus hs = head.Grab(&frame);
   ++*frames;
+  if (head_failed) *head_failed = hs != HeadStatus::kOk;
   if (hs != HeadStatus::kOk) {
     *message = std::string("grab: ") + HeadStatusName(hs);
     return false;
@@ -225,6 +227,12 @@ bool SearchCrossesByVergence(HeadDriver& head, CrossDetector& detector,
     const int joint = side == Side::kLeft ? kVergeLeft : kVergeRight;
     const char* name = side == Side::kLeft ? "left" : "right";
     const JointVector start = head.ReadEncoders();
+    auto move = [&](const JointVector& target) {
+      const HeadStatus hs = head.MoveTo(target);
+      if (hs != HeadStatus::kOk)
+        *message = std::string(name) + " vergence search move: " + HeadStatusName(hs);
+      return hs == HeadStatus::kOk;
+    };
     std::string reason;
     bool seen = false;
     for (int k = 0; k <= 2 * o.plate_search_steps && !seen; ++k) {
@@ -232,13 +240,7 @@ bool SearchCrossesByVergence(HeadDriver& head, CrossDetector& detector,
       JointVector target = start;
       target[joint] += hint[side == Side::kLeft ? 0 : 1] + m * o.plate_search_step_rad;
       if (target[joint] < spec.min_rad[joint] || target[joint] > spec.max_rad[joint]) continue;
-      if (target != start) {
-        const HeadStatus hs = head.MoveTo(target);
-        if (hs != HeadStatus::kOk) {
-          *message = std::string(name) + " vergence search move: " + HeadStatusName(hs);
-          return false;
-        }
-      }
+      if (target != start && !move(target)) return false;
       StereoFrame frame;
       const HeadStatus hs = head.Grab(&frame);
       ++*frames;
@@ -252,13 +254,9 @@ bool SearchCrossesByVergence(HeadDriver& head, CrossDetector& detector,
         // The first setting that shows three crosses has one at the border: one step more
         // the same way brings it well into view (the plate spans less than the image).
         target[joint] += (m > 0 ? 1 : -1) * o.plate_search_step_rad;
-        if (target[joint] >= spec.min_rad[joint] && target[joint] <= spec.max_rad[joint]) {
-          const HeadStatus step = head.MoveTo(target);
-          if (step != HeadStatus::kOk) {
-            *message = std::string(name) + " vergence search move: " + HeadStatusName(step);
-            return false;
-          }
-        }
+        if (target[joint] >= spec.min_rad[joint] && target[joint] <= spec.max_rad[joint] &&
+            !move(target))
+          return false;
       }
     }
     if (!seen) {
@@ -282,8 +280,8 @@ bool CentreCentralCross(HeadDriver& head, CrossDetector& detector, const HeadCal
   const HeadSpec& spec = head.spec();
   bool searched = false;
   for (int it = 0; it <= o.max_centring_iterations; ++it) {
-    if (!ObserveCrosses(head, detector, view, frames, message)) {
-      const bool head_failed = message->rfind("grab", 0) == 0;
+    bool head_failed = false;
+    if (!ObserveCrosses(head, detector, view, frames, message, &head_failed)) {
       if (head_failed || searched || o.plate_search_steps == 0) return false;
       searched = true;
       if (!SearchCrossesByVergence(head, detector, o, hint, frames, message)) return false;

@@ -275,17 +275,24 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
 // --guess-rotation 1.5 --seed 6` gives 20/20 OK, p95 0.79 mm, max 0.97 mm, mean NEES 5.98.
 // Not bit-reproducible across runs on ATLAS's LAPACK (cv::calibrateCamera's last bits
 // move); the assertions hold far from those bits.
-TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
+// `trials` trials of the first `stops` verging fixes of the mockup walk, each trial's head
+// calibrated by the rig (geometric engine).
+BenchOptions RigVergingOptions(int trials, int stops, int threads) {
   BenchOptions o;
   o.sequence_path = test::DatasetPath("mockup/walk.json");
-  o.trials = 3;
-  o.max_stops = 1;
-  o.threads = 2;
+  o.trials = trials;
+  o.max_stops = stops;
+  o.threads = threads;
   o.methods = {"verging"};
   o.seed = test::TestSeed(5);
-  SCOPED_TRACE(test::SeedTrace(o.seed));
   o.engine = "geometric";
   o.head_calibration = "rig";
+  return o;
+}
+
+TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
+  BenchOptions o = RigVergingOptions(3, 1, 2);
+  SCOPED_TRACE(test::SeedTrace(o.seed));
   o.guess_translation_m = 0.05;
   o.guess_rotation_deg = 1.5;
   const BenchResult r = RunBench(o);
@@ -304,16 +311,8 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
 // view at 0.7 m) section II.B cannot find its crosses, and every fix of the trial is
 // CALIBRATION_FAILED with the calibration's reason, none OK, none a false accept.
 TEST(Bench, AFailedCalibrationIsAFailedTrialNotAFallback) {
-  BenchOptions o;
-  o.sequence_path = test::DatasetPath("mockup/walk.json");
-  o.trials = 1;
-  o.max_stops = 2;
-  o.threads = 1;
-  o.methods = {"verging"};
-  o.seed = test::TestSeed(5);
+  BenchOptions o = RigVergingOptions(1, 2, 1);
   SCOPED_TRACE(test::SeedTrace(o.seed));
-  o.engine = "geometric";
-  o.head_calibration = "rig";
   o.rig.plate_offset_m = 1.5;
   const BenchResult r = RunBench(o);
   ASSERT_EQ(r.fixes.size(), 2u);

@@ -168,9 +168,7 @@ std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const Pape
         out.push_back(m);
       }
     }
-    o.logger.Warning("head calibration failed (" + cal.message +
-                     "): " + std::to_string(targets.size()) + " targets not measured");
-    return out;
+    return out;  // CalibrateAsUser has warned through o.logger
   }
   std::uint64_t stream = 10;
   for (const Target& t : targets) {
