@@ -17,13 +17,12 @@
 #include "verge/simulation/geometric_head.hpp"
 
 namespace verge::measurement::test {
-using namespace verge::simulation;
 
 // The fake head of these tests is the library's image-less GeometricHead.
-class FakeHead : public GeometricHead {
+class FakeHead : public simulation::GeometricHead {
  public:
   FakeHead(HeadCalibration truth, std::uint64_t seed)
-      : GeometricHead(std::move(truth), HeadSpec::EuroHead(), seed, 0.03) {}
+      : simulation::GeometricHead(std::move(truth), HeadSpec::EuroHead(), seed, 0.03) {}
 };
 
 // The synthetic detector of a fixed point in the head frame through the fake's truth.

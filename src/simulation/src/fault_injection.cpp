@@ -7,6 +7,15 @@
 
 namespace verge::simulation {
 
+using measurement::HeadDriver;
+using measurement::HeadSpec;
+using measurement::HeadStatus;
+using measurement::JointVector;
+using measurement::JunctionDetector;
+using measurement::PixelDetection;
+using measurement::Side;
+using measurement::StereoFrame;
+
 namespace {
 
 bool InUnit(double p) { return p >= 0.0 && p <= 1.0; }

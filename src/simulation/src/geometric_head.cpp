@@ -7,6 +7,14 @@
 
 namespace verge::simulation {
 
+using measurement::HeadCalibration;
+using measurement::HeadSpec;
+using measurement::HeadStatus;
+using measurement::JointVector;
+using measurement::ProfileTime;
+using measurement::Side;
+using measurement::StereoFrame;
+
 GeometricHead::GeometricHead(HeadCalibration truth, HeadSpec spec, std::uint64_t seed,
                              double hard_stop_margin_rad, double settle_time_s)
     : truth_(std::move(truth)),

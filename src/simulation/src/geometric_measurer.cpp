@@ -9,6 +9,12 @@
 
 namespace verge::simulation {
 
+using localization::BearingCovariance;
+using localization::JunctionMap;
+using localization::JunctionMeasurement;
+using localization::MapJunction;
+using localization::MeasureStatus;
+using localization::PoseMeasurement;
 using measurement::HeadKinematics;
 using measurement::JointVector;
 using measurement::Side;

@@ -9,6 +9,11 @@
 
 namespace verge::simulation {
 
+using measurement::HeadCalibration;
+using measurement::HeadGeometry;
+using measurement::HeadSpec;
+using measurement::JointVector;
+
 void CameraImperfection::Validate(const std::string& what) const {
   VERGE_THROW_IF(!AllFinite(mount_ypr_deg) || mount_ypr_deg.cwiseAbs().maxCoeff() > 20.0,
                  what << ": mount_ypr_deg must be finite and within +-20 deg");

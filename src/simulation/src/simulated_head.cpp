@@ -7,6 +7,13 @@
 
 namespace verge::simulation {
 
+using measurement::HeadSpec;
+using measurement::HeadStatus;
+using measurement::JointVector;
+using measurement::ProfileTime;
+using measurement::Side;
+using measurement::StereoFrame;
+
 namespace {
 // Rng streams of a scene seed.
 constexpr std::uint64_t kMotionStream = 1;

@@ -8,6 +8,37 @@
 
 namespace verge::simulation {
 
+using measurement::BoardDetector;
+using measurement::CadJunctionDetector;
+using measurement::CalibrateCamera;
+using measurement::CalibrateCameraMounts;
+using measurement::CalibrateHead;
+using measurement::CalibrateStereo;
+using measurement::CrossDetector;
+using measurement::DetectCheckerboard;
+using measurement::HeadCalibration;
+using measurement::HeadCalibrationSummary;
+using measurement::HeadDriver;
+using measurement::HeadKinematics;
+using measurement::HeadStatus;
+using measurement::HeadStatusName;
+using measurement::ImageBoardDetector;
+using measurement::ImageCrossDetector;
+using measurement::JointVector;
+using measurement::JunctionDetector;
+using measurement::kVergeLeft;
+using measurement::kVergeRight;
+using measurement::MountCalibrationOptions;
+using measurement::MountCalibrationSummary;
+using measurement::PixelDetection;
+using measurement::PlaceBoard;
+using measurement::Side;
+using measurement::StereoFrame;
+using measurement::SyntheticBoardDetector;
+using measurement::SyntheticCrossDetector;
+using measurement::SyntheticDetector;
+using measurement::VergenceCalibrationOptions;
+
 namespace {
 
 // Target frame (x right, y down, z into the plate) facing a head that looks along +x.

@@ -39,12 +39,11 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;  // NOLINT: the simulator speaks the head's vocabulary
-
 // Pixel (distorted, as grabbed) where a world point appears in one camera of the head at its
 // current position, or nullopt when it is not in view. Tests build it from the simulated
 // head's ground truth (SimulatedHead::WorldTCamera and the true intrinsics).
-using WorldProjector = std::function<std::optional<Vec2>(Side side, const Vec3& p_in_world)>;
+using WorldProjector =
+    std::function<std::optional<Vec2>(measurement::Side side, const Vec3& p_in_world)>;
 
 struct ImageFault {
   enum class Kind {
@@ -94,32 +93,32 @@ struct FaultCounters {
   bool knocked = false;
 };
 
-class FaultyHead : public HeadDriver {
+class FaultyHead : public measurement::HeadDriver {
  public:
   // `head` (and `knocked`, when given) must outlive this object. `projector` is needed
   // only for image faults.
-  FaultyHead(HeadDriver& head, FaultOptions options, HeadDriver* knocked = nullptr,
-             WorldProjector projector = nullptr);
+  FaultyHead(measurement::HeadDriver& head, FaultOptions options,
+             measurement::HeadDriver* knocked = nullptr, WorldProjector projector = nullptr);
 
-  const HeadSpec& spec() const override { return active().spec(); }
-  HeadStatus MoveTo(const JointVector& target) override;
-  JointVector ReadEncoders() const override;
-  HeadStatus Grab(StereoFrame* frame) override;
-  HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
+  const measurement::HeadSpec& spec() const override { return active().spec(); }
+  measurement::HeadStatus MoveTo(const measurement::JointVector& target) override;
+  measurement::JointVector ReadEncoders() const override;
+  measurement::HeadStatus Grab(measurement::StereoFrame* frame) override;
+  measurement::HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
   double HeadTime() const override;
 
   const FaultCounters& counters() const { return counters_; }
   bool knocked() const { return counters_.knocked; }
   // The driver currently forwarded to (the knocked one after the knock).
-  HeadDriver& active() const { return counters_.knocked ? *knocked_ : head_; }
+  measurement::HeadDriver& active() const { return counters_.knocked ? *knocked_ : head_; }
 
  private:
-  JointVector Report(JointVector encoders) const;
+  measurement::JointVector Report(measurement::JointVector encoders) const;
   void Knock();
-  void Paint(StereoFrame* frame);
+  void Paint(measurement::StereoFrame* frame);
 
-  HeadDriver& head_;
-  HeadDriver* knocked_;
+  measurement::HeadDriver& head_;
+  measurement::HeadDriver* knocked_;
   WorldProjector projector_;
   FaultOptions options_;
   Rng rng_;
@@ -138,15 +137,16 @@ struct DetectorFaultOptions {
   void Validate() const;
 };
 
-class FaultyDetector : public JunctionDetector {
+class FaultyDetector : public measurement::JunctionDetector {
  public:
-  FaultyDetector(JunctionDetector& detector, DetectorFaultOptions options);
-  PixelDetection Detect(const StereoFrame& frame, Side side, const Vec2& predicted_pixel,
-                        const JointVector& q_true) override;
+  FaultyDetector(measurement::JunctionDetector& detector, DetectorFaultOptions options);
+  measurement::PixelDetection Detect(const measurement::StereoFrame& frame, measurement::Side side,
+                                     const Vec2& predicted_pixel,
+                                     const measurement::JointVector& q_true) override;
   int misses() const { return misses_; }
 
  private:
-  JunctionDetector& detector_;
+  measurement::JunctionDetector& detector_;
   DetectorFaultOptions options_;
   Rng rng_;
   int misses_ = 0;

@@ -17,37 +17,37 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;  // NOLINT: the simulator speaks the head's vocabulary
-
-class GeometricHead : public HeadDriver {
+class GeometricHead : public measurement::HeadDriver {
  public:
-  GeometricHead(HeadCalibration truth, HeadSpec spec, std::uint64_t seed,
+  GeometricHead(measurement::HeadCalibration truth, measurement::HeadSpec spec, std::uint64_t seed,
                 double hard_stop_margin_rad = 0.0349066, double settle_time_s = 0.02);
 
-  const HeadSpec& spec() const override { return spec_; }
-  HeadStatus MoveTo(const JointVector& target) override;
-  JointVector ReadEncoders() const override;
-  HeadStatus Grab(StereoFrame* frame) override;
-  HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
+  const measurement::HeadSpec& spec() const override { return spec_; }
+  measurement::HeadStatus MoveTo(const measurement::JointVector& target) override;
+  measurement::JointVector ReadEncoders() const override;
+  measurement::HeadStatus Grab(measurement::StereoFrame* frame) override;
+  measurement::HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
   double HeadTime() const override { return time_s_; }
 
   // Ground truth.
-  const HeadCalibration& truth() const { return truth_; }
-  const JointVector& true_joints() const { return q_true_; }
-  Pose3 HeadTCameraTrue(Side side) const { return kinematics_.HeadTCamera(q_true_, side); }
+  const measurement::HeadCalibration& truth() const { return truth_; }
+  const measurement::JointVector& true_joints() const { return q_true_; }
+  Pose3 HeadTCameraTrue(measurement::Side side) const {
+    return kinematics_.HeadTCamera(q_true_, side);
+  }
   // Pixel where the true camera sees p_in_head (true intrinsics, with distortion).
-  std::optional<Vec2> TruePixel(const Vec3& p_in_head, Side side) const;
+  std::optional<Vec2> TruePixel(const Vec3& p_in_head, measurement::Side side) const;
   int frames() const { return frames_; }
 
  private:
-  HeadCalibration truth_;
-  HeadKinematics kinematics_;
-  HeadSpec spec_;
+  measurement::HeadCalibration truth_;
+  measurement::HeadKinematics kinematics_;
+  measurement::HeadSpec spec_;
   Rng rng_;
   double margin_, settle_s_;
   Eigen::Matrix<long long, 4, 1> counts_;
   std::array<bool, 4> at_stop_{false, false, false, false};
-  JointVector q_true_;
+  measurement::JointVector q_true_;
   double time_s_ = 0;
   int frames_ = 0;
 };

@@ -30,9 +30,6 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;   // NOLINT: the simulator speaks the head's vocabulary
-using namespace verge::localization;  // NOLINT: and the localiser's, for JunctionMeasurer
-
 struct GeometricMeasurerOptions {
   std::string method = "verging";   // "verging" or "photogrammetry"
   double centring_sigma_px = 0.1;   // verging: centring noise per image axis
@@ -54,12 +51,12 @@ struct GeometricMeasurerOptions {
   void Validate() const;
 };
 
-class GeometricMeasurer : public JunctionMeasurer {
+class GeometricMeasurer : public localization::JunctionMeasurer {
  public:
   // `truth`: the head as it really is; `nominal`: as the software believes it is.
-  GeometricMeasurer(std::shared_ptr<const JunctionMap> map, measurement::HeadCalibration truth,
-                    measurement::HeadCalibration nominal, measurement::HeadSpec spec,
-                    GeometricMeasurerOptions options);
+  GeometricMeasurer(std::shared_ptr<const localization::JunctionMap> map,
+                    measurement::HeadCalibration truth, measurement::HeadCalibration nominal,
+                    measurement::HeadSpec spec, GeometricMeasurerOptions options);
   ~GeometricMeasurer() override;
 
   // Where the robot really is (the simulation's ground truth).
@@ -68,11 +65,11 @@ class GeometricMeasurer : public JunctionMeasurer {
   double miss_probability() const override;
   double spurious_probability() const override;
   // search_half_size_px <= 0: options.window_half_size_px.
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate,
-                              double search_half_size_px) override;
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override {
+  localization::JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                            const Pose3& world_T_head_estimate,
+                                            double search_half_size_px) override;
+  localization::JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                            const Pose3& world_T_head_estimate) override {
     return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
   }
   measurement::JointVector CurrentEncoders() const override;

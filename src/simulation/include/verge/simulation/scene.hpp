@@ -17,8 +17,6 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;  // NOLINT: the simulator speaks the head's vocabulary
-
 // How one real camera differs from its nominal model (the imperfections the paper studies).
 struct CameraImperfection {
   // Mounting misalignment on the vergence axis (yaw, pitch, roll) in DEGREES, as in the
@@ -36,8 +34,10 @@ struct CameraImperfection {
 CameraIntrinsics TrueIntrinsics(const CameraIntrinsics& nominal, const CameraImperfection& imp);
 // The real head: nominal geometry plus mount misalignments and offsets, joint zeros
 // (encoder = true + joint_zero) and true intrinsics.
-HeadCalibration TrueCalibration(const HeadCalibration& nominal, const CameraImperfection& left,
-                                const CameraImperfection& right, const JointVector& joint_zero);
+measurement::HeadCalibration TrueCalibration(const measurement::HeadCalibration& nominal,
+                                             const CameraImperfection& left,
+                                             const CameraImperfection& right,
+                                             const measurement::JointVector& joint_zero);
 
 // Mechanics of the simulated head beyond Table 1.
 struct HeadMechanics {
@@ -51,12 +51,14 @@ struct Scene {
   std::string source;      // the scene file ("" when built in code)
   std::string model_path;  // CAD file, resolved relative to the scene file
   cad::LengthUnit unit = cad::LengthUnit::kMetre;
-  HeadSpec spec = HeadSpec::EuroHead();
+  measurement::HeadSpec spec = measurement::HeadSpec::EuroHead();
   HeadMechanics mechanics;
-  HeadCalibration nominal;         // what the software is told (ideal geometry, nominal cameras)
-  HeadCalibration truth;           // the real head = nominal + imperfections + joint zeros
-  CameraImperfection left, right;  // as given in the file
-  JointVector joint_zero = JointVector::Zero();  // as given in the file (rad)
+  measurement::HeadCalibration
+      nominal;  // what the software is told (ideal geometry, nominal cameras)
+  measurement::HeadCalibration truth;  // the real head = nominal + imperfections + joint zeros
+  CameraImperfection left, right;      // as given in the file
+  measurement::JointVector joint_zero =
+      measurement::JointVector::Zero();  // as given in the file (rad)
   RenderOptions render;
   double centring_noise_px = 0.1;  // expected centring noise of a junction tracker (px)
   std::uint64_t seed = 1;
@@ -64,7 +66,7 @@ struct Scene {
 
   // A copy with different imperfections (for benchmarks); recomputes truth.
   Scene WithImperfections(const CameraImperfection& left, const CameraImperfection& right,
-                          const JointVector& joint_zero) const;
+                          const measurement::JointVector& joint_zero) const;
   // Recomputes truth from nominal + left/right/joint_zero (call after editing them).
   void UpdateTruth();
   // Throws verge::Error naming the scene and the bad value.

@@ -29,9 +29,7 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;  // NOLINT: the simulator speaks the head's vocabulary
-
-class SimulatedHead : public HeadDriver {
+class SimulatedHead : public measurement::HeadDriver {
  public:
   // Renders `mesh` (world frame, metres). Throws verge::Error on an invalid scene.
   SimulatedHead(std::shared_ptr<const cad::TriangleMesh> mesh, const Scene& scene);
@@ -46,19 +44,19 @@ class SimulatedHead : public HeadDriver {
   const std::vector<PlanarTarget>& targets() const { return targets_; }
   const Scene& scene() const { return scene_; }
   const Renderer& renderer() const { return renderer_; }
-  JointVector TrueJointAngles() const { return q_true_; }  // for tests/benchmarks only
+  measurement::JointVector TrueJointAngles() const { return q_true_; }  // for tests/benchmarks only
   // True camera poses in the world at the current true joint angles.
-  Pose3 WorldTCamera(Side side) const;
+  Pose3 WorldTCamera(measurement::Side side) const;
   // Moves the true joints directly (bypasses the encoders and time): tests only.
-  void SetTrueJointAnglesForTest(const JointVector& q_true);
+  void SetTrueJointAnglesForTest(const measurement::JointVector& q_true);
   int frames_grabbed() const { return frame_counter_; }
 
   // HeadDriver.
-  const HeadSpec& spec() const override { return scene_.spec; }
-  HeadStatus MoveTo(const JointVector& target) override;
-  JointVector ReadEncoders() const override;
-  HeadStatus Grab(StereoFrame* frame) override;
-  HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
+  const measurement::HeadSpec& spec() const override { return scene_.spec; }
+  measurement::HeadStatus MoveTo(const measurement::JointVector& target) override;
+  measurement::JointVector ReadEncoders() const override;
+  measurement::HeadStatus Grab(measurement::StereoFrame* frame) override;
+  measurement::HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override;
   double HeadTime() const override { return head_time_s_; }
 
   // Duration of a point-to-point move: measurement::ProfileTime.
@@ -68,12 +66,12 @@ class SimulatedHead : public HeadDriver {
 
  private:
   Scene scene_;
-  HeadKinematics truth_kinematics_;
+  measurement::HeadKinematics truth_kinematics_;
   Renderer renderer_;
   std::vector<PlanarTarget> targets_;
   Pose3 world_T_robot_;
   Eigen::Matrix<long long, 4, 1> counts_;  // commanded encoder counts
-  JointVector q_true_;
+  measurement::JointVector q_true_;
   Rng motion_rng_;
   int frame_counter_ = 0;
   double head_time_s_ = 0.0;

@@ -21,16 +21,15 @@
 
 namespace verge::simulation {
 
-using namespace verge::measurement;  // NOLINT: the simulator speaks the head's vocabulary
-
 enum class Observer { kRendered, kSynthetic };
 const char* ObserverName(Observer observer);
 
 struct CameraCalibrationSet {
   bool ok = false;
-  CameraCalibrationResult left, right;
-  StereoCalibrationResult stereo;
-  JointVector encoders = JointVector::Zero();  // head setting of the stereo calibration
+  measurement::CameraCalibrationResult left, right;
+  measurement::StereoCalibrationResult stereo;
+  measurement::JointVector encoders =
+      measurement::JointVector::Zero();  // head setting of the stereo calibration
   std::string message;
 };
 
@@ -49,45 +48,47 @@ class SimulationRig {
   SimulationRig(std::shared_ptr<const cad::Model> model, const Scene& scene, Observer observer,
                 std::uint64_t seed, RigOptions options = {});
 
-  HeadDriver& head();
+  measurement::HeadDriver& head();
   Observer observer() const { return observer_; }
   const Scene& scene() const { return scene_; }
   void SetRobotPose(const Pose3& world_T_robot);
   // Ground truth.
   Pose3 WorldTHeadTrue() const;
-  JointVector TrueJointAngles() const;
+  measurement::JointVector TrueJointAngles() const;
 
   // Checkerboard views in front of the head at pan = tilt = 0 with the vergence encoders at
   // `vergence_encoders` (the setting the photogrammetry will use), then calibrateCamera per
   // camera and stereoCalibrate. `believed` only supplies the joint zeros for the pointing.
-  CameraCalibrationSet CalibrateCameras(const HeadCalibration& believed,
+  CameraCalibrationSet CalibrateCameras(const measurement::HeadCalibration& believed,
                                         const Vec2& vergence_encoders, std::uint64_t seed);
   // Hard stops and the three-crosses plate (section II.B) with the intrinsics of `believed`.
-  HeadCalibrationSummary CalibrateHead(const HeadCalibration& believed,
-                                       const VergenceCalibrationOptions& options);
+  measurement::HeadCalibrationSummary CalibrateHead(
+      const measurement::HeadCalibration& believed,
+      const measurement::VergenceCalibrationOptions& options);
   // Section II.B, then the camera mounts (mount_calibration.hpp) with a checkerboard fixed
   // mount_options.board_distance_guess_m in front of the head (board_points empty: the
   // rig's board). The summary's `calibrated` is the mount calibration's when it succeeds;
   // when it fails, the section II.B result with summary.ok false and the reason.
-  HeadCalibrationSummary CalibrateHead(const HeadCalibration& believed,
-                                       const VergenceCalibrationOptions& options,
-                                       const MountCalibrationOptions& mount_options);
+  measurement::HeadCalibrationSummary CalibrateHead(
+      const measurement::HeadCalibration& believed,
+      const measurement::VergenceCalibrationOptions& options,
+      const measurement::MountCalibrationOptions& mount_options);
   // Only the mount step, from `believed` (pan/tilt zeros and intrinsics calibrated).
-  MountCalibrationSummary CalibrateMounts(const HeadCalibration& believed,
-                                          MountCalibrationOptions options);
+  measurement::MountCalibrationSummary CalibrateMounts(
+      const measurement::HeadCalibration& believed, measurement::MountCalibrationOptions options);
   // A detector of junction `junction_id` (world position `p_in_world`): the CAD tracker on
   // rendered images (prediction from world_T_head_believed and `believed`), or the truth
   // projection plus the scene's centring noise.
-  std::unique_ptr<JunctionDetector> MakeJunctionDetector(int junction_id, const Vec3& p_in_world,
-                                                         const Pose3& world_T_head_believed,
-                                                         const HeadCalibration& believed,
-                                                         std::uint64_t seed);
+  std::unique_ptr<measurement::JunctionDetector> MakeJunctionDetector(
+      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_believed,
+      const measurement::HeadCalibration& believed, std::uint64_t seed);
   // Pointing for photogrammetry: moves to pan/tilt aimed at p_in_head (believed kinematics)
   // with the vergence encoders at `vergence_encoders`, grabs and detects the junction in
   // both images. False when a move, the grab or a detection fails.
-  bool ShootParallel(JunctionDetector& detector, const HeadCalibration& believed,
-                     const Vec3& p_in_head, const Vec2& vergence_encoders, Vec2* pixel_left,
-                     Vec2* pixel_right, JointVector* encoders, std::string* message);
+  bool ShootParallel(measurement::JunctionDetector& detector,
+                     const measurement::HeadCalibration& believed, const Vec3& p_in_head,
+                     const Vec2& vergence_encoders, Vec2* pixel_left, Vec2* pixel_right,
+                     measurement::JointVector* encoders, std::string* message);
 
  private:
   void PlaceTargets(const std::vector<PlanarTarget>& targets_in_head);
