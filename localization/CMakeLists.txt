@@ -8,6 +8,7 @@ verge_add_library(localization
     src/noise_model.cpp
     src/selection.cpp
     src/measurer.cpp
+    src/method.cpp
     src/localizer.cpp
     src/model_junction_map.cpp
     src/sequence.cpp

@@ -31,12 +31,12 @@ void HeadMeasurerOptions::Validate() const {
 namespace {
 
 std::unique_ptr<measurement::JunctionDetector> MakeDetector(
-    const HeadMeasurerOptions& options, const std::shared_ptr<const cad::Model>& model,
-    int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate,
-    const measurement::HeadCalibration& believed) {
-  if (options.detector_factory) {
-    auto d = options.detector_factory(junction_id, p_in_world, world_T_head_estimate);
-    VERGE_THROW_IF(!d, "HeadMeasurerOptions.detector_factory returned no detector");
+    JunctionDetectorSource* source, const HeadMeasurerOptions& options,
+    const std::shared_ptr<const cad::Model>& model, int junction_id, const Vec3& p_in_world,
+    const Pose3& world_T_head_estimate, const measurement::HeadCalibration& believed) {
+  if (source) {
+    auto d = source->MakeDetector(junction_id, p_in_world, world_T_head_estimate);
+    VERGE_THROW_IF(!d, "JunctionDetectorSource::MakeDetector returned no detector");
     return d;
   }
   return std::make_unique<measurement::CadJunctionDetector>(
@@ -78,11 +78,13 @@ MeasureStatus FromVergeStatus(VergeStatus s) {
 
 VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
                                  measurement::HeadDriver& head,
-                                 measurement::HeadCalibration believed, HeadMeasurerOptions options)
+                                 measurement::HeadCalibration believed, HeadMeasurerOptions options,
+                                 std::shared_ptr<JunctionDetectorSource> detectors)
     : model_(std::move(model)),
       head_(head),
       believed_(std::move(believed)),
-      options_(std::move(options)) {
+      options_(std::move(options)),
+      detectors_(std::move(detectors)) {
   VERGE_THROW_IF(!model_, "VergingMeasurer: model is null");
   options_.Validate();
 }
@@ -99,8 +101,8 @@ JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_w
                                              double search_half_size_px) {
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
   const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id, p_in_world,
-                   world_T_head_estimate, believed_);
+      MakeDetector(detectors_.get(), WithWindow(options_, search_half_size_px), model_, junction_id,
+                   p_in_world, world_T_head_estimate, believed_);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
@@ -129,11 +131,13 @@ JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_w
 PhotogrammetryMeasurer::PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model,
                                                measurement::HeadDriver& head,
                                                measurement::HeadCalibration believed,
-                                               HeadMeasurerOptions options)
+                                               HeadMeasurerOptions options,
+                                               std::shared_ptr<JunctionDetectorSource> detectors)
     : model_(std::move(model)),
       head_(head),
       believed_(std::move(believed)),
-      options_(std::move(options)) {
+      options_(std::move(options)),
+      detectors_(std::move(detectors)) {
   VERGE_THROW_IF(!model_, "PhotogrammetryMeasurer: model is null");
   options_.Validate();
 }
@@ -196,8 +200,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   const JointVector encoders = frame.encoders;
   const JointVector q_believed = kin.TrueFromEncoder(encoders);
   const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id, p_in_world,
-                   world_T_head_estimate, believed_);
+      MakeDetector(detectors_.get(), WithWindow(options_, search_half_size_px), model_, junction_id,
+                   p_in_world, world_T_head_estimate, believed_);
   Vec2 pixel[2];
   double sigma_px = options_.centring_sigma_px;
   for (Side side : {Side::kLeft, Side::kRight}) {
@@ -262,17 +266,20 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
 std::unique_ptr<Localizer> MakeLocalizer(std::shared_ptr<const cad::Model> model,
                                          measurement::HeadDriver& head,
                                          const measurement::HeadCalibration& calibration,
-                                         LocalizerOptions options, const std::string& method,
+                                         LocalizerOptions options, Method method,
                                          HeadMeasurerOptions measurer_options) {
   VERGE_THROW_IF(!model, "MakeLocalizer: model is null");
   std::shared_ptr<JunctionMeasurer> measurer;
-  if (method == "verging") {
-    measurer = std::make_shared<VergingMeasurer>(model, head, calibration, measurer_options);
-  } else if (method == "photogrammetry") {
-    measurer = std::make_shared<PhotogrammetryMeasurer>(model, head, calibration, measurer_options);
-  } else {
-    throw Error("MakeLocalizer: unknown method '" + method + "' (verging or photogrammetry)");
+  switch (method) {
+    case Method::kVerging:
+      measurer = std::make_shared<VergingMeasurer>(model, head, calibration, measurer_options);
+      break;
+    case Method::kPhotogrammetry:
+      measurer =
+          std::make_shared<PhotogrammetryMeasurer>(model, head, calibration, measurer_options);
+      break;
   }
+  VERGE_THROW_IF(!measurer, "MakeLocalizer: unknown method " << static_cast<int>(method));
   auto map = std::make_shared<ModelJunctionMap>(std::move(model));
   return std::make_unique<Localizer>(std::move(map), std::move(measurer), calibration, head.spec(),
                                      std::move(options));

@@ -120,10 +120,10 @@ std::string LocalizationSummary::BriefReport() const {
   os.precision(2);
   const double st = std::sqrt(std::max(0.0, covariance.topLeftCorner<3, 3>().trace()));
   const double sr = std::sqrt(std::max(0.0, covariance.bottomRightCorner<3, 3>().trace()));
-  os << LocalizationStatusName(status) << " (" << method << "): " << junctions_used.size()
-     << " junctions used, " << junctions_rejected.size() << " rejected, " << junctions.size()
-     << " tried; sigma " << st * 1e3 << " mm, " << RadToDeg(sr) << " deg; head " << head_time_s
-     << " s, compute " << compute_time_s * 1e3 << " ms";
+  os << LocalizationStatusName(status) << " (" << MethodName(method)
+     << "): " << junctions_used.size() << " junctions used, " << junctions_rejected.size()
+     << " rejected, " << junctions.size() << " tried; sigma " << st * 1e3 << " mm, " << RadToDeg(sr)
+     << " deg; head " << head_time_s << " s, compute " << compute_time_s * 1e3 << " ms";
   if (!reason.empty()) os << "; " << reason;
   return os.str();
 }
@@ -194,6 +194,7 @@ LocalizationSummary Localizer::LocalizeTracked() {
   if (!impl_->has_estimate) {
     LocalizationSummary out;
     out.status = LocalizationStatus::kLost;
+    out.method = impl_->context.measurer->method();
     out.reason = "no estimate to start from: call SetEstimate with a first guess";
     return out;
   }

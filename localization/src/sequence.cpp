@@ -22,8 +22,6 @@ void OdometryNoise::Validate() const {
 void Sequence::Validate() const {
   const std::string where = source.empty() ? "sequence" : source;
   VERGE_THROW_IF(stops.empty(), where << ": no stops");
-  VERGE_THROW_IF(method != "verging" && method != "photogrammetry",
-                 where << ": method must be verging or photogrammetry, got '" << method << "'");
   VERGE_THROW_IF(head_calibration != "truth" && head_calibration != "nominal" &&
                      !std::filesystem::is_regular_file(head_calibration),
                  where << ": head_calibration must be truth, nominal or a calibrated head file "
@@ -46,7 +44,12 @@ Sequence LoadSequence(const std::string& path) {
   Sequence s;
   s.source = path;
   s.scene_path = ResolveRelativePath(r.String("scene"), path);
-  s.method = r.String("method", s.method);
+  const std::string method = r.String("method", MethodName(s.method));
+  try {
+    s.method = ParseMethod(method);
+  } catch (const Error&) {
+    throw Error(path, "method must be verging or photogrammetry, got '" + method + "'");
+  }
   s.head_calibration = r.String("head_calibration", s.head_calibration);
   if (s.head_calibration != "truth" && s.head_calibration != "nominal") {
     s.head_calibration = ResolveRelativePath(s.head_calibration, path);

@@ -19,6 +19,7 @@
 #include "commands.hpp"
 #include "verge/common/error.hpp"
 #include "verge/evaluation/bench_shards.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/measurement/calibration.hpp"
 
@@ -137,7 +138,7 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
 }
 
 int RunPaperJob(const BenchArgs& a, const Logger& logger) {
-  bench::PaperOptions po;
+  evaluation::PaperOptions po;
   po.scene_path = a.scene.empty() ? DefaultScenePath() : a.scene;
   po.seed = a.seed;
   po.threads = a.threads;
@@ -160,7 +161,7 @@ int RunPaperJob(const BenchArgs& a, const Logger& logger) {
   po.logger = logger;
   ProgressBar bar("bench --paper", !a.quiet);
   po.progress = bar.Callback();
-  const bench::PaperResult r = bench::RunPaper(po);
+  const evaluation::PaperResult r = evaluation::RunPaper(po);
   bar.Finish();
   if (a.json)
     std::printf("%s\n", bench::PaperJson(r).dump(2).c_str());
@@ -172,11 +173,18 @@ int RunPaperJob(const BenchArgs& a, const Logger& logger) {
   return 0;
 }
 
-bench::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
-  bench::BenchOptions o;
+evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
+  evaluation::BenchOptions o;
   o.sequence_path = a.sequence.empty() ? DefaultSequencePath() : a.sequence;
   o.scene_path = a.scene;
-  o.methods = SplitList(a.methods);
+  o.methods.clear();
+  for (const std::string& m : SplitList(a.methods)) {
+    try {
+      o.methods.push_back(localization::ParseMethod(m));
+    } catch (const Error& e) {
+      throw Error(std::string("--methods: ") + e.what());
+    }
+  }
   o.engine = a.simulation;
   o.head_calibration = a.head_calibration;
   if (a.head_calibration != "rig" && a.head_calibration != "truth" &&
@@ -199,17 +207,17 @@ bench::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
 }
 
 // The table on stdout; CSV, JSON and plots into a.out.
-int ReportWalk(const BenchArgs& a, const bench::BenchResult& r) {
+int ReportWalk(const BenchArgs& a, const evaluation::BenchResult& r) {
   if (a.json)
-    std::printf("%s\n", bench::ResultToJson(r).dump(2).c_str());
+    std::printf("%s\n", evaluation::ResultToJson(r).dump(2).c_str());
   else
     std::printf("%s", bench::SummaryTable(r).c_str());
   const std::string fixes_csv = a.out + "/fixes.csv";
   const std::string summary_csv = a.out + "/summary.csv";
   const std::string json = a.out + "/bench.json";
-  bench::WriteFixesCsv(fixes_csv, r.fixes);
-  bench::WriteSummaryCsv(summary_csv, r.summaries);
-  WriteJsonFile(json, bench::ResultToJson(r));
+  evaluation::WriteFixesCsv(fixes_csv, r.fixes);
+  evaluation::WriteSummaryCsv(summary_csv, r.summaries);
+  WriteJsonFile(json, evaluation::ResultToJson(r));
   std::vector<std::string> files = {fixes_csv, summary_csv, json};
   if (!a.no_plots) {
     const std::string scene = r.options.scene_path.empty()
@@ -230,16 +238,16 @@ int ReportWalk(const BenchArgs& a, const bench::BenchResult& r) {
 }
 
 int RunWalkJob(const BenchArgs& a, const Logger& logger) {
-  bench::BenchOptions o = WalkOptions(a, logger);
+  evaluation::BenchOptions o = WalkOptions(a, logger);
   ProgressBar bar("bench", !a.quiet);
   o.progress = bar.Callback();
-  const bench::BenchResult r = bench::RunBench(o);
+  const evaluation::BenchResult r = evaluation::RunBench(o);
   bar.Finish();
   if (o.shard_count > 1 || !a.shard.empty()) {
     // A shard: its slice's table on stdout (for a look), the raw records for --merge.
     std::printf("%s", bench::SummaryTable(r).c_str());
-    const std::string path = a.out + "/" + bench::ShardFileName(o.shard_index, o.shard_count);
-    bench::WriteShard(path, r);
+    const std::string path = a.out + "/" + evaluation::ShardFileName(o.shard_index, o.shard_count);
+    evaluation::WriteShard(path, r);
     if (!a.quiet) std::fprintf(stderr, "verge bench: wrote %s\n", path.c_str());
     return 0;
   }
@@ -247,10 +255,10 @@ int RunWalkJob(const BenchArgs& a, const Logger& logger) {
 }
 
 int RunMergeJob(const BenchArgs& a) {
-  const std::vector<std::string> files = bench::FindShardFiles(a.merge);
-  std::vector<bench::BenchResult> shards;
-  for (const std::string& f : files) shards.push_back(bench::ReadShard(f));
-  const bench::BenchResult r = bench::MergeShards(shards, files);
+  const std::vector<std::string> files = evaluation::FindShardFiles(a.merge);
+  std::vector<evaluation::BenchResult> shards;
+  for (const std::string& f : files) shards.push_back(evaluation::ReadShard(f));
+  const evaluation::BenchResult r = evaluation::MergeShards(shards, files);
   if (!a.quiet)
     std::fprintf(stderr, "verge bench: merged %zu shards (%zu fixes)\n", shards.size(),
                  r.fixes.size());

@@ -11,6 +11,14 @@
 
 namespace verge::cli::bench {
 
+using evaluation::ClaimFor;
+using evaluation::LimitPercent;
+using evaluation::MeanErrorPercent;
+using evaluation::PaperBin;
+using evaluation::PaperClaim;
+using evaluation::PaperMeasurement;
+using evaluation::PaperResult;
+
 namespace {
 
 const char* const kMethods[] = {"verging", "photogrammetry", "triangulation"};

@@ -16,6 +16,9 @@
 
 namespace verge::cli::bench {
 
+using evaluation::BenchResult;
+using evaluation::FixRecord;
+
 namespace {
 
 PlotSeries Points(const std::string& name) {
@@ -65,7 +68,7 @@ PlotSeries Cdf(const std::string& name, std::vector<double> v, PlotSeries::Style
 std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string& dir,
                                          const std::string& scene_path) {
   std::vector<std::string> files;
-  const std::vector<std::string>& methods = r.options.methods;
+  const std::vector<std::string> methods = evaluation::MethodNames(r.options.methods);
 
   // 1. Translation error against the mean distance of the junctions used.
   {
@@ -77,7 +80,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     for (const std::string& m : methods) {
       PlotSeries s = Points(m);
       for (const FixRecord& f : r.fixes)
-        if (f.method == m && f.ok() && f.translation_error_m > 0) {
+        if (localization::MethodName(f.method) == m && f.ok() && f.translation_error_m > 0) {
           s.x.push_back(f.distance_mean_m);
           s.y.push_back(1e3 * f.translation_error_m);
         }
@@ -102,7 +105,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     for (const std::string& m : methods) {
       PlotSeries s = Points(m);
       for (const FixRecord& f : r.fixes)
-        if (f.method == m && f.ok() && f.translation_error_m > 0) {
+        if (localization::MethodName(f.method) == m && f.ok() && f.translation_error_m > 0) {
           s.x.push_back(f.conditions.max_misalignment_deg());
           s.y.push_back(1e3 * f.translation_error_m);
         }
@@ -129,7 +132,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     for (const std::string& m : methods) {
       std::vector<double> v;
       for (const FixRecord& f : r.fixes)
-        if (f.method == m && f.ok())
+        if (localization::MethodName(f.method) == m && f.ok())
           v.push_back(which == 0 ? 1e3 * f.translation_error_m : f.rotation_error_deg);
       if (v.empty()) continue;
       p.series.push_back(Cdf(m, v, PlotSeries::Style::kLine));
@@ -154,7 +157,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     for (size_t mi = 0; mi < methods.size(); ++mi) {
       std::vector<double> head, bound;
       for (const FixRecord& f : r.fixes)
-        if (f.method == methods[mi])
+        if (localization::MethodName(f.method) == methods[mi])
           head.push_back(f.head_time_s), bound.push_back(f.motion_bound_s);
       if (head.empty()) continue;
       p.series.push_back(Cdf(methods[mi], head, PlotSeries::Style::kLine));
@@ -170,7 +173,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
   // 5. Top view: the model's feature lines on the floor plane, trial 0's true and estimated
   // trajectories, 2-sigma ellipses of the x-y covariance (magnified to be visible).
   {
-    const SceneAndModel loaded = LoadSceneAndModel(scene_path);
+    const evaluation::SceneAndModel loaded = evaluation::LoadSceneAndModel(scene_path);
     const cad::Model& model = *loaded.model;
     const int trial = r.fixes.empty() ? 0 : r.fixes.front().trial;
     TopViewTrack truth;
@@ -183,7 +186,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
       est.name = methods[mi] + " estimate";
       est.color = palette[mi % 3];
       for (const FixRecord& f : r.fixes) {
-        if (f.trial != trial || f.method != methods[mi]) continue;
+        if (f.trial != trial || localization::MethodName(f.method) != methods[mi]) continue;
         if (!truth_done) truth.xy.push_back(f.truth.translation().head<2>());
         if (!f.usable()) continue;
         est.xy.push_back(f.estimate.translation().head<2>());

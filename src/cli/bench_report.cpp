@@ -6,6 +6,12 @@
 
 namespace verge::cli::bench {
 
+using evaluation::BenchOptions;
+using evaluation::BenchResult;
+using evaluation::FalseAcceptsBeyondChance;
+using evaluation::MahalanobisTail;
+using evaluation::MethodSummary;
+
 int WalkExitCode(const BenchResult& r) {
   for (const MethodSummary& s : r.summaries)
     if (FalseAcceptsBeyondChance(s, r.options.false_accept_probability)) return kFalseAcceptExit;
@@ -26,23 +32,24 @@ std::string SummaryTable(const BenchResult& r) {
     os << Format(
         "%-15s %6d %6.1f %9.2f %9.2f %9.2f %9.4f %9.4f %9.4f %9.2f %9.2f %9.4f %9.2f "
         "%7.2f %6.1f %8.2f %8.2f %8.3f %6d\n",
-        s.method.c_str(), s.fixes, 100 * s.success_rate, 1e3 * s.translation_p50_m,
-        1e3 * s.translation_p95_m, 1e3 * s.translation_max_m, s.rotation_p50_deg,
-        s.rotation_p95_deg, s.rotation_max_deg, 1e3 * s.ate_m, 1e3 * s.rpe_translation_m,
-        s.rpe_rotation_deg, 1e3 * s.sigma_translation_mean_m, s.nees_mean,
-        100 * s.nees_in_bound_fraction, s.head_time_mean_s, s.motion_bound_mean_s,
+        localization::MethodName(s.method), s.fixes, 100 * s.success_rate,
+        1e3 * s.translation_p50_m, 1e3 * s.translation_p95_m, 1e3 * s.translation_max_m,
+        s.rotation_p50_deg, s.rotation_p95_deg, s.rotation_max_deg, 1e3 * s.ate_m,
+        1e3 * s.rpe_translation_m, s.rpe_rotation_deg, 1e3 * s.sigma_translation_mean_m,
+        s.nees_mean, 100 * s.nees_in_bound_fraction, s.head_time_mean_s, s.motion_bound_mean_s,
         s.compute_time_mean_s, s.false_accepts);
   }
   os << "statuses:";
   for (const MethodSummary& s : r.summaries) {
-    os << Format("  %s OK %d / DEGRADED %d / LOST %d / REJECTED %d", s.method.c_str(), s.ok,
-                 s.degraded, s.lost, s.rejected);
+    os << Format("  %s OK %d / DEGRADED %d / LOST %d / REJECTED %d",
+                 localization::MethodName(s.method), s.ok, s.degraded, s.lost, s.rejected);
     if (s.calibration_failed > 0) os << Format(" / CALIBRATION_FAILED %d", s.calibration_failed);
     os << ";";
   }
   os << "\nNEES: mean over OK fixes (6 for an honest covariance); 95 % band of the mean:";
   for (const MethodSummary& s : r.summaries)
-    os << Format(" %s [%.2f, %.2f]", s.method.c_str(), s.nees_mean_lo, s.nees_mean_hi);
+    os << Format(" %s [%.2f, %.2f]", localization::MethodName(s.method), s.nees_mean_lo,
+                 s.nees_mean_hi);
   os << "\n";
   int total_false = 0;
   for (const MethodSummary& s : r.summaries) total_false += s.false_accepts;
@@ -52,15 +59,15 @@ std::string SummaryTable(const BenchResult& r) {
        << o.false_accept_probability << ") or > " << 1e3 * o.gate_translation_m << " mm / "
        << o.gate_rotation_deg << " deg):";
     for (const MethodSummary& s : r.summaries)
-      os << Format(" %s %d (Mahalanobis %d, absolute %d)", s.method.c_str(), s.false_accepts,
-                   s.false_accepts_mahalanobis, s.false_accepts_gate);
+      os << Format(" %s %d (Mahalanobis %d, absolute %d)", localization::MethodName(s.method),
+                   s.false_accepts, s.false_accepts_mahalanobis, s.false_accepts_gate);
     os << " !!!\n";
     // An honest covariance puts 1 - p of the OK fixes beyond the Mahalanobis gate.
     for (const MethodSummary& s : r.summaries) {
       if (s.false_accepts == 0) continue;
       os << Format("    %s: %.2f expected by chance over %d OK fixes, P(>= %d) = %.3g: %s\n",
-                   s.method.c_str(), (1.0 - o.false_accept_probability) * s.ok, s.ok,
-                   s.false_accepts_mahalanobis,
+                   localization::MethodName(s.method), (1.0 - o.false_accept_probability) * s.ok,
+                   s.ok, s.false_accepts_mahalanobis,
                    MahalanobisTail(s.false_accepts_mahalanobis, s.ok, o.false_accept_probability),
                    FalseAcceptsBeyondChance(s, o.false_accept_probability)
                        ? "BEYOND CHANCE (exit 3)"

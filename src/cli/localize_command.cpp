@@ -208,7 +208,7 @@ int Run(const LocalizeArgs& args) {
   }
   const std::string path = args.sequence.empty() ? DefaultSequencePath() : args.sequence;
   Sequence seq = LoadSequence(path);
-  if (!args.method.empty()) seq.method = args.method;
+  if (!args.method.empty()) seq.method = ParseMethod(args.method);
   if (args.seed >= 0) seq.seed = static_cast<std::uint64_t>(args.seed);
   if (!args.head_calibration.empty()) seq.head_calibration = args.head_calibration;
   seq.Validate();
@@ -241,7 +241,7 @@ int Run(const LocalizeArgs& args) {
     head = std::make_unique<simulation::SimulatedHead>(model, scene);
     HeadMeasurerOptions ho;
     ho.centring_sigma_px = scene.centring_noise_px;
-    if (seq.method == "verging") {
+    if (seq.method == Method::kVerging) {
       measurer = std::make_shared<VergingMeasurer>(model, *head, believed, ho);
     } else {
       measurer = std::make_shared<PhotogrammetryMeasurer>(model, *head, believed, ho);
@@ -257,7 +257,8 @@ int Run(const LocalizeArgs& args) {
     eo.given_belief = believed;
     eo.measurer_seed = DeriveSeed(seq.seed, 2002);
     std::shared_ptr<evaluation::TrialMeasurer> engine = evaluation::MakeEngine(eo, loaded, scene);
-    if (seq.method != "verging") selection_sigma_px = GeometricMeasurerOptions{}.detection_sigma_px;
+    if (seq.method != Method::kVerging)
+      selection_sigma_px = GeometricMeasurerOptions{}.detection_sigma_px;
     set_robot_pose = [engine](const Pose3& p) { engine->SetRobotPose(p); };
     measurer = engine->measurer();
   }
@@ -309,7 +310,7 @@ int Run(const LocalizeArgs& args) {
                RadToDeg(std::sqrt(now.error_covariance(right_zero, right_zero)))));
   }
   if (!args.plot.empty()) {
-    WriteTopView(args.plot, *model, walk, seq.method);
+    WriteTopView(args.plot, *model, walk, MethodName(seq.method));
     logger.Info("top view written to " + args.plot);
   }
   if (!args.time_plot.empty()) {
@@ -322,7 +323,7 @@ int Run(const LocalizeArgs& args) {
   if (args.json) {
     Json j;
     j["sequence"] = path;
-    j["method"] = seq.method;
+    j["method"] = MethodName(seq.method);
     j["measurement"] = measurement_kind;
     j["head_calibration"] = seq.head_calibration;
     j["seed"] = seq.seed;
@@ -344,7 +345,7 @@ int Run(const LocalizeArgs& args) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     std::printf("# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(),
-                seq.method.c_str(), seq.head_calibration.c_str(),
+                MethodName(seq.method), seq.head_calibration.c_str(),
                 static_cast<unsigned long long>(seq.seed), measurement_kind.c_str());
     std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %7s %9s %s\n", "stop", "t_s", "status",
                 "err_mm", "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "bound_s",

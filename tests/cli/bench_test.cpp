@@ -139,10 +139,10 @@ TEST(BenchCommand, BadShardIsNamed) {
 }
 
 TEST(BenchCommand, AFalseAcceptBeyondChanceIsANonZeroExit) {
-  bench::BenchResult r;
+  evaluation::BenchResult r;
   r.summaries.resize(2);
-  r.summaries[0].method = "verging";
-  r.summaries[1].method = "photogrammetry";
+  r.summaries[0].method = localization::Method::kVerging;
+  r.summaries[1].method = localization::Method::kPhotogrammetry;
   r.summaries[0].ok = r.summaries[1].ok = 40;
   EXPECT_EQ(bench::WalkExitCode(r), 0);
   // One fix of 40 beyond the Mahalanobis gate is chance (10 % of honest runs): exit 0.

@@ -13,17 +13,21 @@
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/localization/pose_solver.hpp"
 
 namespace verge::evaluation {
 namespace {
+
+using localization::Method;
+using localization::MethodName;
 
 Pose3 At(double x, double y, double yaw_deg) {
   return PoseFromXyzRpy(Vec3(x, y, 0), Vec3(0, 0, DegToRad(yaw_deg)));
 }
 
 FixRecord Fix(int trial, int stop, const std::string& status, const Pose3& truth,
-              const Pose3& estimate, const std::string& method = "verging") {
+              const Pose3& estimate, Method method = Method::kVerging) {
   FixRecord f;
   f.trial = trial;
   f.stop = stop;
@@ -140,9 +144,9 @@ TEST(BenchStatistics, AteRpeAndSummaryOnAHandMadeWalk) {
   EXPECT_NEAR(rpe.rotation_deg, 0.0, 1e-9);
 
   // A second method with one false accept.
-  fixes.push_back(Fix(0, 0, "OK", At(0, 0, 0), At(0.1, 0, 0), "photogrammetry"));
-  fixes.push_back(Fix(0, 1, "DEGRADED", At(1, 0, 0), At(1, 0, 0), "photogrammetry"));
-  const auto s = Summarize(fixes, {"verging", "photogrammetry"});
+  fixes.push_back(Fix(0, 0, "OK", At(0, 0, 0), At(0.1, 0, 0), Method::kPhotogrammetry));
+  fixes.push_back(Fix(0, 1, "DEGRADED", At(1, 0, 0), At(1, 0, 0), Method::kPhotogrammetry));
+  const auto s = Summarize(fixes, {Method::kVerging, Method::kPhotogrammetry});
   ASSERT_EQ(s.size(), 2u);
   EXPECT_EQ(s[0].fixes, 4);
   EXPECT_EQ(s[0].ok, 3);
@@ -211,8 +215,8 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
     EXPECT_EQ(x.motion_bound_s, y.motion_bound_s);
     EXPECT_EQ(x.junctions_used, y.junctions_used);
   }
-  EXPECT_EQ(a.fixes[0].method, "verging");
-  EXPECT_EQ(a.fixes[2].method, "photogrammetry");
+  EXPECT_EQ(a.fixes[0].method, Method::kVerging);
+  EXPECT_EQ(a.fixes[2].method, Method::kPhotogrammetry);
   EXPECT_EQ(a.fixes[4].trial, 1);
   // The two trials differ (their own draws).
   EXPECT_NE(a.fixes[0].conditions.left_ypr_deg, a.fixes[4].conditions.left_ypr_deg);
@@ -223,9 +227,9 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
   // a method): verging at most 0.83 / 0.84 mm and 0.018 / 0.019 deg (mockup / tank), photogrammetry
   // at most 2.79 / 2.50 mm and 0.064 / 0.079 deg.
   for (const FixRecord& f : a.fixes) {
-    SCOPED_TRACE(f.method + " trial " + std::to_string(f.trial) + " stop " +
-                 std::to_string(f.stop) + ": " + f.status + ", " + f.reason);
-    const bool verging = f.method == "verging";
+    SCOPED_TRACE(std::string(MethodName(f.method)) + " trial " + std::to_string(f.trial) +
+                 " stop " + std::to_string(f.stop) + ": " + f.status + ", " + f.reason);
+    const bool verging = f.method == Method::kVerging;
     EXPECT_TRUE(f.ok());
     EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
     EXPECT_LT(f.translation_error_m, verging ? 0.002 : 0.005);
@@ -283,7 +287,7 @@ BenchOptions RigVergingOptions(int trials, int stops, int threads) {
   o.trials = trials;
   o.max_stops = stops;
   o.threads = threads;
-  o.methods = {"verging"};
+  o.methods = {Method::kVerging};
   o.seed = test::TestSeed(5);
   o.engine = "geometric";
   o.head_calibration = "rig";
@@ -395,7 +399,7 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   for (size_t m = 0; m < whole.summaries.size(); ++m) {
     const MethodSummary& a = whole.summaries[m];
     const MethodSummary& b = merged.summaries[m];
-    SCOPED_TRACE(a.method);
+    SCOPED_TRACE(MethodName(a.method));
     EXPECT_EQ(a.fixes, b.fixes);
     EXPECT_EQ(a.ok, b.ok);
     EXPECT_EQ(a.translation_p50_m, b.translation_p50_m);
@@ -447,14 +451,18 @@ TEST(BenchShards, ABadShardFileIsNamed) {
 }
 
 TEST(Bench, BadOptionsNameTheOption) {
-  BenchOptions o = TinyOptions(1);
-  o.methods = {"sonar"};
+  // A method is named where it is read (the command line, a shard file): the bad name and
+  // the allowed ones.
   try {
-    o.Validate();
+    localization::ParseMethod("sonar");
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("sonar"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("verging, photogrammetry"), std::string::npos);
   }
+  BenchOptions o = TinyOptions(1);
+  o.methods.clear();
+  EXPECT_THROW(o.Validate(), Error);
   o = TinyOptions(1);
   o.trials = 0;
   EXPECT_THROW(o.Validate(), Error);

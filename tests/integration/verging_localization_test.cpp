@@ -112,8 +112,8 @@ TEST(VergingLocalization, ConvergesFromAPoorGuessOnRenderedImages) {
 TEST(VergingLocalization, PhotogrammetryBaselineRunsThroughTheSameSolver) {
   Rig rig = MakeRig();
   // Wired by the one-call factory a navigation stack uses (head_measurers.hpp).
-  const std::unique_ptr<localization::Localizer> made =
-      localization::MakeLocalizer(rig.model, *rig.head, rig.scene.truth, {}, "photogrammetry");
+  const std::unique_ptr<localization::Localizer> made = localization::MakeLocalizer(
+      rig.model, *rig.head, rig.scene.truth, {}, localization::Method::kPhotogrammetry);
   localization::Localizer& localizer = *made;
   const Pose3 truth = rig.scene.world_T_robot;
   const Pose3 guess = PoseFromXyzRpy({0.04, 0.04, 0.0}, {0, 0, DegToRad(-1.5)}) * truth;
@@ -180,7 +180,9 @@ INSTANTIATE_TEST_SUITE_P(Bundled, RenderedFixations, ::testing::Values("mockup",
 TEST(MakeLocalizer, RefusesAnUnknownMethodAndANullModel) {
   Rig rig = MakeRig();
   try {
-    localization::MakeLocalizer(rig.model, *rig.head, rig.scene.truth, {}, "triangulation");
+    // A method is a localization::Method; its name is parsed where it is read.
+    localization::MakeLocalizer(rig.model, *rig.head, rig.scene.truth, {},
+                                localization::ParseMethod("triangulation"));
     FAIL() << "no exception";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("triangulation"), std::string::npos) << e.what();

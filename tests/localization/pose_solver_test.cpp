@@ -33,7 +33,7 @@ std::vector<PoseMeasurement> Measure(const Pose3& truth, int count, std::uint64_
   const auto spec = measurement::HeadSpec::EuroHead();
   GeometricMeasurerOptions mo;
   mo.seed = seed;
-  mo.method = method;
+  mo.method = ParseMethod(method);
   GeometricMeasurer measurer(map, true_head ? *true_head : cal, cal, spec, mo);
   measurer.SetRobotPose(truth);
   const auto cands = PredictCandidates(*map, cal, spec, truth, SelectionOptions{});

@@ -326,7 +326,7 @@ class FaultyVergingMeasurer : public localization::JunctionMeasurer {
         occluded_(std::move(occluded)),
         mis_detected_(std::move(mis_detected)),
         seed_(seed) {}
-  std::string method() const override { return "verging"; }
+  localization::Method method() const override { return localization::Method::kVerging; }
   measurement::JointVector CurrentEncoders() const override { return rig_.faulty->ReadEncoders(); }
   localization::JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                                             const Pose3& world_T_head_estimate) override {

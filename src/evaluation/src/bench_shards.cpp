@@ -73,10 +73,19 @@ bool B(const Json& j, const std::string& source, const char* key) {
   return v.get<bool>();
 }
 
+// A method named in a shard file: `where` names the file and the field.
+localization::Method MethodFrom(const std::string& name, const std::string& where) {
+  try {
+    return localization::ParseMethod(name);
+  } catch (const Error& e) {
+    throw Error(where, e.what());
+  }
+}
+
 Json OptionsJson(const BenchOptions& o) {
   return Json{{"scene", o.scene_path},
               {"sequence", o.sequence_path},
-              {"methods", o.methods},
+              {"methods", MethodNames(o.methods)},
               {"engine", o.engine},
               {"trials", o.trials},
               {"seed", o.seed},
@@ -106,7 +115,7 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   o.methods.clear();
   for (const Json& m : methods) {
     VERGE_THROW_IF(!m.is_string(), src << ": 'methods' must hold strings");
-    o.methods.push_back(m.get<std::string>());
+    o.methods.push_back(MethodFrom(m.get<std::string>(), src + ": 'methods'"));
   }
   o.engine = S(j, src, "engine");
   o.trials = I(j, src, "trials");
@@ -135,7 +144,7 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
 Json FixJson(const FixRecord& f) {
   const TrialConditions& c = f.conditions;
   return Json{{"trial", f.trial},
-              {"method", f.method},
+              {"method", localization::MethodName(f.method)},
               {"stop", f.stop},
               {"timestamp_s", Num(f.timestamp_s)},
               {"status", f.status},
@@ -173,7 +182,7 @@ Json FixJson(const FixRecord& f) {
 FixRecord FixFrom(const Json& j, const std::string& src) {
   FixRecord f;
   f.trial = I(j, src, "trial");
-  f.method = S(j, src, "method");
+  f.method = MethodFrom(S(j, src, "method"), src + ": 'method'");
   f.stop = I(j, src, "stop");
   f.timestamp_s = D(j, src, "timestamp_s");
   f.status = S(j, src, "status");
@@ -268,7 +277,8 @@ BenchResult ShardFromJson(const Json& j, const std::string& src) {
                          << range.first << ", " << range.last << ")");
     VERGE_THROW_IF(std::find(r.options.methods.begin(), r.options.methods.end(), f.method) ==
                        r.options.methods.end(),
-                   where << ": method '" << f.method << "' is not among the shard's methods");
+                   where << ": method '" << localization::MethodName(f.method)
+                         << "' is not among the shard's methods");
     r.fixes.push_back(std::move(f));
   }
   r.summaries = Summarize(r.fixes, r.options.methods);

@@ -69,12 +69,31 @@ class GeometricTrial : public TrialMeasurer {
   std::shared_ptr<simulation::GeometricMeasurer> measurer_;
 };
 
+// The rig's junction detectors (SimulationRig::MakeJunctionDetector) with the belief of the
+// trial, each detector with its own stream: the n-th detector made draws from
+// DeriveSeed(seed, n).
+class RigDetectors : public localization::JunctionDetectorSource {
+ public:
+  RigDetectors(SimulationRig* rig, HeadCalibration belief, std::uint64_t seed)
+      : rig_(rig), belief_(std::move(belief)), seed_(seed) {}
+  std::unique_ptr<measurement::JunctionDetector> MakeDetector(
+      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate) override {
+    return rig_->MakeJunctionDetector(junction_id, p_in_world, world_T_head_estimate, belief_,
+                                      DeriveSeed(seed_, made_++));
+  }
+
+ private:
+  SimulationRig* rig_;  // outlives this object (both belong to one LoopTrial)
+  HeadCalibration belief_;
+  std::uint64_t seed_;
+  std::uint64_t made_ = 0;
+};
+
 class LoopTrial : public TrialMeasurer {
  public:
   LoopTrial(Observer observer, const EngineOptions& o, const BenchEnvironment& env,
             const simulation::Scene& scene)
       : rig_(env.model, scene, observer, DeriveSeed(o.seed, 1), o.rig) {
-    const std::string& method = o.method;
     const std::uint64_t seed = o.seed;
     belief_ = Believe(&rig_, scene, o, &calibration_failure_);
     // The library's head measurers (the closed loop, or one photogrammetry shot) on the
@@ -82,21 +101,13 @@ class LoopTrial : public TrialMeasurer {
     // Both use the scene's centring noise as the detector's accuracy.
     localization::HeadMeasurerOptions ho;
     ho.centring_sigma_px = scene.centring_noise_px;
-    SimulationRig* rig = &rig_;
-    const HeadCalibration belief = belief_;
-    const std::uint64_t detector_seed = DeriveSeed(seed, 3);
-    auto counter = std::make_shared<std::uint64_t>(0);
-    ho.detector_factory = [rig, belief, detector_seed, counter](int id, const Vec3& p_in_world,
-                                                                const Pose3& world_T_head) {
-      return rig->MakeJunctionDetector(id, p_in_world, world_T_head, belief,
-                                       DeriveSeed(detector_seed, (*counter)++));
-    };
-    if (method == "verging") {
-      measurer_ =
-          std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(), belief_, ho);
+    auto detectors = std::make_shared<RigDetectors>(&rig_, belief_, DeriveSeed(seed, 3));
+    if (o.method == localization::Method::kVerging) {
+      measurer_ = std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(), belief_,
+                                                                  ho, detectors);
     } else {
       measurer_ = std::make_shared<localization::PhotogrammetryMeasurer>(env.model, rig_.head(),
-                                                                         belief_, ho);
+                                                                         belief_, ho, detectors);
     }
   }
   std::shared_ptr<localization::JunctionMeasurer> measurer() override { return measurer_; }
@@ -113,8 +124,9 @@ class LoopTrial : public TrialMeasurer {
 
 std::unique_ptr<TrialMeasurer> MakeEngine(const EngineOptions& options, const SceneAndModel& env,
                                           const simulation::Scene& scene) {
-  VERGE_THROW_IF(options.method != "verging" && options.method != "photogrammetry",
-                 "unknown method '" << options.method << "' (verging, photogrammetry)");
+  VERGE_THROW_IF(options.method != localization::Method::kVerging &&
+                     options.method != localization::Method::kPhotogrammetry,
+                 "unknown method " << static_cast<int>(options.method));
   VERGE_THROW_IF(
       options.head_calibration != "rig" && options.head_calibration != "truth" &&
           options.head_calibration != "nominal" && options.head_calibration != "given",

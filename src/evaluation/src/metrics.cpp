@@ -109,9 +109,9 @@ void ScoreFix(const FalseAcceptRule& rule, FixRecord* f) {
 }
 
 std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,
-                                     const std::vector<std::string>& methods) {
+                                     const std::vector<localization::Method>& methods) {
   std::vector<MethodSummary> out;
-  for (const std::string& method : methods) {
+  for (const localization::Method method : methods) {
     MethodSummary s;
     s.method = method;
     std::vector<double> te, re, nees;

@@ -33,9 +33,10 @@ using localization::TangentBetween;
 
 void BenchOptions::Validate() const {
   VERGE_THROW_IF(methods.empty(), "--methods: at least one method is needed");
-  for (const std::string& m : methods)
-    VERGE_THROW_IF(m != "verging" && m != "photogrammetry",
-                   "--methods: unknown method '" << m << "' (verging, photogrammetry)");
+  for (const localization::Method m : methods)
+    VERGE_THROW_IF(
+        m != localization::Method::kVerging && m != localization::Method::kPhotogrammetry,
+        "--methods: unknown method " << static_cast<int>(m));
   const auto engines = EngineNames();
   VERGE_THROW_IF(std::find(engines.begin(), engines.end(), engine) == engines.end(),
                  "--simulation: unknown kind '" << engine << "' (geometric, synthetic, rendered)");
@@ -71,7 +72,13 @@ void BenchOptions::Validate() const {
   ShardTrials(trials, shard_index, shard_count);
 }
 
-void SortFixes(const std::vector<std::string>& methods, std::vector<FixRecord>* fixes) {
+std::vector<std::string> MethodNames(const std::vector<localization::Method>& methods) {
+  std::vector<std::string> names;
+  for (const localization::Method m : methods) names.emplace_back(localization::MethodName(m));
+  return names;
+}
+
+void SortFixes(const std::vector<localization::Method>& methods, std::vector<FixRecord>* fixes) {
   std::stable_sort(fixes->begin(), fixes->end(), [&](const FixRecord& a, const FixRecord& b) {
     if (a.trial != b.trial) return a.trial < b.trial;
     const auto ia = std::find(methods.begin(), methods.end(), a.method) - methods.begin();
@@ -177,7 +184,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
 
   std::vector<FixRecord> out;
   for (size_t mi = 0; mi < o.methods.size(); ++mi) {
-    const std::string& method = o.methods[mi];
+    const localization::Method method = o.methods[mi];
     // Each method calibrates its own head (same truth) as a user of that method would.
     EngineOptions eo;
     eo.engine = o.engine;
@@ -412,7 +419,7 @@ void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes)
   for (const FixRecord& f : fixes) {
     const TrialConditions& c = f.conditions;
     const std::vector<std::string> row = {std::to_string(f.trial),
-                                          f.method,
+                                          localization::MethodName(f.method),
                                           std::to_string(f.stop),
                                           Num(f.timestamp_s),
                                           f.status,
@@ -470,7 +477,7 @@ void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes)
 namespace {
 
 Json SummaryJson(const MethodSummary& s) {
-  return Json{{"method", s.method},
+  return Json{{"method", localization::MethodName(s.method)},
               {"fixes", s.fixes},
               {"ok", s.ok},
               {"degraded", s.degraded},
@@ -537,7 +544,7 @@ Json ResultToJson(const BenchResult& r) {
   Json j;
   j["options"] = Json{{"scene", o.scene_path},
                       {"sequence", o.sequence_path},
-                      {"methods", o.methods},
+                      {"methods", MethodNames(o.methods)},
                       {"engine", o.engine},
                       {"trials", o.trials},
                       {"seed", o.seed},
@@ -567,7 +574,7 @@ Json ResultToJson(const BenchResult& r) {
     auto finite = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
     j["fixes"].push_back(
         Json{{"trial", f.trial},
-             {"method", f.method},
+             {"method", localization::MethodName(f.method)},
              {"stop", f.stop},
              {"timestamp_s", f.timestamp_s},
              {"status", f.status},

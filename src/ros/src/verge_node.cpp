@@ -85,7 +85,8 @@ class VergeNode {
     };
     localization::HeadMeasurerOptions mo;
     mo.centring_sigma_px = scene.centring_noise_px;
-    localizer_ = localization::MakeLocalizer(model_, *head_, believed, options, method, mo);
+    localizer_ = localization::MakeLocalizer(model_, *head_, believed, options,
+                                             localization::ParseMethod(method), mo);
     logic_ = std::make_unique<NodeLogic>(localizer_.get(), lo);
 
     pose_pub_ = pnh.advertise<geometry_msgs::PoseWithCovarianceStamped>("pose", 10, true);

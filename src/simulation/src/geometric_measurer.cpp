@@ -14,6 +14,8 @@ using localization::JunctionMap;
 using localization::JunctionMeasurement;
 using localization::MapJunction;
 using localization::MeasureStatus;
+using localization::Method;
+using localization::MethodName;
 using localization::PoseMeasurement;
 using measurement::HeadKinematics;
 using measurement::JointVector;
@@ -21,8 +23,8 @@ using measurement::Side;
 
 void GeometricMeasurerOptions::Validate() const {
   VERGE_THROW_IF(
-      method != "verging" && method != "photogrammetry",
-      "GeometricMeasurerOptions.method must be verging or photogrammetry, got '" << method << "'");
+      method != Method::kVerging && method != Method::kPhotogrammetry,
+      "GeometricMeasurerOptions.method is not a Method (" << static_cast<int>(method) << ")");
   VERGE_THROW_IF(!(centring_sigma_px > 0) || !(detection_sigma_px > 0),
                  "GeometricMeasurerOptions: noise sigmas must be positive");
   VERGE_THROW_IF(window_half_size_px < 1, "GeometricMeasurerOptions.window_half_size_px < 1");
@@ -100,7 +102,7 @@ GeometricMeasurer::~GeometricMeasurer() = default;
 void GeometricMeasurer::SetRobotPose(const Pose3& world_T_robot) {
   impl_->world_T_robot = world_T_robot;
 }
-std::string GeometricMeasurer::method() const { return impl_->options.method; }
+Method GeometricMeasurer::method() const { return impl_->options.method; }
 double GeometricMeasurer::miss_probability() const { return impl_->options.miss_probability; }
 double GeometricMeasurer::spurious_probability() const {
   return impl_->options.spurious_probability;
@@ -112,7 +114,7 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
                                                const Pose3& world_T_head_estimate,
                                                double search_half_size_px) {
   Impl& s = *impl_;
-  const bool verging = s.options.method == "verging";
+  const bool verging = s.options.method == Method::kVerging;
   JunctionMeasurement out;
   const double window =
       search_half_size_px > 0 ? search_half_size_px : s.options.window_half_size_px;
@@ -221,7 +223,7 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
   out.bearing.xn = xn;
   out.bearing.covariance = BearingCovariance(s.nominal_kin, q_nominal, p_believed,
                                              s.spec.resolution_rad, sigma_px / s.nominal.left.fx);
-  out.bearing.method = s.options.method;
+  out.bearing.method = MethodName(s.options.method);
   // As the head measurers: without the calibration's full error covariance (which the
   // solver carries itself), its vergence-zero error is one offset per fix.
   if (s.nominal.error_covariance.size() == 0 && s.nominal.vergence_zero_sigma_rad.minCoeff() > 0) {

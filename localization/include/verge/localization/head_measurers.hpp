@@ -4,11 +4,11 @@
 //  * PhotogrammetryMeasurer: the baseline of the paper's section IV: cameras held parallel
 //    (vergence at its calibrated zero), the head pointed at the junction, one stereo pair,
 //    the same junction tracker, bearings for the same solver.
-// The head may be simulated or real: nothing here knows which.
+// The head may be simulated or real: nothing here knows which. The junction detector is the
+// CAD junction tracker unless a JunctionDetectorSource supplies another one.
 // Thread safety: one measurer drives one head from one thread at a time.
 #pragma once
 
-#include <functional>
 #include <memory>
 #include <string>
 
@@ -34,22 +34,32 @@ struct HeadMeasurerOptions {
   // measurements from a 0.3 m / 10 deg guess lay farther than the coarse tolerance from
   // every junction under a fix 0.5 mm from the truth, 0 of 46 from a 6 cm guess.
   double spurious_probability = 0.05;
-  // Where the junction detector comes from. Empty (the default): the CAD junction tracker
-  // on the images (measurement::CadJunctionDetector with `tracker` and `view`). Tests and
-  // benchmarks may plug in another detector (a synthetic one on a geometric head).
-  std::function<std::unique_ptr<measurement::JunctionDetector>(
-      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate)>
-      detector_factory;
   void Validate() const;
+};
+
+// Where a head measurer's junction detectors come from, for a detector other than the CAD
+// junction tracker: another tracker, a fiducial detector, or a synthetic detector that
+// projects a simulation's truth (verge::evaluation's synthetic engine). The measurer asks
+// for one detector per Measure call, from its own thread, and runs it on the head's frames.
+// A supplied detector gets no search window: it decides itself where it looks.
+class JunctionDetectorSource {
+ public:
+  virtual ~JunctionDetectorSource() = default;
+  // A detector of junction `junction_id` (CAD position p_in_world, world frame, metres) for
+  // a head believed to be at world_T_head_estimate. Never null.
+  virtual std::unique_ptr<measurement::JunctionDetector> MakeDetector(
+      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate) = 0;
 };
 
 class VergingMeasurer : public JunctionMeasurer {
  public:
   // `believed`: the head calibration the software uses (nominal or calibrated).
-  // The head must outlive the measurer.
+  // The head must outlive the measurer. `detectors`: null for the CAD junction tracker
+  // (measurement::CadJunctionDetector with options.tracker and options.view).
   VergingMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
-                  measurement::HeadCalibration believed, HeadMeasurerOptions options = {});
-  std::string method() const override { return "verging"; }
+                  measurement::HeadCalibration believed, HeadMeasurerOptions options = {},
+                  std::shared_ptr<JunctionDetectorSource> detectors = nullptr);
+  Method method() const override { return Method::kVerging; }
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;
   // A window wider than the tracker's (options.tracker.window_half_size_px) widens it;
@@ -69,15 +79,18 @@ class VergingMeasurer : public JunctionMeasurer {
   measurement::HeadDriver& head_;
   measurement::HeadCalibration believed_;
   HeadMeasurerOptions options_;
+  std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
   measurement::VergeSummary last_;
 };
 
 class PhotogrammetryMeasurer : public JunctionMeasurer {
  public:
   // `believed`: calibrated intrinsics (e.g. from cv::calibrateCamera) and head geometry.
+  // `detectors`: as for VergingMeasurer.
   PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
-                         measurement::HeadCalibration believed, HeadMeasurerOptions options = {});
-  std::string method() const override { return "photogrammetry"; }
+                         measurement::HeadCalibration believed, HeadMeasurerOptions options = {},
+                         std::shared_ptr<JunctionDetectorSource> detectors = nullptr);
+  Method method() const override { return Method::kPhotogrammetry; }
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;
   // Widens the tracker's window as VergingMeasurer does.
@@ -93,20 +106,21 @@ class PhotogrammetryMeasurer : public JunctionMeasurer {
   measurement::HeadDriver& head_;
   measurement::HeadCalibration believed_;
   HeadMeasurerOptions options_;
+  std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
   // Shots between two vergence moves share the vergence joints' true angles inside their
   // counts (BearingObservation::vergence_group); a move starts a new group.
   int vergence_group_ = 0;
 };
 
 // One call from a CAD model and a head to a localiser: a ModelJunctionMap of the model, a
-// VergingMeasurer ("verging") or PhotogrammetryMeasurer ("photogrammetry") on `head`, and a
-// Localizer with head.spec(). The head must outlive the localiser. Throws verge::Error on a
-// null model, an unknown method or invalid options.
+// VergingMeasurer (Method::kVerging) or PhotogrammetryMeasurer (Method::kPhotogrammetry) on
+// `head` with the CAD junction tracker, and a Localizer with head.spec(). The head must
+// outlive the localiser. Throws verge::Error on a null model or invalid options.
 std::unique_ptr<Localizer> MakeLocalizer(std::shared_ptr<const cad::Model> model,
                                          measurement::HeadDriver& head,
                                          const measurement::HeadCalibration& calibration,
                                          LocalizerOptions options = {},
-                                         const std::string& method = "verging",
+                                         Method method = Method::kVerging,
                                          HeadMeasurerOptions measurer_options = {});
 
 }  // namespace verge::localization

@@ -44,6 +44,7 @@
 #include "verge/localization/coarse.hpp"
 #include "verge/localization/junction_map.hpp"
 #include "verge/localization/measurer.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/localization/pose_solver.hpp"
 #include "verge/localization/selection.hpp"
 #include "verge/measurement/head_driver.hpp"
@@ -179,7 +180,7 @@ struct LocalizationSummary {
   std::vector<int> junctions_used;
   std::vector<int> junctions_rejected;    // outliers
   std::vector<JunctionReport> junctions;  // every junction tried, in visiting order
-  std::string method;
+  Method method = Method::kVerging;       // the measurer's
   double head_time_s = 0.0;
   // Sum of the junctions' motion bounds (JunctionReport::motion_bound_s): the head time the
   // same visits would take at the joints' limits with one frame each.

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "verge/common/geometry.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/localization/pose_solver.hpp"
 #include "verge/measurement/kinematics.hpp"
 #include "verge/measurement/observation.hpp"
@@ -36,8 +37,8 @@ struct JunctionMeasurement {
 class JunctionMeasurer {
  public:
   virtual ~JunctionMeasurer() = default;
-  // "verging", "photogrammetry", ...
-  virtual std::string method() const = 0;
+  // How this measurer measures (the name reports print is MethodName(method())).
+  virtual Method method() const = 0;
   // Measures the junction `junction_id` whose CAD position is p_in_world, pointing the head
   // from the estimate world_T_head_estimate (the robot pose estimate times robot_T_head).
   virtual JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,

@@ -34,7 +34,7 @@ struct OdometryNoise {
 struct Sequence {
   std::string source;      // the sequence file
   std::string scene_path;  // resolved relative to the sequence file
-  std::string method = "verging";
+  Method method = Method::kVerging;
   // Which head model the software uses: "truth" (a perfect calibration), "nominal"
   // (uncalibrated: the scene's nominal head) or a calibrated head file written by
   // `verge calibrate --out DIR` (DIR/head.json; in the file, relative to the sequence file).

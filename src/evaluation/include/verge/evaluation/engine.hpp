@@ -21,6 +21,7 @@
 #include "verge/common/log.hpp"
 #include "verge/evaluation/scene_and_model.hpp"
 #include "verge/localization/measurer.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/simulation/simulation_rig.hpp"
 
@@ -51,7 +52,7 @@ class TrialMeasurer {
 
 struct EngineOptions {
   std::string engine = "geometric";  // one of EngineNames()
-  std::string method = "verging";    // verging or photogrammetry
+  localization::Method method = localization::Method::kVerging;
   // The belief: "rig" = CalibrateAsUser on this engine's rig (the walk preset: no stereo
   // baseline, with the mount step), "truth", "nominal", or "given" = `given_belief`.
   std::string head_calibration = "rig";

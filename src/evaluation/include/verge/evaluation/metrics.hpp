@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "verge/common/geometry.hpp"
+#include "verge/localization/method.hpp"
 
 namespace verge::evaluation {
 
@@ -40,7 +41,7 @@ inline constexpr const char* kCalibrationFailed = "CALIBRATION_FAILED";
 // One fix of one method at one stop of one trial.
 struct FixRecord {
   int trial = 0;
-  std::string method;
+  localization::Method method = localization::Method::kVerging;
   int stop = 0;
   double timestamp_s = 0.0;
   std::string status;  // OK, DEGRADED, LOST, REJECTED, or kCalibrationFailed
@@ -72,7 +73,7 @@ struct FixRecord {
 
 // Statistics of one method over a set of fixes.
 struct MethodSummary {
-  std::string method;
+  localization::Method method = localization::Method::kVerging;
   int fixes = 0, ok = 0, degraded = 0, lost = 0, rejected = 0;
   int calibration_failed = 0;  // fixes of trials whose head calibration failed
   double success_rate = 0.0;   // ok / fixes
@@ -118,6 +119,6 @@ RelativeError RelativePoseError(const std::vector<const FixRecord*>& walk);
 // Fills errors, NEES and the false-accept flags of a record from truth/estimate/covariance.
 void ScoreFix(const FalseAcceptRule& rule, FixRecord* fix);
 std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,
-                                     const std::vector<std::string>& methods);
+                                     const std::vector<localization::Method>& methods);
 
 }  // namespace verge::evaluation

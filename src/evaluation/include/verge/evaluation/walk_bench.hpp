@@ -25,6 +25,7 @@
 #include "verge/common/json.hpp"
 #include "verge/common/log.hpp"
 #include "verge/evaluation/metrics.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/simulation/simulation_rig.hpp"
 
@@ -33,7 +34,8 @@ namespace verge::evaluation {
 struct BenchOptions {
   std::string scene_path;
   std::string sequence_path;
-  std::vector<std::string> methods{"verging", "photogrammetry"};
+  std::vector<localization::Method> methods{localization::Method::kVerging,
+                                            localization::Method::kPhotogrammetry};
   // Measurement engine: "geometric" (GeometricMeasurer: exact noise model, no images) or
   // one of the engines that run the real verging loop / photogrammetry code (see
   // EngineNames()).
@@ -107,8 +109,11 @@ BenchResult RunBench(const BenchOptions& options);
 // Same on a walk given in code (options.sequence_path is then only a label); for tests.
 BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequence& walk);
 
+// MethodName of each of `methods`, in order (what the bench's JSON and shard files hold).
+std::vector<std::string> MethodNames(const std::vector<localization::Method>& methods);
+
 // Orders fixes by (trial, method in `methods` order, stop).
-void SortFixes(const std::vector<std::string>& methods, std::vector<FixRecord>* fixes);
+void SortFixes(const std::vector<localization::Method>& methods, std::vector<FixRecord>* fixes);
 
 // ScoreFix with the options' false-accept rule.
 inline void ScoreFix(const BenchOptions& options, FixRecord* fix) {
@@ -121,10 +126,5 @@ int CsvColumnCount();
 void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes);
 void WriteSummaryCsv(const std::string& path, const std::vector<MethodSummary>& summaries);
 Json ResultToJson(const BenchResult& result);
-std::string SummaryTable(const BenchResult& result);
-// The plots (error vs distance, vs misalignment, CDFs, top view) into `dir`; returns the
-// files written. `model_path` supplies the feature lines for the top view.
-std::vector<std::string> WriteBenchPlots(const BenchResult& result, const std::string& dir,
-                                         const std::string& scene_path);
 
 }  // namespace verge::evaluation

@@ -26,12 +26,13 @@
 
 #include "verge/localization/junction_map.hpp"
 #include "verge/localization/measurer.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/measurement/head_driver.hpp"
 
 namespace verge::simulation {
 
 struct GeometricMeasurerOptions {
-  std::string method = "verging";   // "verging" or "photogrammetry"
+  localization::Method method = localization::Method::kVerging;
   double centring_sigma_px = 0.1;   // verging: centring noise per image axis
   double detection_sigma_px = 0.3;  // photogrammetry: detection noise per image axis
   int window_half_size_px = 48;     // default search window around the predicted junction
@@ -61,7 +62,7 @@ class GeometricMeasurer : public localization::JunctionMeasurer {
 
   // Where the robot really is (the simulation's ground truth).
   void SetRobotPose(const Pose3& world_T_robot);
-  std::string method() const override;
+  localization::Method method() const override;
   double miss_probability() const override;
   double spurious_probability() const override;
   // search_half_size_px <= 0: options.window_half_size_px.
