@@ -26,15 +26,13 @@
 
 #include "verge/localization/junction_map.hpp"
 #include "verge/localization/measurer.hpp"
+#include "verge/localization/method.hpp"
 #include "verge/measurement/head_driver.hpp"
 
 namespace verge::simulation {
 
-using namespace verge::measurement;   // NOLINT: the simulator speaks the head's vocabulary
-using namespace verge::localization;  // NOLINT: and the localiser's, for JunctionMeasurer
-
 struct GeometricMeasurerOptions {
-  std::string method = "verging";   // "verging" or "photogrammetry"
+  localization::Method method = localization::Method::kVerging;
   double centring_sigma_px = 0.1;   // verging: centring noise per image axis
   double detection_sigma_px = 0.3;  // photogrammetry: detection noise per image axis
   int window_half_size_px = 48;     // default search window around the predicted junction
@@ -54,25 +52,25 @@ struct GeometricMeasurerOptions {
   void Validate() const;
 };
 
-class GeometricMeasurer : public JunctionMeasurer {
+class GeometricMeasurer : public localization::JunctionMeasurer {
  public:
   // `truth`: the head as it really is; `nominal`: as the software believes it is.
-  GeometricMeasurer(std::shared_ptr<const JunctionMap> map, measurement::HeadCalibration truth,
-                    measurement::HeadCalibration nominal, measurement::HeadSpec spec,
-                    GeometricMeasurerOptions options);
+  GeometricMeasurer(std::shared_ptr<const localization::JunctionMap> map,
+                    measurement::HeadCalibration truth, measurement::HeadCalibration nominal,
+                    measurement::HeadSpec spec, GeometricMeasurerOptions options);
   ~GeometricMeasurer() override;
 
   // Where the robot really is (the simulation's ground truth).
   void SetRobotPose(const Pose3& world_T_robot);
-  std::string method() const override;
+  localization::Method method() const override;
   double miss_probability() const override;
   double spurious_probability() const override;
   // search_half_size_px <= 0: options.window_half_size_px.
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate,
-                              double search_half_size_px) override;
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override {
+  localization::JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                            const Pose3& world_T_head_estimate,
+                                            double search_half_size_px) override;
+  localization::JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                                            const Pose3& world_T_head_estimate) override {
     return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
   }
   measurement::JointVector CurrentEncoders() const override;
