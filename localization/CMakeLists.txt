@@ -16,6 +16,7 @@ verge_add_library(localization
     src/stage_context.cpp
     src/fine_stage.cpp
     src/coarse_stage.cpp
+    src/robot_config.cpp
     src/disambiguation.cpp
     src/verdict.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common

@@ -9,3 +9,6 @@ verge_add_test(localization_coarse_test SOURCES coarse_test.cpp
 verge_add_test(localization_stages_test SOURCES stages_test.cpp
   LINK verge::simulation verge::localization LABELS localization)
 target_include_directories(localization_stages_test PRIVATE ${PROJECT_SOURCE_DIR}/localization/src)
+# The robot file (and a scene read as one).
+verge_add_test(localization_robot_config_test SOURCES robot_config_test.cpp
+  LINK verge::simulation verge::localization LABELS localization)

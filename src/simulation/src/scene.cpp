@@ -6,6 +6,7 @@
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
+#include "verge/localization/robot_config.hpp"
 
 namespace verge::simulation {
 
@@ -105,39 +106,6 @@ JointVector Joints(const JsonReader& r, const std::string& key, double scale) {
   return JointVector(v[0], v[1], v[2], v[3]) * scale;
 }
 
-CameraIntrinsics ReadCamera(const JsonReader& r, const std::string& key) {
-  if (!r.Has(key)) r.Fail(key, "missing field");
-  const Json& v = r.json().at(key);
-  if (v.is_string()) {
-    const std::string path = ResolveRelativePath(v.get<std::string>(), r.source());
-    try {
-      return ReadCameraYaml(path);
-    } catch (const Error& e) {
-      r.Fail(key, std::string("cannot read camera file: ") + e.what());
-    }
-  }
-  if (!v.is_object()) r.Fail(key, "must be a camera YAML file name or an inline camera object");
-  const JsonReader c = r.Object(key);
-  c.RejectUnknownKeys({"width", "height", "fx", "fy", "cx", "cy", "distortion"});
-  CameraIntrinsics cam;
-  cam.width = c.Integer("width");
-  cam.height = c.Integer("height");
-  cam.fx = c.Number("fx");
-  cam.fy = c.Number("fy", cam.fx);
-  cam.cx = c.Number("cx", 0.5 * (cam.width - 1));
-  cam.cy = c.Number("cy", 0.5 * (cam.height - 1));
-  if (c.Has("distortion")) {
-    const auto d = c.Numbers("distortion", 5);
-    for (int i = 0; i < 5; ++i) cam.distortion[i] = d[i];
-  }
-  try {
-    cam.Validate("camera");
-  } catch (const Error& e) {
-    r.Fail(key, e.what());
-  }
-  return cam;
-}
-
 CameraImperfection ReadImperfection(const JsonReader& r) {
   r.RejectUnknownKeys(
       {"mount_ypr_deg", "mount_offset_m", "focal_scale", "principal_offset_px", "distortion"});
@@ -198,31 +166,8 @@ RenderOptions ReadRender(const JsonReader& r) {
   return o;
 }
 
-void ReadSpec(const JsonReader& r, HeadSpec* spec, HeadMechanics* mech) {
-  r.RejectUnknownKeys({"resolution_deg", "min_deg", "max_deg", "max_velocity_deg_s",
-                       "max_acceleration_deg_s2", "frame_time_s", "settle_time_s",
-                       "hard_stop_margin_deg", "seek_velocity_fraction"});
-  const double d = DegToRad(1.0);
-  auto positive = [&](const char* key, const JointVector& v) {
-    if (!(v.minCoeff() > 0)) r.Fail(key, "must be positive");
-  };
-  if (r.Has("resolution_deg")) {
-    spec->resolution_rad = Joints(r, "resolution_deg", d);
-    positive("resolution_deg", spec->resolution_rad);
-  }
-  if (r.Has("min_deg")) spec->min_rad = Joints(r, "min_deg", d);
-  if (r.Has("max_deg")) spec->max_rad = Joints(r, "max_deg", d);
-  if (!((spec->max_rad - spec->min_rad).minCoeff() > 0)) r.Fail("max_deg", "must exceed min_deg");
-  if (r.Has("max_velocity_deg_s")) {
-    spec->max_velocity = Joints(r, "max_velocity_deg_s", d);
-    positive("max_velocity_deg_s", spec->max_velocity);
-  }
-  if (r.Has("max_acceleration_deg_s2")) {
-    spec->max_acceleration = Joints(r, "max_acceleration_deg_s2", d);
-    positive("max_acceleration_deg_s2", spec->max_acceleration);
-  }
-  spec->frame_time_s = r.Number("frame_time_s", spec->frame_time_s);
-  if (!(spec->frame_time_s >= 0)) r.Fail("frame_time_s", "must be >= 0");
+// The simulated head's mechanics beyond Table 1 (head.spec's other keys are the robot's).
+void ReadMechanics(const JsonReader& r, HeadMechanics* mech) {
   mech->settle_time_s = r.Number("settle_time_s", mech->settle_time_s);
   if (!(mech->settle_time_s >= 0 && mech->settle_time_s < 10))
     r.Fail("settle_time_s", "must be in [0, 10)");
@@ -237,74 +182,43 @@ void ReadSpec(const JsonReader& r, HeadSpec* spec, HeadMechanics* mech) {
   }
 }
 
-}  // namespace
-
-Scene LoadScene(const std::string& path) {
-  const Json json = ReadJsonFile(path);
-  const JsonReader root(json, path);
-  root.RejectUnknownKeys({"model", "unit", "head", "cameras", "render", "centring_noise_px", "seed",
-                          "robot_pose", "comment"});
-  Scene scene;
-  scene.source = path;
-  scene.model_path = ResolveRelativePath(root.String("model"), path);
-  const std::string unit = root.String("unit", "m");
-  if (unit == "m") {
-    scene.unit = cad::LengthUnit::kMetre;
-  } else if (unit == "cm") {
-    scene.unit = cad::LengthUnit::kCentimetre;
-  } else if (unit == "mm") {
-    scene.unit = cad::LengthUnit::kMillimetre;
-  } else {
-    root.Fail("unit", "must be \"m\", \"cm\" or \"mm\", not \"" + unit + "\"");
-  }
-  // Head geometry and mechanics.
+// The simulated world's fields: imperfections, joint zeros, mechanics, rendering, seed and
+// the default robot pose. The robot reader has checked every key and the robot half.
+void ReadSimulatedWorld(const JsonReader& root, Scene* scene) {
   const JsonReader head = root.Object("head");
-  head.RejectUnknownKeys({"baseline_m", "tilt_axis_height_m", "camera_forward_m", "camera_up_m",
-                          "robot_T_head", "joint_zero_deg", "spec"});
-  HeadGeometry& g = scene.nominal.geometry;
-  g.baseline_m = head.Number("baseline_m", g.baseline_m);
-  if (!(g.baseline_m > 0.01 && g.baseline_m < 2.0))
-    head.Fail("baseline_m", "must be in (0.01, 2) m");
-  g.tilt_axis_height_m = head.Number("tilt_axis_height_m", g.tilt_axis_height_m);
-  g.camera_forward_m = head.Number("camera_forward_m", g.camera_forward_m);
-  g.camera_up_m = head.Number("camera_up_m", g.camera_up_m);
-  for (const char* key : {"tilt_axis_height_m", "camera_forward_m", "camera_up_m"}) {
-    if (std::abs(head.Number(key, 0.0)) > 1.0) head.Fail(key, "must be within +-1 m");
-  }
-  scene.nominal.robot_T_head = head.Pose("robot_T_head", Pose3::Identity());
   if (head.Has("joint_zero_deg")) {
-    scene.joint_zero = Joints(head, "joint_zero_deg", DegToRad(1.0));
-    if (scene.joint_zero.cwiseAbs().maxCoeff() > DegToRad(10)) {
+    scene->joint_zero = Joints(head, "joint_zero_deg", DegToRad(1.0));
+    if (scene->joint_zero.cwiseAbs().maxCoeff() > DegToRad(10)) {
       head.Fail("joint_zero_deg", "must be within +-10 deg");
     }
   }
-  if (head.Has("spec")) ReadSpec(head.Object("spec"), &scene.spec, &scene.mechanics);
-  // Cameras.
+  if (head.Has("spec")) ReadMechanics(head.Object("spec"), &scene->mechanics);
   const JsonReader cams = root.Object("cameras");
-  cams.RejectUnknownKeys({"nominal", "nominal_left", "nominal_right", "left", "right"});
-  if (cams.Has("nominal")) {
-    if (cams.Has("nominal_left") || cams.Has("nominal_right")) {
-      cams.Fail("nominal", "give either nominal or nominal_left and nominal_right");
-    }
-    scene.nominal.left = scene.nominal.right = ReadCamera(cams, "nominal");
-  } else {
-    scene.nominal.left = ReadCamera(cams, "nominal_left");
-    scene.nominal.right = ReadCamera(cams, "nominal_right");
-  }
-  if (cams.Has("left")) scene.left = ReadImperfection(cams.Object("left"));
-  if (cams.Has("right")) scene.right = ReadImperfection(cams.Object("right"));
-  // Rendering, noise, seed, robot.
-  if (root.Has("render")) scene.render = ReadRender(root.Object("render"));
-  scene.centring_noise_px = root.Number("centring_noise_px", scene.centring_noise_px);
-  if (!(scene.centring_noise_px >= 0 && scene.centring_noise_px < 100)) {
-    root.Fail("centring_noise_px", "must be in [0, 100)");
-  }
+  if (cams.Has("left")) scene->left = ReadImperfection(cams.Object("left"));
+  if (cams.Has("right")) scene->right = ReadImperfection(cams.Object("right"));
+  if (root.Has("render")) scene->render = ReadRender(root.Object("render"));
   if (root.Has("seed")) {
-    const Json& s = json.at("seed");
+    const Json& s = root.json().at("seed");
     if (!s.is_number_unsigned()) root.Fail("seed", "must be a non-negative integer");
-    scene.seed = s.get<std::uint64_t>();
+    scene->seed = s.get<std::uint64_t>();
   }
-  scene.world_T_robot = root.Pose("robot_pose", Pose3::Identity());
+  scene->world_T_robot = root.Pose("robot_pose", Pose3::Identity());
+}
+
+}  // namespace
+
+Scene LoadScene(const std::string& path) {
+  // The robot half (and the check of every key) is the robot file's reader.
+  const localization::RobotConfig robot = localization::LoadRobotConfig(path);
+  Scene scene;
+  scene.source = path;
+  scene.model_path = robot.model_path;
+  scene.unit = robot.unit;
+  scene.spec = robot.spec;
+  scene.nominal = robot.nominal;
+  scene.centring_noise_px = robot.centring_noise_px;
+  const Json json = ReadJsonFile(path);
+  ReadSimulatedWorld(JsonReader(json, path), &scene);
   scene.UpdateTruth();
   scene.Validate();  // cross-field checks (true cameras); messages name the file
   return scene;
