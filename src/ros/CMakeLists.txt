@@ -19,7 +19,8 @@ if(VERGE_ROS_FOUND)
 
   add_executable(verge_node src/verge_node.cpp)
   target_compile_options(verge_node PRIVATE ${VERGE_WARNINGS})
-  target_link_libraries(verge_node PRIVATE verge::ros_driver verge::ros_core verge::simulation)
+  # The localiser of a robot: no simulation (no renderer, simulated heads, rig or scene).
+  target_link_libraries(verge_node PRIVATE verge::ros_driver verge::ros_core)
 
   add_executable(verge_sim_node src/verge_sim_node.cpp)
   target_compile_options(verge_sim_node PRIVATE ${VERGE_WARNINGS})

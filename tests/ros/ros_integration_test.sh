@@ -2,7 +2,9 @@
 # The whole loop under roscore: verge_sim_node (the rendered simulated head and the walking
 # robot) and verge_node (the localiser behind RosHeadDriver) talk over ROS topics; the walk
 # client checks each fix against the ground truth and the TF tree; a rosbag of the run is
-# re-checked offline (check_bag.py).
+# re-checked offline (check_bag.py). verge_node is configured as a robot is: the robot file
+# beside the walk's scene and a calibrated-head file, here the simulated head's true
+# calibration, which verge_sim_node writes (~true_head_calibration).
 #   ros_integration_test.sh BIN_DIR WALK.json OUT_DIR [STOPS]
 set -euo pipefail
 bin="$1" walk="$2" out="$3" stops="${4:-3}"
@@ -33,8 +35,13 @@ for _ in $(seq 100); do
   $PY -c 'import rosgraph,sys; sys.exit(0 if rosgraph.is_master_online() else 1)' && break
   sleep 0.2
 done
-"$bin/verge_sim_node" _sequence:="$walk" _stops:="$stops" >"$out/sim.log" 2>&1 & pids+=($!)
-"$bin/verge_node" _scene:="$scene" _head_calibration:=truth >"$out/node.log" 2>&1 & pids+=($!)
+robot="$(dirname "$scene")/robot.json"
+true_head="$out/true_head.json"
+"$bin/verge_sim_node" _sequence:="$walk" _stops:="$stops" _true_head_calibration:="$true_head" \
+  >"$out/sim.log" 2>&1 & pids+=($!)
+for _ in $(seq 300); do [ -f "$true_head" ] && break; sleep 0.2; done
+[ -f "$true_head" ] || { echo "ros_integration: verge_sim_node wrote no $true_head" >&2; exit 1; }
+"$bin/verge_node" _robot:="$robot" _head_calibration:="$true_head" >"$out/node.log" 2>&1 & pids+=($!)
 "$rosbag_record" -O "$out/run.bag" /verge_node/pose /verge_node/status /verge_sim_node/truth /odom \
   /tf __name:=verge_recorder >"$out/rosbag.log" 2>&1 & recorder=$!
 pids+=($recorder)

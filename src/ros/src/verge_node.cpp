@@ -5,8 +5,9 @@
 //   subscribes odom (nav_msgs/Odometry), /initialpose (geometry_msgs/PoseWithCovarianceStamped)
 //              and the head's topics (RosHeadDriver)
 //   services   ~localize, ~acquire (std_srvs/Trigger; success = usable fix, message = status JSON)
-//   parameters ~scene (scene file: model, head spec, nominal/true head), ~model (CAD file,
-//              overrides the scene's), ~head_calibration (truth | nominal | head.json),
+//   parameters ~robot (robot file, or a scene file read as one: model, head spec, nominal
+//              head, docs/formats.md), ~model (CAD file, overrides the robot file's),
+//              ~head_calibration (nominal | a head.json from `verge calibrate`),
 //              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts, frames,
 //              odometry noise, ~head/* (RosHeadDriver).
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
@@ -25,10 +26,10 @@
 #include "verge/common/error.hpp"
 #include "verge/common/navigation.hpp"
 #include "verge/localization/head_measurers.hpp"
+#include "verge/localization/robot_config.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/ros/node_logic.hpp"
 #include "verge/ros/ros_head_driver.hpp"
-#include "verge/simulation/scene.hpp"
 
 namespace {
 
@@ -38,8 +39,8 @@ using verge::ros::NodeLogic;
 class VergeNode {
  public:
   VergeNode(::ros::NodeHandle& nh, ::ros::NodeHandle& pnh) : nh_(nh), pnh_(pnh) {
-    std::string scene_path, model_path, head_calibration, method;
-    if (!pnh.getParam("scene", scene_path)) throw Error("verge_node: parameter ~scene is required");
+    std::string robot_path, model_path, head_calibration, method;
+    if (!pnh.getParam("robot", robot_path)) throw Error("verge_node: parameter ~robot is required");
     pnh.param<std::string>("model", model_path, "");
     pnh.param<std::string>("head_calibration", head_calibration, "nominal");
     pnh.param<std::string>("method", method, "verging");
@@ -64,27 +65,31 @@ class VergeNode {
               lo.acquire_sigma_rotation_rad);
     pnh.param("max_odometry_age_s", lo.max_odometry_age_s, lo.max_odometry_age_s);
 
-    const simulation::Scene scene = simulation::LoadScene(scene_path);
-    if (model_path.empty()) model_path = scene.model_path;
+    const localization::RobotConfig robot = localization::LoadRobotConfig(robot_path);
+    if (model_path.empty()) model_path = robot.model_path;
     cad::ImportOptions import;
-    import.unit = scene.unit;
+    import.unit = robot.unit;
     ROS_INFO("verge_node: loading %s", model_path.c_str());
     model_ = std::make_shared<const cad::Model>(cad::Model::Load(model_path, import));
+    if (head_calibration == "truth") {
+      throw Error(
+          "verge_node: ~head_calibration: \"truth\" is the simulator's; give nominal or "
+          "a head.json (verge calibrate, or verge_sim_node's ~true_head_calibration)");
+    }
     const measurement::HeadCalibration believed =
-        head_calibration == "truth"     ? scene.truth
-        : head_calibration == "nominal" ? scene.nominal
-                                        : measurement::ReadHeadCalibration(head_calibration);
-    head_ = std::make_unique<verge::ros::RosHeadDriver>(nh_, scene.spec,
+        head_calibration == "nominal" ? robot.nominal
+                                      : measurement::ReadHeadCalibration(head_calibration);
+    head_ = std::make_unique<verge::ros::RosHeadDriver>(nh_, robot.spec,
                                                         verge::ros::ReadHeadDriverOptions(pnh));
     localization::LocalizerOptions options;
     options.max_junctions = max_junctions;
     options.max_attempts = max_attempts;
-    options.selection.centring_sigma_px = scene.centring_noise_px;
+    options.selection.centring_sigma_px = robot.centring_noise_px;
     options.logger.sink = [](LogLevel level, const std::string& m) {
       if (level >= LogLevel::kWarning) ROS_WARN("verge: %s", m.c_str());
     };
     localization::HeadMeasurerOptions mo;
-    mo.centring_sigma_px = scene.centring_noise_px;
+    mo.centring_sigma_px = robot.centring_noise_px;
     localizer_ = localization::MakeLocalizer(model_, *head_, believed, options, method, mo);
     logic_ = std::make_unique<NodeLogic>(localizer_.get(), lo);
 

@@ -8,7 +8,10 @@
 //              truth on TF map -> base_link_truth (and ~truth, geometry_msgs/PoseStamped)
 //   services   ~next_stop (std_srvs/Trigger): the robot walks to the next stop of the walk
 //   parameters ~sequence (walk file; its scene gives the model and the head),
-//              ~stops (how many stops to walk, 0 = all), ~encoder_counts, ~rate_hz.
+//              ~stops (how many stops to walk, 0 = all), ~encoder_counts, ~rate_hz,
+//              ~true_head_calibration (a path: the simulated head's TRUE calibration is
+//              written there as a calibrated-head file, with <stem>_left.yaml and
+//              <stem>_right.yaml beside it, before the node serves; "" = none).
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <nav_msgs/Odometry.h>
@@ -21,15 +24,18 @@
 #include <tf2_ros/transform_broadcaster.h>
 
 #include <cmath>
+#include <filesystem>
 #include <memory>
 #include <string>
 
 #include "image_convert.hpp"
 #include "ros_params.hpp"
 #include "verge/cad/model.hpp"
+#include "verge/common/camera.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/random.hpp"
 #include "verge/localization/sequence.hpp"
+#include "verge/measurement/calibration.hpp"
 #include "verge/simulation/scene.hpp"
 #include "verge/simulation/simulated_head.hpp"
 
@@ -47,6 +53,23 @@ sensor_msgs::CameraInfo InfoFromIntrinsics(const CameraIntrinsics& c) {
   info.R = {1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0};
   info.P = {c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0};
   return info;
+}
+
+// Writes the scene's true head as a calibrated-head file (docs/measurement.md), the file a
+// perfect `verge calibrate` would give; the JSON appears whole (renamed into place), so a
+// process waiting for it never reads half of it.
+void WriteTrueHeadCalibration(const std::string& path, const simulation::Scene& scene) {
+  namespace fs = std::filesystem;
+  const fs::path head(path);
+  const std::string stem = head.stem().string();
+  const std::string left = stem + "_left.yaml", right = stem + "_right.yaml";
+  WriteCameraYaml((head.parent_path() / left).string(), scene.truth.left);
+  WriteCameraYaml((head.parent_path() / right).string(), scene.truth.right);
+  const std::string partial = path + ".partial";
+  measurement::WriteHeadCalibration(partial, scene.truth, left, right);
+  std::error_code ec;
+  fs::rename(partial, head, ec);
+  if (ec) throw Error(path + ": cannot write: " + ec.message());
 }
 
 class SimNode {
@@ -72,6 +95,12 @@ class SimNode {
     import.unit = scene_.unit;
     model_ = std::make_shared<const cad::Model>(cad::Model::Load(scene_.model_path, import));
     head_ = std::make_unique<simulation::SimulatedHead>(model_, scene_);
+    std::string true_head_path;
+    pnh.param<std::string>("true_head_calibration", true_head_path, "");
+    if (!true_head_path.empty()) {
+      WriteTrueHeadCalibration(true_head_path, scene_);
+      ROS_INFO("verge_sim_node: true head calibration in %s", true_head_path.c_str());
+    }
     rng_.seed(DeriveSeed(seq_.seed, 1001));
     static const char* kJoint[4] = {"pan", "tilt", "verge_left", "verge_right"};
     for (int j = 0; j < 4; ++j) {
