@@ -185,6 +185,28 @@ struct ClipVertex {
   Vec3 p;
 };
 
+// Depth (1/z) and surface id per canvas sample.
+struct Buffers {
+  int width = 0, height = 0;
+  std::vector<float>& inv_z;
+  std::vector<std::int32_t>& id;
+};
+
+// Per-face shading terms of a render: the normal in the camera frame, turned towards the
+// camera, and albedo * (ambient + fill) (the fill light is constant over a planar face).
+struct FaceShading {
+  std::vector<Eigen::Vector3f> n_cam;
+  std::vector<float> base;
+};
+
+// Per-target shading terms of a render.
+struct TargetShade {
+  Pose3 target_T_cam;
+  Vec3 n_cam;   // plate normal in the camera frame
+  double d;     // plane: n_cam . p = d
+  double fill;  // fill term of the printed side
+};
+
 }  // namespace
 
 // Per-render scratch memory, pooled so that big buffers are not re-faulted every frame.
@@ -238,6 +260,18 @@ struct Renderer::Impl {
     std::lock_guard<std::mutex> lock(scratch_mutex);
     if (scratch_pool.size() < 4) scratch_pool.push_back(std::move(s));
   }
+
+  // The steps of Renderer::Render (defined below it).
+  // Step 1, the mesh: camera-frame vertices into scratch->vcam, back faces of closed solids
+  // the camera is outside of culled, the rest rasterised front to back with ids 0..ntri-1.
+  void RasteriseMesh(const Pose3& world_T_cam, const CanvasSetup& cs, Scratch* scratch,
+                     Buffers* buf) const;
+  // Step 2, per face: the shading terms for a camera at cam_T_world (vcam from step 1).
+  FaceShading ShadeFaces(const Mat3& cam_R_world, const std::vector<Vec3>& vcam) const;
+  // Step 2: every canvas sample's grey (before pixel integration) into scratch->canvas.
+  void ShadeCanvas(const Pose3& cam_T_world, const CanvasSetup& cs,
+                   const std::vector<PlanarTarget>& targets, const Buffers& buf,
+                   Scratch* scratch) const;
 };
 
 namespace {
@@ -357,13 +391,6 @@ const cad::TriangleMesh& Renderer::mesh() const { return *impl_->mesh; }
 
 namespace {
 
-// Depth (1/z) and surface id per canvas sample.
-struct Buffers {
-  int width = 0, height = 0;
-  std::vector<float>& inv_z;
-  std::vector<std::int32_t>& id;
-};
-
 // Rasterises one camera-frame triangle (all z >= near) with id `id` into the buffers:
 // pixel centres at integer canvas coordinates, both orientations, z test on 1/z.
 void RasteriseTriangle(const Vec3& a, const Vec3& b, const Vec3& c, std::int32_t id,
@@ -464,60 +491,11 @@ void ClipAndRasterise(const Vec3 (&v)[3], double near, std::int32_t id, const Ca
 
 }  // namespace
 
-Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam, Rng* rng,
-                       const std::vector<PlanarTarget>& targets) const {
-  camera.Validate("Renderer camera");
-  VERGE_THROW_IF(!AllFinite(world_T_cam.matrix()), "Renderer: camera pose is not finite");
-  for (size_t k = 0; k < targets.size(); ++k) targets[k].Validate("target " + std::to_string(k));
-  const RenderOptions& o = impl_->options;
-  const std::shared_ptr<const CanvasSetup> cs_ptr = impl_->Canvas(camera);
-  const CanvasSetup& cs = *cs_ptr;
-  const cad::TriangleMesh& mesh = *impl_->mesh;
-  const auto ntri = static_cast<std::int32_t>(mesh.num_triangles());
+namespace {
 
-  // 1. Rasterise: mesh triangles get ids 0..ntri-1, target k the ids ntri + 2k, +1.
-  std::unique_ptr<Scratch> scratch = impl_->AcquireScratch();
-  Buffers buf{cs.width, cs.height, scratch->inv_z, scratch->id};
-  buf.inv_z.assign(static_cast<size_t>(cs.width) * cs.height, 0.0f);
-  buf.id.assign(buf.inv_z.size(), -1);
-  const Pose3 cam_T_world = world_T_cam.inverse();
-  const Mat3 R = cam_T_world.linear();
-  const Vec3 t = cam_T_world.translation();
-  std::vector<Vec3>& vcam = scratch->vcam;
-  vcam.resize(mesh.num_vertices());
-  for (size_t i = 0; i < mesh.num_vertices(); ++i) vcam[i] = R * mesh.vertices[i] + t;
-  // Closed components the camera is outside of (their back faces are hidden).
-  std::vector<char> cull_component(impl_->component_box.size());
-  for (size_t c = 0; c < cull_component.size(); ++c) {
-    Eigen::AlignedBox3d box = impl_->component_box[c];
-    box.min().array() -= o.near_m;
-    box.max().array() += o.near_m;
-    cull_component[c] = !box.contains(world_T_cam.translation());
-  }
-  // Front to back (nearest vertex first, ties by index: deterministic), so that most
-  // hidden samples fail the depth test instead of being written and overwritten.
-  std::vector<std::pair<double, std::int32_t>>& order = scratch->order;
-  order.clear();
-  for (std::int32_t f = 0; f < ntri; ++f) {
-    const auto& tri = mesh.triangles[f];
-    const double zmax = std::max({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
-    if (zmax < o.near_m) continue;  // wholly behind the near plane
-    // Back faces of closed solids are hidden by their front faces (the camera is at the
-    // origin: the face is seen from behind when n_out . v0 > 0, n_out the outward normal).
-    const std::int32_t comp = impl_->component[f];
-    if (comp >= 0 && cull_component[comp] &&
-        impl_->component_orientation[comp] * (R * impl_->normals_world[f]).dot(vcam[tri[0]]) > 0) {
-      continue;
-    }
-    const double zmin = std::min({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
-    order.emplace_back(zmin, f);
-  }
-  std::sort(order.begin(), order.end());
-  for (const auto& [zmin, f] : order) {
-    const auto& tri = mesh.triangles[f];
-    const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
-    ClipAndRasterise(v, o.near_m, f, cs, &buf);
-  }
+// Step 1, the targets: target k gets the ids ntri + 2k and ntri + 2k + 1 (two triangles).
+void RasteriseTargets(const std::vector<PlanarTarget>& targets, const Pose3& cam_T_world,
+                      std::int32_t ntri, double near, const CanvasSetup& cs, Buffers* buf) {
   for (size_t k = 0; k < targets.size(); ++k) {
     Vec2 lo, hi;
     targets[k].Extent(&lo, &hi);
@@ -527,29 +505,14 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
     const Vec3 c11 = cam_T_target * Vec3(hi.x(), hi.y(), 0),
                c01 = cam_T_target * Vec3(lo.x(), hi.y(), 0);
     const Vec3 t0[3] = {c00, c10, c11}, t1[3] = {c00, c11, c01};
-    ClipAndRasterise(t0, o.near_m, ntri + 2 * static_cast<std::int32_t>(k), cs, &buf);
-    ClipAndRasterise(t1, o.near_m, ntri + 2 * static_cast<std::int32_t>(k) + 1, cs, &buf);
+    ClipAndRasterise(t0, near, ntri + 2 * static_cast<std::int32_t>(k), cs, buf);
+    ClipAndRasterise(t1, near, ntri + 2 * static_cast<std::int32_t>(k) + 1, cs, buf);
   }
+}
 
-  // 2. Shade. Per triangle: normal in the camera frame, turned towards the camera, and the
-  // fill-light term (constant over a planar face).
-  std::vector<Eigen::Vector3f> n_cam(ntri);
-  std::vector<float> fill_term(ntri);
-  const Vec3 fill_dir = o.fill_direction_world;
-  for (std::int32_t f = 0; f < ntri; ++f) {
-    Vec3 n = impl_->normals_world[f];
-    const Vec3 nc = R * n;
-    // The camera is at the origin: the face looks at it when n . (0 - v) > 0.
-    if (nc.dot(vcam[mesh.triangles[f][0]]) > 0) n = -n;
-    n_cam[f] = (R * n).cast<float>();
-    fill_term[f] = static_cast<float>(o.fill * (0.5 + 0.5 * n.dot(fill_dir)));
-  }
-  struct TargetShade {
-    Pose3 target_T_cam;
-    Vec3 n_cam;   // plate normal in the camera frame
-    double d;     // plane: n_cam . p = d
-    double fill;  // fill term of the printed side
-  };
+// Step 2, per target: its pose, plane and fill term in the camera frame.
+std::vector<TargetShade> ShadeTargets(const std::vector<PlanarTarget>& targets,
+                                      const Pose3& cam_T_world, const RenderOptions& o) {
   std::vector<TargetShade> tshade(targets.size());
   for (size_t k = 0; k < targets.size(); ++k) {
     const Pose3 cam_T_target = cam_T_world * targets[k].world_T_target;
@@ -557,22 +520,172 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
     tshade[k].n_cam = cam_T_target.linear().col(2);
     tshade[k].d = tshade[k].n_cam.dot(cam_T_target.translation());
     Vec3 n_world = -targets[k].world_T_target.linear().col(2);  // printed side faces -z
-    tshade[k].fill = o.fill * (0.5 + 0.5 * std::abs(n_world.dot(fill_dir)));
+    tshade[k].fill = o.fill * (0.5 + 0.5 * std::abs(n_world.dot(o.fill_direction_world)));
   }
+  return tshade;
+}
+
+// Step 2, one sample of a planar target at canvas (x, y) with sample residue `residue`:
+// exact ray-plane intersection (double), then the texture.
+float ShadeTargetSample(int x, int y, int residue, const CanvasSetup& cs, const TargetShade& ts,
+                        const PlanarTarget& target, const RenderOptions& o) {
+  const int s_count = static_cast<int>(cs.jitter.size());
+  const double inv_fx = 1.0 / cs.fx, inv_fy = 1.0 / cs.fy;
+  const double rx = (x + cs.jitter[y % s_count] - cs.cx) * inv_fx;
+  const double ry = (y + cs.jitter[residue] - cs.cy) * inv_fy;
+  const double ray_norm = std::sqrt(rx * rx + ry * ry + 1.0);
+  const Vec3 ray(rx, ry, 1.0);
+  const double denom = ts.n_cam.dot(ray);
+  if (std::abs(denom) < 1e-12) return static_cast<float>(o.background);
+  const double s = ts.d / denom;
+  const Vec3 p_t = ts.target_T_cam * (s * ray);
+  double albedo = target.AlbedoAt(p_t.x(), p_t.y(), o);
+  if (albedo < 0) albedo = o.target_white;  // rounding at the plate's rim
+  const double cos_v = std::min(1.0, std::abs(denom) / ray_norm);
+  const double dist = s * ray_norm;
+  const double d_ref = o.lamp_reference_distance_m;
+  const double att = d_ref > 0 ? 2.0 / (1.0 + (dist / d_ref) * (dist / d_ref)) : 1.0;
+  return static_cast<float>(albedo * (o.ambient + o.lamp * att * cos_v + ts.fill));
+}
+
+// Step 3: pixel-area integration (box filter over the s x s samples) and the true lens
+// distortion (remap to output pixels), scratch->canvas into scratch->image.
+void IntegrateAndDistort(const CanvasSetup& cs, const RenderOptions& o, Scratch* scratch) {
+  cv::Mat& boxed = scratch->boxed;
+  const int s = cs.supersample;
+  if (s > 1) {
+    cv::blur(scratch->canvas, boxed, cv::Size(s, s), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+  } else {
+    boxed = scratch->canvas;
+  }
+  cv::remap(boxed, scratch->image, cs.map_x, cs.map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar(o.background));
+}
+
+// Step 4: optical blur, sensor noise (Box-Muller pairs drawn from `rng` in raster order; none
+// when rng is null) and quantisation to 8 bits.
+Image BlurNoiseQuantise(const CameraIntrinsics& camera, const RenderOptions& o, Rng* rng,
+                        cv::Mat* image) {
+  if (o.blur_sigma_px > 0) {
+    cv::GaussianBlur(*image, *image, cv::Size(0, 0), o.blur_sigma_px, o.blur_sigma_px,
+                     cv::BORDER_REPLICATE);
+  }
+  Image result(camera.width, camera.height, 1);
+  const bool noisy = rng != nullptr && o.image_noise_sigma > 0;
+  const double sigma = o.image_noise_sigma;
+  bool have_spare = false;
+  double spare = 0.0;
+  constexpr double kTwoPi = 6.283185307179586476925;
+  for (int y = 0; y < camera.height; ++y) {
+    const float* in = image->ptr<float>(y);
+    std::uint8_t* out = result.pixels.data() + static_cast<size_t>(y) * camera.width;
+    for (int x = 0; x < camera.width; ++x) {
+      double v = in[x];
+      if (noisy) {
+        // Box-Muller pairs on raw engine output: bit-reproducible wherever Rng is.
+        double g;
+        if (have_spare) {
+          g = spare;
+          have_spare = false;
+        } else {
+          const double u1 =
+              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+          const double u2 =
+              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+          const double r = std::sqrt(-2.0 * std::log(u1));
+          g = r * std::cos(kTwoPi * u2);
+          spare = r * std::sin(kTwoPi * u2);
+          have_spare = true;
+        }
+        v += sigma * g;
+      }
+      out[x] = static_cast<std::uint8_t>(std::clamp(std::floor(v + 0.5), 0.0, 255.0));
+    }
+  }
+  return result;
+}
+
+}  // namespace
+
+void Renderer::Impl::RasteriseMesh(const Pose3& world_T_cam, const CanvasSetup& cs,
+                                   Scratch* scratch, Buffers* buf) const {
+  const RenderOptions& o = options;
+  const auto ntri = static_cast<std::int32_t>(mesh->num_triangles());
+  const Pose3 cam_T_world = world_T_cam.inverse();
+  const Mat3 R = cam_T_world.linear();
+  const Vec3 t = cam_T_world.translation();
+  std::vector<Vec3>& vcam = scratch->vcam;
+  vcam.resize(mesh->num_vertices());
+  for (size_t i = 0; i < mesh->num_vertices(); ++i) vcam[i] = R * mesh->vertices[i] + t;
+  // Closed components the camera is outside of (their back faces are hidden).
+  std::vector<char> cull_component(component_box.size());
+  for (size_t c = 0; c < cull_component.size(); ++c) {
+    Eigen::AlignedBox3d box = component_box[c];
+    box.min().array() -= o.near_m;
+    box.max().array() += o.near_m;
+    cull_component[c] = !box.contains(world_T_cam.translation());
+  }
+  // Front to back (nearest vertex first, ties by index: deterministic), so that most
+  // hidden samples fail the depth test instead of being written and overwritten.
+  std::vector<std::pair<double, std::int32_t>>& order = scratch->order;
+  order.clear();
+  for (std::int32_t f = 0; f < ntri; ++f) {
+    const auto& tri = mesh->triangles[f];
+    const double zmax = std::max({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
+    if (zmax < o.near_m) continue;  // wholly behind the near plane
+    // Back faces of closed solids are hidden by their front faces (the camera is at the
+    // origin: the face is seen from behind when n_out . v0 > 0, n_out the outward normal).
+    const std::int32_t comp = component[f];
+    if (comp >= 0 && cull_component[comp] &&
+        component_orientation[comp] * (R * normals_world[f]).dot(vcam[tri[0]]) > 0) {
+      continue;
+    }
+    const double zmin = std::min({vcam[tri[0]].z(), vcam[tri[1]].z(), vcam[tri[2]].z()});
+    order.emplace_back(zmin, f);
+  }
+  std::sort(order.begin(), order.end());
+  for (const auto& [zmin, f] : order) {
+    const auto& tri = mesh->triangles[f];
+    const Vec3 v[3] = {vcam[tri[0]], vcam[tri[1]], vcam[tri[2]]};
+    ClipAndRasterise(v, o.near_m, f, cs, buf);
+  }
+}
+
+FaceShading Renderer::Impl::ShadeFaces(const Mat3& cam_R_world,
+                                       const std::vector<Vec3>& vcam) const {
+  const auto ntri = static_cast<std::int32_t>(mesh->num_triangles());
+  FaceShading faces;
+  faces.n_cam.resize(ntri);
+  faces.base.resize(ntri);
+  for (std::int32_t f = 0; f < ntri; ++f) {
+    Vec3 n = normals_world[f];
+    const Vec3 nc = cam_R_world * n;
+    // The camera is at the origin: the face looks at it when n . (0 - v) > 0.
+    if (nc.dot(vcam[mesh->triangles[f][0]]) > 0) n = -n;
+    faces.n_cam[f] = (cam_R_world * n).cast<float>();
+    const float fill_term =
+        static_cast<float>(options.fill * (0.5 + 0.5 * n.dot(options.fill_direction_world)));
+    faces.base[f] = static_cast<float>(options.albedo * (options.ambient + fill_term));
+  }
+  return faces;
+}
+
+void Renderer::Impl::ShadeCanvas(const Pose3& cam_T_world, const CanvasSetup& cs,
+                                 const std::vector<PlanarTarget>& targets, const Buffers& buf,
+                                 Scratch* scratch) const {
+  const RenderOptions& o = options;
+  const auto ntri = static_cast<std::int32_t>(mesh->num_triangles());
+  const FaceShading faces = ShadeFaces(cam_T_world.linear(), scratch->vcam);
+  const std::vector<TargetShade> tshade = ShadeTargets(targets, cam_T_world, o);
   const double d_ref = o.lamp_reference_distance_m;
   const float bg = static_cast<float>(o.background);
   cv::Mat& canvas = scratch->canvas;
   canvas.create(cs.height, cs.width, CV_32F);
-  const float* spec_table = impl_->specular_table.data();
+  const float* spec_table = specular_table.data();
   const double inv_fx = 1.0 / cs.fx, inv_fy = 1.0 / cs.fy;
   // Per-column ray x (the ray through canvas pixel (x, y) is (rx[x], ry, 1)).
   std::vector<float> rx_of(cs.width);
   for (int x = 0; x < cs.width; ++x) rx_of[x] = static_cast<float>((x - cs.cx) * inv_fx);
-  // Per-face constant terms: albedo * (ambient + fill) and albedo * lamp.
-  std::vector<float> base(ntri);
-  for (std::int32_t f = 0; f < ntri; ++f) {
-    base[f] = static_cast<float>(o.albedo * (o.ambient + fill_term[f]));
-  }
   const float lamp_a = static_cast<float>(o.albedo * o.lamp);
   const float spec = static_cast<float>(o.specular);
   // Attenuation 2 / (1 + (d / d_ref)^2) with d = |ray| / w: = 2 w^2 d_ref^2 / (w^2 d_ref^2 +
@@ -598,94 +711,56 @@ Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam,
         out[x] = bg;
         continue;
       }
+      if (id >= ntri) {
+        const int k = (id - ntri) / 2;
+        out[x] = ShadeTargetSample(x, y, residue, cs, tshade[k], targets[k], o);
+        continue;
+      }
+      // Metal: v = -ray / |ray| points to the camera, n faces the camera.
       const float ryf = ry_of[residue];
-      if (id < ntri) {
-        // Metal: v = -ray / |ray| points to the camera, n faces the camera.
-        const float rx = rx_of[x] + rx_shift;
-        const float r2 = rx * rx + ryf * ryf + 1.0f;
-        const Eigen::Vector3f& n = n_cam[id];
-        const float c = std::min(1.0f, std::abs(n.x() * rx + n.y() * ryf + n.z()) / std::sqrt(r2));
-        float att = 1.0f;
-        if (falloff) {
-          const float w2 = wz[x] * wz[x] * dref2;
-          att = 2.0f * w2 / (w2 + r2);
-        }
-        const float fi = c * kSpecularSteps;
-        const int i = static_cast<int>(fi);
-        const float highlight = spec_table[i] + (fi - i) * (spec_table[i + 1] - spec_table[i]);
-        out[x] = base[id] + att * (lamp_a * c + spec * highlight);
-        continue;
+      const float rx = rx_of[x] + rx_shift;
+      const float r2 = rx * rx + ryf * ryf + 1.0f;
+      const Eigen::Vector3f& n = faces.n_cam[id];
+      const float c = std::min(1.0f, std::abs(n.x() * rx + n.y() * ryf + n.z()) / std::sqrt(r2));
+      float att = 1.0f;
+      if (falloff) {
+        const float w2 = wz[x] * wz[x] * dref2;
+        att = 2.0f * w2 / (w2 + r2);
       }
-      // Planar target: exact ray-plane intersection (double), then the texture.
-      const double rx = (x + cs.jitter[y % s_count] - cs.cx) * inv_fx;
-      const double ry = (y + cs.jitter[residue] - cs.cy) * inv_fy;
-      const double ray_norm = std::sqrt(rx * rx + ry * ry + 1.0);
-      const TargetShade& ts = tshade[(id - ntri) / 2];
-      const Vec3 ray(rx, ry, 1.0);
-      const double denom = ts.n_cam.dot(ray);
-      if (std::abs(denom) < 1e-12) {
-        out[x] = bg;
-        continue;
-      }
-      const double s = ts.d / denom;
-      const Vec3 p_t = ts.target_T_cam * (s * ray);
-      double albedo = targets[(id - ntri) / 2].AlbedoAt(p_t.x(), p_t.y(), o);
-      if (albedo < 0) albedo = o.target_white;  // rounding at the plate's rim
-      const double cos_v = std::min(1.0, std::abs(denom) / ray_norm);
-      const double dist = s * ray_norm;
-      const double att = falloff ? 2.0 / (1.0 + (dist / d_ref) * (dist / d_ref)) : 1.0;
-      out[x] = static_cast<float>(albedo * (o.ambient + o.lamp * att * cos_v + ts.fill));
+      const float fi = c * kSpecularSteps;
+      const int i = static_cast<int>(fi);
+      const float highlight = spec_table[i] + (fi - i) * (spec_table[i + 1] - spec_table[i]);
+      out[x] = faces.base[id] + att * (lamp_a * c + spec * highlight);
     }
   }
+}
 
+// The four steps: rasterise (mesh, then targets), shade, integrate and distort, then blur,
+// noise and quantise.
+Image Renderer::Render(const CameraIntrinsics& camera, const Pose3& world_T_cam, Rng* rng,
+                       const std::vector<PlanarTarget>& targets) const {
+  camera.Validate("Renderer camera");
+  VERGE_THROW_IF(!AllFinite(world_T_cam.matrix()), "Renderer: camera pose is not finite");
+  for (size_t k = 0; k < targets.size(); ++k) targets[k].Validate("target " + std::to_string(k));
+  const RenderOptions& o = impl_->options;
+  const std::shared_ptr<const CanvasSetup> cs_ptr = impl_->Canvas(camera);
+  const CanvasSetup& cs = *cs_ptr;
+  const auto ntri = static_cast<std::int32_t>(impl_->mesh->num_triangles());
+
+  // 1. Rasterise: mesh triangles get ids 0..ntri-1, target k the ids ntri + 2k, +1.
+  std::unique_ptr<Scratch> scratch = impl_->AcquireScratch();
+  Buffers buf{cs.width, cs.height, scratch->inv_z, scratch->id};
+  buf.inv_z.assign(static_cast<size_t>(cs.width) * cs.height, 0.0f);
+  buf.id.assign(buf.inv_z.size(), -1);
+  impl_->RasteriseMesh(world_T_cam, cs, scratch.get(), &buf);
+  const Pose3 cam_T_world = world_T_cam.inverse();
+  RasteriseTargets(targets, cam_T_world, ntri, o.near_m, cs, &buf);
+  // 2. Shade.
+  impl_->ShadeCanvas(cam_T_world, cs, targets, buf, scratch.get());
   // 3. Pixel-area integration and the true lens distortion.
-  cv::Mat& boxed = scratch->boxed;
-  const int s = cs.supersample;
-  if (s > 1) {
-    cv::blur(canvas, boxed, cv::Size(s, s), cv::Point(-1, -1), cv::BORDER_REPLICATE);
-  } else {
-    boxed = canvas;
-  }
-  cv::Mat& image = scratch->image;
-  cv::remap(boxed, image, cs.map_x, cs.map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-            cv::Scalar(o.background));
+  IntegrateAndDistort(cs, o, scratch.get());
   // 4. Optical blur, sensor noise, quantisation.
-  if (o.blur_sigma_px > 0) {
-    cv::GaussianBlur(image, image, cv::Size(0, 0), o.blur_sigma_px, o.blur_sigma_px,
-                     cv::BORDER_REPLICATE);
-  }
-  Image result(camera.width, camera.height, 1);
-  const bool noisy = rng != nullptr && o.image_noise_sigma > 0;
-  const double sigma = o.image_noise_sigma;
-  bool have_spare = false;
-  double spare = 0.0;
-  constexpr double kTwoPi = 6.283185307179586476925;
-  for (int y = 0; y < camera.height; ++y) {
-    const float* in = image.ptr<float>(y);
-    std::uint8_t* out = result.pixels.data() + static_cast<size_t>(y) * camera.width;
-    for (int x = 0; x < camera.width; ++x) {
-      double v = in[x];
-      if (noisy) {
-        // Box-Muller pairs on raw engine output: bit-reproducible wherever Rng is.
-        double g;
-        if (have_spare) {
-          g = spare;
-          have_spare = false;
-        } else {
-          const double u1 =
-              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
-          const double u2 =
-              (static_cast<double>((*rng)() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
-          const double r = std::sqrt(-2.0 * std::log(u1));
-          g = r * std::cos(kTwoPi * u2);
-          spare = r * std::sin(kTwoPi * u2);
-          have_spare = true;
-        }
-        v += sigma * g;
-      }
-      out[x] = static_cast<std::uint8_t>(std::clamp(std::floor(v + 0.5), 0.0, 255.0));
-    }
-  }
+  Image result = BlurNoiseQuantise(camera, o, rng, &scratch->image);
   impl_->ReleaseScratch(std::move(scratch));
   return result;
 }
