@@ -50,16 +50,33 @@ double EffectiveVergenceZero(const Scene& scene, const CameraIntrinsics& used, S
               : g.joint_zero[kVergeRight] - g.right_mount_ypr.x() + turn;
 }
 
+// A calibration and the scene's truth it is reported beside (references into both).
+struct CalibrationAndTruth {
+  const CameraCalibrationSet& cams;
+  const HeadCalibrationSummary& head;
+  const HeadGeometry& g;  // calibrated
+  const HeadGeometry& t;  // true
+  // The true vergence zeros against the intrinsics the calibrated head uses (the mount step
+  // corrects them), rad.
+  double zl, zr;
+};
+
+CalibrationAndTruth AgainstTruth(const Scene& scene, const evaluation::UserCalibration& cal) {
+  const HeadCalibrationSummary& head = cal.head;
+  return {cal.cameras,
+          head,
+          head.calibrated.geometry,
+          scene.truth.geometry,
+          EffectiveVergenceZero(scene, head.calibrated.left, Side::kLeft),
+          EffectiveVergenceZero(scene, head.calibrated.right, Side::kRight)};
+}
+
 // The results beside the truth, as printed by --json (pairs [estimate, truth]).
 Json CalibrationJson(const Scene& scene, Observer observer,
                      const evaluation::UserCalibration& cal) {
-  const CameraCalibrationSet& cams = cal.cameras;
-  const HeadCalibrationSummary& head = cal.head;
-  const HeadGeometry& g = head.calibrated.geometry;
-  const HeadGeometry& t = scene.truth.geometry;
-  // Against the intrinsics the calibrated head uses (the mount step corrects them).
-  const double zl = EffectiveVergenceZero(scene, head.calibrated.left, Side::kLeft);
-  const double zr = EffectiveVergenceZero(scene, head.calibrated.right, Side::kRight);
+  const CalibrationAndTruth against = AgainstTruth(scene, cal);
+  const auto& [cams, head, g, t, zl, zr] =
+      against;  // a lambda captures `against` (C++17: not bindings)
   Json j;
   auto cam_json = [](const CameraIntrinsics& est, const CameraIntrinsics& tru, double rms,
                      int views) {
@@ -89,12 +106,12 @@ Json CalibrationJson(const Scene& scene, Observer observer,
   j["head_time_s"] = head.head_time_s;
   j["frames"] = head.vergence.frames + head.mounts.frames;
   // The truth as the mount step writes its answer: mount yaw in the vergence zero.
-  auto mount_json = [&](Side side) {
+  auto mount_json = [&against](Side side) {
     const bool left = side == Side::kLeft;
-    const CameraMountEstimate& e = left ? head.mounts.left : head.mounts.right;
-    const Vec3& ypr = left ? t.left_mount_ypr : t.right_mount_ypr;
+    const CameraMountEstimate& e = left ? against.head.mounts.left : against.head.mounts.right;
+    const Vec3& ypr = left ? against.t.left_mount_ypr : against.t.right_mount_ypr;
     const Vec3 off = Eigen::AngleAxisd(-ypr.x(), Vec3::UnitZ()) *
-                     (left ? t.left_mount_offset_m : t.right_mount_offset_m);
+                     (left ? against.t.left_mount_offset_m : against.t.right_mount_offset_m);
     Json m;
     m["pitch_deg"] = {RadToDeg(e.pitch_rad), RadToDeg(ypr.y()), RadToDeg(e.sigma_pitch_rad)};
     m["roll_deg"] = {RadToDeg(e.roll_rad), RadToDeg(ypr.z()), RadToDeg(e.sigma_roll_rad)};
@@ -123,13 +140,7 @@ Json CalibrationJson(const Scene& scene, Observer observer,
 // The results beside the truth as tables; `j` is CalibrationJson's.
 void PrintCalibration(const Scene& scene, Observer observer, const evaluation::UserCalibration& cal,
                       const Json& j) {
-  const CameraCalibrationSet& cams = cal.cameras;
-  const HeadCalibrationSummary& head = cal.head;
-  const HeadGeometry& g = head.calibrated.geometry;
-  const HeadGeometry& t = scene.truth.geometry;
-  // Against the intrinsics the calibrated head uses (the mount step corrects them).
-  const double zl = EffectiveVergenceZero(scene, head.calibrated.left, Side::kLeft);
-  const double zr = EffectiveVergenceZero(scene, head.calibrated.right, Side::kRight);
+  const auto& [cams, head, g, t, zl, zr] = AgainstTruth(scene, cal);
   const HeadSpec& spec = scene.spec;
   std::printf("camera calibration (%s, calibrateCamera + stereoCalibrate):\n",
               ObserverName(observer));

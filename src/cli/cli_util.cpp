@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 
@@ -147,6 +149,26 @@ std::string Format(const char* fmt, ...) {
   std::vsnprintf(buf.data(), buf.size(), fmt, args);
   va_end(args);
   return std::string(buf.data(), static_cast<size_t>(n > 0 ? n : 0));
+}
+
+cad::ImportOptions ModelImportArgs::ImportOptions() const {
+  cad::ImportOptions options;
+  if (!unit.empty()) options.unit = cad::ParseLengthUnit(unit);
+  options.up_axis = cad::ParseUpAxis(up_axis);
+  return options;
+}
+
+void AddModelImportOptions(CLI::App& sub, ModelImportArgs* args) {
+  sub.add_option("--unit", args->unit,
+                 "Unit of the file's coordinates: m, cm or mm (default: the unit the file "
+                 "declares, COLLADA <unit> or FBX UnitScaleFactor; metres when it declares none)")
+      ->check(CLI::IsMember({"m", "cm", "mm"}));
+  sub.add_option("--up-axis", args->up_axis,
+                 "Axis of the file that points up: as-written (default: the file's coordinates are "
+                 "the model frame), x, y, z, or declared (COLLADA <up_axis>, FBX UpAxis, glTF +y); "
+                 "x or y is rotated onto +z")
+      ->check(CLI::IsMember({"as-written", "x", "y", "z", "declared"}))
+      ->capture_default_str();
 }
 
 }  // namespace verge::cli

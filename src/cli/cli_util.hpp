@@ -7,7 +7,12 @@
 #include <mutex>
 #include <string>
 
+#include "verge/cad/import.hpp"
 #include "verge/common/log.hpp"
+
+namespace CLI {
+class App;
+}  // namespace CLI
 
 namespace verge::cli {
 
@@ -53,6 +58,17 @@ bool ParseQuantity(const std::string& text, const std::string& what, double* val
                    QuantityKind* kind);
 // The same, of a required kind (a bare number taken in that kind's unit).
 double ParseQuantity(const std::string& text, QuantityKind kind, const std::string& what);
+
+// How a subcommand that reads a CAD model imports it, as the user gives it: --unit (empty:
+// the unit the file declares) and --up-axis (cad::ParseUpAxis's names).
+struct ModelImportArgs {
+  std::string unit;
+  std::string up_axis = "as-written";
+  // The import options they give (the others at their defaults).
+  cad::ImportOptions ImportOptions() const;
+};
+// Adds --unit and --up-axis, in that order, writing into `args` (which must outlive `sub`).
+void AddModelImportOptions(CLI::App& sub, ModelImportArgs* args);
 
 // printf-style formatting into a std::string.
 std::string Format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));

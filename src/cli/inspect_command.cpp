@@ -22,24 +22,14 @@ nlohmann::json JsonVec(const Vec3& v) { return nlohmann::json::array({v.x(), v.y
 CommandJob SetupInspect(CLI::App& sub) {
   struct Args {
     std::string model;
-    std::string unit;  // empty: the declared unit
-    std::string up_axis = "as-written";
+    ModelImportArgs import;  // --unit, --up-axis
     bool json = false;
     bool quiet = false;
     double feature_angle_deg = 30.0;
   };
   auto args = std::make_shared<Args>();
   sub.add_option("MODEL", args->model, "CAD file (OBJ, STL, PLY, OFF, glTF, GLB, ...)")->required();
-  sub.add_option("--unit", args->unit,
-                 "Unit of the file's coordinates: m, cm or mm (default: the unit the file "
-                 "declares, COLLADA <unit> or FBX UnitScaleFactor; metres when it declares none)")
-      ->check(CLI::IsMember({"m", "cm", "mm"}));
-  sub.add_option("--up-axis", args->up_axis,
-                 "Axis of the file that points up: as-written (default: the file's coordinates are "
-                 "the model frame), x, y, z, or declared (COLLADA <up_axis>, FBX UpAxis, glTF +y); "
-                 "x or y is rotated onto +z")
-      ->check(CLI::IsMember({"as-written", "x", "y", "z", "declared"}))
-      ->capture_default_str();
+  AddModelImportOptions(sub, &args->import);
   sub.add_option("--feature-angle", args->feature_angle_deg,
                  "Dihedral angle above which an edge is a feature edge (deg)")
       ->capture_default_str();
@@ -47,9 +37,7 @@ CommandJob SetupInspect(CLI::App& sub) {
               "counts, bbox, junctions (id, position, line_ids) and lines (id, a, b)");
   AddQuietFlag(sub, &args->quiet);
   return [args]() -> int {
-    cad::ImportOptions import_options;
-    if (!args->unit.empty()) import_options.unit = cad::ParseLengthUnit(args->unit);
-    import_options.up_axis = cad::ParseUpAxis(args->up_axis);
+    const cad::ImportOptions import_options = args->import.ImportOptions();
     cad::ModelOptions model_options;
     model_options.feature_angle_deg = args->feature_angle_deg;
     cad::ImportSummary summary;

@@ -99,18 +99,181 @@ cv::Mat JunctionCrop(const Image& image, const cad::VisibleJunction& vj,
   return canvas;
 }
 
+struct JunctionsArgs {
+  std::string image, model, camera, pose, overlay, crops;
+  std::string unit = "m";
+  bool json = false;
+  bool quiet = false;
+  int window = 48;
+  double brightness_threshold = measurement::SusanOptions{}.brightness_threshold;
+};
+
+// The predicted junctions and what the tracker found for each (same order).
+struct JunctionsResult {
+  std::vector<cad::VisibleJunction> junctions;
+  std::vector<measurement::JunctionDetection> detections;
+  int found = 0;
+};
+
+void PrintJunctionsJson(const JunctionsArgs& args, const JunctionsResult& r) {
+  nlohmann::json out;
+  out["image"] = args.image;
+  out["model"] = args.model;
+  out["predicted"] = r.junctions.size();
+  out["found"] = r.found;
+  out["junctions"] = nlohmann::json::array();
+  for (size_t i = 0; i < r.junctions.size(); ++i) {
+    const auto& vj = r.junctions[i];
+    const auto& d = r.detections[i];
+    nlohmann::json j;
+    j["junction_id"] = vj.junction_id;
+    j["predicted_px"] = Json2(vj.pixel);
+    j["depth_m"] = vj.depth_m;
+    j["lines_in_window"] = vj.lines_in_window;
+    j["status"] = measurement::JunctionStatusName(d.status);
+    j["lines_found"] = d.lines.size();
+    j["predicted_directions_px"] = nlohmann::json::array();
+    for (const Vec2& dir : vj.branch_directions_px)
+      j["predicted_directions_px"].push_back(Json2(dir));
+    j["predicted_branch_lengths_px"] = vj.branch_lengths_px;
+    j["predicted_branch_line_ids"] = vj.branch_line_ids;
+    j["lines"] = nlohmann::json::array();
+    for (const auto& l : d.lines) {
+      j["lines"].push_back({{"end_a", Json2(l.end_a)},
+                            {"end_b", Json2(l.end_b)},
+                            {"support", l.support},
+                            {"score", l.score},
+                            {"rms_px", l.rms_px}});
+    }
+    if (d.found()) {
+      j["detected_px"] = Json2(d.pixel);
+      j["offset_px"] = (d.pixel - vj.pixel).norm();
+      j["confidence"] = d.confidence;
+      j["sigma_px"] = std::sqrt(d.covariance.trace());
+      j["lines_used"] = d.matched_lines.size();
+    } else {
+      j["reason"] = d.reason;
+    }
+    out["junctions"].push_back(j);
+  }
+  std::printf("%s\n", out.dump(2).c_str());
+}
+
+void PrintJunctionsTable(const JunctionsResult& r) {
+  std::printf("%d of %zu predicted junctions found\n", r.found, r.junctions.size());
+  std::printf("%5s %18s %9s %18s %8s %6s %5s  %s\n", "id", "predicted_px", "lines_win",
+              "detected_px", "offset", "conf", "lines", "status");
+  for (size_t i = 0; i < r.junctions.size(); ++i) {
+    const auto& vj = r.junctions[i];
+    const auto& d = r.detections[i];
+    const std::string pred = Format("(%.1f, %.1f)", vj.pixel.x(), vj.pixel.y());
+    if (d.found()) {
+      std::printf("%5d %18s %9d %18s %8.2f %6.2f %5zu  found\n", vj.junction_id, pred.c_str(),
+                  vj.lines_in_window, Format("(%.2f, %.2f)", d.pixel.x(), d.pixel.y()).c_str(),
+                  (d.pixel - vj.pixel).norm(), d.confidence, d.matched_lines.size());
+    } else {
+      std::printf("%5d %18s %9d %18s %8s %6s %5zu  %s: %s\n", vj.junction_id, pred.c_str(),
+                  vj.lines_in_window, "-", "-", "-", d.lines.size(),
+                  measurement::JunctionStatusName(d.status), d.reason.c_str());
+    }
+  }
+}
+
+// The image with each prediction, detection and search window (see the file comment).
+void WriteOverlay(const Image& image, const JunctionsResult& r, const std::string& path) {
+  const cv::Mat grey(image.height, image.width, CV_8UC1,
+                     const_cast<std::uint8_t*>(image.pixels.data()));
+  cv::Mat canvas;
+  cv::cvtColor(grey, canvas, cv::COLOR_GRAY2BGR);
+  const cv::Scalar yellow(0, 220, 255), green(60, 220, 60), grey_c(150, 150, 150), red(40, 40, 230);
+  for (size_t i = 0; i < r.junctions.size(); ++i) {
+    const auto& vj = r.junctions[i];
+    const auto& d = r.detections[i];
+    cv::rectangle(canvas, cv::Rect(d.window.x, d.window.y, d.window.width, d.window.height), grey_c,
+                  1);
+    for (const Vec2& dir : vj.branch_directions_px) {
+      Line(canvas, vj.pixel - 14.0 * dir, vj.pixel + 14.0 * dir, yellow, 1);
+    }
+    if (d.found()) {
+      for (size_t k = 0; k < d.matched_lines.size() && k < 2; ++k) {
+        const Vec2 dir = d.matched_lines[k].direction;
+        Line(canvas, d.pixel - 24.0 * dir, d.pixel + 24.0 * dir, green, 1);
+      }
+    } else {
+      cv::putText(canvas, measurement::JunctionStatusName(d.status), Cv(vj.pixel + Vec2(4, -4)),
+                  cv::FONT_HERSHEY_PLAIN, 0.8, red, 1, cv::LINE_AA);
+    }
+    cv::putText(canvas, std::to_string(vj.junction_id), Cv(vj.pixel + Vec2(4, 12)),
+                cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);
+  }
+  WriteImage(path, canvas);
+}
+
+// One magnified crop per junction in `dir`, with the SUSAN threshold each detection used.
+void WriteCrops(const Image& image, const JunctionsResult& r,
+                const measurement::SusanOptions& susan_options, const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  VERGE_THROW_IF(ec, dir << ": cannot create folder (" << ec.message() << ")");
+  for (size_t i = 0; i < r.junctions.size(); ++i) {
+    const std::string path = (std::filesystem::path(dir) /
+                              ("junction_" + std::to_string(r.junctions[i].junction_id) + ".png"))
+                                 .string();
+    measurement::SusanOptions susan = susan_options;
+    if (r.detections[i].brightness_threshold > 0) {
+      susan.brightness_threshold = r.detections[i].brightness_threshold;
+    }
+    WriteImage(path, JunctionCrop(image, r.junctions[i], r.detections[i], susan));
+  }
+}
+
+// The command: predict, detect, print, then the overlay and the crops. `fixed_threshold`:
+// --brightness-threshold was given (no noise-derived threshold).
+int RunJunctions(const JunctionsArgs& args, bool fixed_threshold) {
+  const Image image = ReadImage(args.image, /*grey=*/true);
+  const CameraIntrinsics camera = ReadCameraYaml(args.camera);
+  VERGE_THROW_IF(camera.width != image.width || camera.height != image.height,
+                 args.camera << ": camera is " << camera.width << "x" << camera.height << " but "
+                             << args.image << " is " << image.width << "x" << image.height);
+  const Pose3 world_T_cam = ParsePose(args.pose, "--pose");
+  cad::ImportOptions import_options;
+  import_options.unit = cad::ParseLengthUnit(args.unit);
+  const cad::Model model = cad::Model::Load(args.model, import_options);
+  cad::ViewOptions view_options;
+  view_options.window_half_size_px = args.window;
+  JunctionsResult r;
+  r.junctions = model.View(camera, world_T_cam, view_options).junctions;
+  measurement::JunctionTrackerOptions tracker;
+  tracker.window_half_size_px = args.window;
+  tracker.susan.brightness_threshold = args.brightness_threshold;
+  if (fixed_threshold) tracker.noise_threshold_multiple = 0.0;
+  for (const cad::VisibleJunction& vj : r.junctions) {
+    r.detections.push_back(measurement::DetectJunction(image, vj, tracker));
+    r.found += r.detections.back().found();
+  }
+  if (args.json) {
+    PrintJunctionsJson(args, r);
+  } else {
+    PrintJunctionsTable(r);
+  }
+  if (!args.overlay.empty()) {
+    WriteOverlay(image, r, args.overlay);
+    if (!args.quiet)
+      std::fprintf(stderr, "verge junctions: overlay written to %s\n", args.overlay.c_str());
+  }
+  if (!args.crops.empty()) {
+    WriteCrops(image, r, tracker.susan, args.crops);
+    if (!args.quiet)
+      std::fprintf(stderr, "verge junctions: %zu crops written to %s\n", r.junctions.size(),
+                   args.crops.c_str());
+  }
+  return r.found > 0 || r.junctions.empty() ? 0 : 1;
+}
+
 }  // namespace
 
 CommandJob SetupJunctions(CLI::App& sub) {
-  struct Args {
-    std::string image, model, camera, pose, overlay, crops;
-    std::string unit = "m";
-    bool json = false;
-    bool quiet = false;
-    int window = 48;
-    double brightness_threshold = measurement::SusanOptions{}.brightness_threshold;
-  };
-  auto args = std::make_shared<Args>();
+  auto args = std::make_shared<JunctionsArgs>();
   sub.add_option("--image", args->image, "Grey or colour image (PNG, PGM, JPEG, ...)")->required();
   sub.add_option("--model", args->model, "CAD file (OBJ, STL, PLY, glTF, ...)")->required();
   sub.add_option("--camera", args->camera,
@@ -135,145 +298,7 @@ CommandJob SetupJunctions(CLI::App& sub) {
   sub.add_option("--overlay", args->overlay, "Write the image with predictions and detections");
   sub.add_option("--crops", args->crops,
                  "Write each junction's window, magnified, with its edges and lines, to DIR");
-  return [args, threshold]() -> int {
-    const Image image = ReadImage(args->image, /*grey=*/true);
-    const CameraIntrinsics camera = ReadCameraYaml(args->camera);
-    VERGE_THROW_IF(camera.width != image.width || camera.height != image.height,
-                   args->camera << ": camera is " << camera.width << "x" << camera.height << " but "
-                                << args->image << " is " << image.width << "x" << image.height);
-    const Pose3 world_T_cam = ParsePose(args->pose, "--pose");
-    cad::ImportOptions import_options;
-    import_options.unit = cad::ParseLengthUnit(args->unit);
-    const cad::Model model = cad::Model::Load(args->model, import_options);
-    cad::ViewOptions view_options;
-    view_options.window_half_size_px = args->window;
-    const cad::ViewResult view = model.View(camera, world_T_cam, view_options);
-    measurement::JunctionTrackerOptions tracker;
-    tracker.window_half_size_px = args->window;
-    tracker.susan.brightness_threshold = args->brightness_threshold;
-    if (threshold->count() > 0) tracker.noise_threshold_multiple = 0.0;
-
-    std::vector<measurement::JunctionDetection> detections;
-    int found = 0;
-    for (const cad::VisibleJunction& vj : view.junctions) {
-      detections.push_back(measurement::DetectJunction(image, vj, tracker));
-      found += detections.back().found();
-    }
-
-    if (args->json) {
-      nlohmann::json out;
-      out["image"] = args->image;
-      out["model"] = args->model;
-      out["predicted"] = view.junctions.size();
-      out["found"] = found;
-      out["junctions"] = nlohmann::json::array();
-      for (size_t i = 0; i < view.junctions.size(); ++i) {
-        const auto& vj = view.junctions[i];
-        const auto& d = detections[i];
-        nlohmann::json j;
-        j["junction_id"] = vj.junction_id;
-        j["predicted_px"] = Json2(vj.pixel);
-        j["depth_m"] = vj.depth_m;
-        j["lines_in_window"] = vj.lines_in_window;
-        j["status"] = measurement::JunctionStatusName(d.status);
-        j["lines_found"] = d.lines.size();
-        j["predicted_directions_px"] = nlohmann::json::array();
-        for (const Vec2& dir : vj.branch_directions_px)
-          j["predicted_directions_px"].push_back(Json2(dir));
-        j["predicted_branch_lengths_px"] = vj.branch_lengths_px;
-        j["predicted_branch_line_ids"] = vj.branch_line_ids;
-        j["lines"] = nlohmann::json::array();
-        for (const auto& l : d.lines) {
-          j["lines"].push_back({{"end_a", Json2(l.end_a)},
-                                {"end_b", Json2(l.end_b)},
-                                {"support", l.support},
-                                {"score", l.score},
-                                {"rms_px", l.rms_px}});
-        }
-        if (d.found()) {
-          j["detected_px"] = Json2(d.pixel);
-          j["offset_px"] = (d.pixel - vj.pixel).norm();
-          j["confidence"] = d.confidence;
-          j["sigma_px"] = std::sqrt(d.covariance.trace());
-          j["lines_used"] = d.matched_lines.size();
-        } else {
-          j["reason"] = d.reason;
-        }
-        out["junctions"].push_back(j);
-      }
-      std::printf("%s\n", out.dump(2).c_str());
-    } else {
-      std::printf("%d of %zu predicted junctions found\n", found, view.junctions.size());
-      std::printf("%5s %18s %9s %18s %8s %6s %5s  %s\n", "id", "predicted_px", "lines_win",
-                  "detected_px", "offset", "conf", "lines", "status");
-      for (size_t i = 0; i < view.junctions.size(); ++i) {
-        const auto& vj = view.junctions[i];
-        const auto& d = detections[i];
-        const std::string pred = Format("(%.1f, %.1f)", vj.pixel.x(), vj.pixel.y());
-        if (d.found()) {
-          std::printf("%5d %18s %9d %18s %8.2f %6.2f %5zu  found\n", vj.junction_id, pred.c_str(),
-                      vj.lines_in_window, Format("(%.2f, %.2f)", d.pixel.x(), d.pixel.y()).c_str(),
-                      (d.pixel - vj.pixel).norm(), d.confidence, d.matched_lines.size());
-        } else {
-          std::printf("%5d %18s %9d %18s %8s %6s %5zu  %s: %s\n", vj.junction_id, pred.c_str(),
-                      vj.lines_in_window, "-", "-", "-", d.lines.size(),
-                      measurement::JunctionStatusName(d.status), d.reason.c_str());
-        }
-      }
-    }
-
-    if (!args->overlay.empty()) {
-      const cv::Mat grey(image.height, image.width, CV_8UC1,
-                         const_cast<std::uint8_t*>(image.pixels.data()));
-      cv::Mat canvas;
-      cv::cvtColor(grey, canvas, cv::COLOR_GRAY2BGR);
-      const cv::Scalar yellow(0, 220, 255), green(60, 220, 60), grey_c(150, 150, 150),
-          red(40, 40, 230);
-      for (size_t i = 0; i < view.junctions.size(); ++i) {
-        const auto& vj = view.junctions[i];
-        const auto& d = detections[i];
-        cv::rectangle(canvas, cv::Rect(d.window.x, d.window.y, d.window.width, d.window.height),
-                      grey_c, 1);
-        for (const Vec2& dir : vj.branch_directions_px) {
-          Line(canvas, vj.pixel - 14.0 * dir, vj.pixel + 14.0 * dir, yellow, 1);
-        }
-        if (d.found()) {
-          for (size_t k = 0; k < d.matched_lines.size() && k < 2; ++k) {
-            const Vec2 dir = d.matched_lines[k].direction;
-            Line(canvas, d.pixel - 24.0 * dir, d.pixel + 24.0 * dir, green, 1);
-          }
-        } else {
-          cv::putText(canvas, measurement::JunctionStatusName(d.status), Cv(vj.pixel + Vec2(4, -4)),
-                      cv::FONT_HERSHEY_PLAIN, 0.8, red, 1, cv::LINE_AA);
-        }
-        cv::putText(canvas, std::to_string(vj.junction_id), Cv(vj.pixel + Vec2(4, 12)),
-                    cv::FONT_HERSHEY_PLAIN, 0.8, yellow, 1, cv::LINE_AA);
-      }
-      WriteImage(args->overlay, canvas);
-      if (!args->quiet)
-        std::fprintf(stderr, "verge junctions: overlay written to %s\n", args->overlay.c_str());
-    }
-    if (!args->crops.empty()) {
-      std::error_code ec;
-      std::filesystem::create_directories(args->crops, ec);
-      VERGE_THROW_IF(ec, args->crops << ": cannot create folder (" << ec.message() << ")");
-      for (size_t i = 0; i < view.junctions.size(); ++i) {
-        const std::string path =
-            (std::filesystem::path(args->crops) /
-             ("junction_" + std::to_string(view.junctions[i].junction_id) + ".png"))
-                .string();
-        measurement::SusanOptions susan = tracker.susan;
-        if (detections[i].brightness_threshold > 0) {
-          susan.brightness_threshold = detections[i].brightness_threshold;
-        }
-        WriteImage(path, JunctionCrop(image, view.junctions[i], detections[i], susan));
-      }
-      if (!args->quiet)
-        std::fprintf(stderr, "verge junctions: %zu crops written to %s\n", view.junctions.size(),
-                     args->crops.c_str());
-    }
-    return found > 0 || view.junctions.empty() ? 0 : 1;
-  };
+  return [args, threshold]() -> int { return RunJunctions(*args, threshold->count() > 0); };
 }
 
 }  // namespace verge::cli

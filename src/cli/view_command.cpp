@@ -50,8 +50,7 @@ nlohmann::json Json2(const Vec2& v) { return nlohmann::json::array({v.x(), v.y()
 CommandJob SetupView(CLI::App& sub) {
   struct Args {
     std::string model, camera, pose, look_at, image;
-    std::string unit;  // empty: the declared unit
-    std::string up_axis = "as-written";
+    ModelImportArgs import;  // --unit, --up-axis
     bool json = false;
     bool quiet = false;
     cad::ViewOptions view;
@@ -68,16 +67,7 @@ CommandJob SetupView(CLI::App& sub) {
       ->required();
   sub.add_option("--look-at", args->look_at,
                  "x,y,z: look from the pose's position at this world point (image up = +z)");
-  sub.add_option("--unit", args->unit,
-                 "Unit of the file's coordinates: m, cm or mm (default: the unit the file "
-                 "declares, COLLADA <unit> or FBX UnitScaleFactor; metres when it declares none)")
-      ->check(CLI::IsMember({"m", "cm", "mm"}));
-  sub.add_option("--up-axis", args->up_axis,
-                 "Axis of the file that points up: as-written (default: the file's coordinates are "
-                 "the model frame), x, y, z, or declared (COLLADA <up_axis>, FBX UpAxis, glTF +y); "
-                 "x or y is rotated onto +z")
-      ->check(CLI::IsMember({"as-written", "x", "y", "z", "declared"}))
-      ->capture_default_str();
+  AddModelImportOptions(sub, &args->import);
   sub.add_option("--window", args->view.window_half_size_px,
                  "Half side of the window around each junction for the line count (px)")
       ->capture_default_str();
@@ -89,9 +79,7 @@ CommandJob SetupView(CLI::App& sub) {
   sub.add_option("--image", args->image,
                  "Write the predicted wireframe with the junctions marked (PNG)");
   return [args]() -> int {
-    cad::ImportOptions import_options;
-    if (!args->unit.empty()) import_options.unit = cad::ParseLengthUnit(args->unit);
-    import_options.up_axis = cad::ParseUpAxis(args->up_axis);
+    const cad::ImportOptions import_options = args->import.ImportOptions();
     const cad::Model model = cad::Model::Load(args->model, import_options);
     const CameraIntrinsics camera = ReadCameraYaml(args->camera);
     Pose3 world_T_cam = ParsePose(args->pose, "--pose");
