@@ -11,8 +11,10 @@
 namespace verge::localization {
 namespace {
 
-// Every field of the robot half, compared exactly (the same numbers parsed by the same code).
-void ExpectSameRobot(const RobotConfig& a, const RobotConfig& b) {
+// Every field of the robot half, compared exactly (the same numbers parsed by the same code);
+// `b` is a RobotConfig or a simulation::Scene (which has the same fields).
+template <class Robot>
+void ExpectSameRobot(const RobotConfig& a, const Robot& b) {
   EXPECT_EQ(a.model_path, b.model_path);
   EXPECT_EQ(a.unit, b.unit);
   EXPECT_EQ(a.spec.resolution_rad, b.spec.resolution_rad);
@@ -75,14 +77,8 @@ TEST(RobotConfig, BundledRobotsAreTheRobotHalfOfTheirScenes) {
 TEST(RobotConfig, SceneReadAsARobotFileMatchesTheScene) {
   const std::string path = test::DatasetPath("tank/scene.json");
   const simulation::Scene scene = simulation::LoadScene(path);
-  RobotConfig from_scene;
-  from_scene.model_path = scene.model_path;
-  from_scene.unit = scene.unit;
-  from_scene.spec = scene.spec;
-  from_scene.nominal = scene.nominal;
-  from_scene.centring_noise_px = scene.centring_noise_px;
   const RobotConfig robot = LoadRobotConfig(path);
-  ExpectSameRobot(robot, from_scene);
+  ExpectSameRobot(robot, scene);
   // The simulator's truth is not in it: nominal joint zeros, not the scene's.
   EXPECT_NE(scene.joint_zero, measurement::JointVector::Zero());
   EXPECT_EQ(robot.nominal.geometry.joint_zero, measurement::JointVector::Zero());
