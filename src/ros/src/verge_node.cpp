@@ -44,6 +44,11 @@ class VergeNode {
     pnh.param<std::string>("model", model_path, "");
     pnh.param<std::string>("head_calibration", head_calibration, "nominal");
     pnh.param<std::string>("method", method, "verging");
+    if (head_calibration == "truth") {
+      throw Error(
+          "verge_node: ~head_calibration: \"truth\" is the simulator's; give nominal or "
+          "a head.json (verge calibrate, or verge_sim_node's ~true_head_calibration)");
+    }
     pnh.param<std::string>("map_frame", map_frame_, "map");
     pnh.param<std::string>("odom_frame", odom_frame_, "odom");
     pnh.param<std::string>("base_frame", base_frame_, "base_link");
@@ -71,11 +76,6 @@ class VergeNode {
     import.unit = robot.unit;
     ROS_INFO("verge_node: loading %s", model_path.c_str());
     model_ = std::make_shared<const cad::Model>(cad::Model::Load(model_path, import));
-    if (head_calibration == "truth") {
-      throw Error(
-          "verge_node: ~head_calibration: \"truth\" is the simulator's; give nominal or "
-          "a head.json (verge calibrate, or verge_sim_node's ~true_head_calibration)");
-    }
     const measurement::HeadCalibration believed =
         head_calibration == "nominal" ? robot.nominal
                                       : measurement::ReadHeadCalibration(head_calibration);
