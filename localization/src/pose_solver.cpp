@@ -561,25 +561,6 @@ ceres::Solver::Summary RunSolver(ceres::Problem* problem, const PoseSolverOption
   return summary;
 }
 
-// Tangent covariance of the pose block by ceres::Covariance (DENSE_SVD with a floor on the
-// reciprocal condition number); false when Ceres cannot compute it.
-bool CeresPoseCovariance(ceres::Problem* problem, const double* x, const PoseSolverOptions& options,
-                         Mat6* cov_tangent) {
-  ceres::Covariance::Options cov_options;
-  cov_options.algorithm_type = ceres::DENSE_SVD;
-  cov_options.min_reciprocal_condition_number = options.min_reciprocal_condition_number;
-  cov_options.null_space_rank = -1;
-  cov_options.num_threads = 1;
-  ceres::Covariance covariance(cov_options);
-  std::vector<std::pair<const double*, const double*>> blocks = {{x, x}};
-  if (!covariance.Compute(blocks, problem)) return false;
-  Eigen::Matrix<double, 6, 6, Eigen::RowMajor> c;
-  if (!covariance.GetCovarianceMatrixInTangentSpace({x}, c.data())) return false;
-  const Mat6 T = CeresToTangent();
-  *cov_tangent = T * Mat6(c) * T.transpose();
-  return true;
-}
-
 // J^T J of the whole problem (every parameter, Ceres' tangent coordinates) at the current
 // parameters.
 Eigen::MatrixXd ProblemInformation(ceres::Problem* problem) {
@@ -606,31 +587,75 @@ Mat6 PoseInformation(const Eigen::MatrixXd& JtJ) {
   return T_inv.transpose() * pose_information * T_inv;
 }
 
-// The solution's covariance and rank: Ceres' covariance when it is computed and the
-// information has full rank; else the pseudo-inverse of the information on its observable
-// subspace with kUnobservableVariance on the rest (a rank-deficient information gives
-// DENSE_SVD a pseudo-inverse, which the rank detects).
-void SetCovariance(const Mat6& information, bool ceres_computed, const Mat6& ceres_covariance,
+// The pose's covariance and rank, by ONE computation: ceres::Covariance (DENSE_SVD) of the
+// whole problem, pose block, in this module's tangent order (dt, dtheta; m, rad).
+//
+// Rank: the eigenvalues of the pose's marginal information (`information`, the nuisances
+// marginalised) above options.min_reciprocal_condition_number times the largest one. The
+// test is on the pose alone, in metres and radians: the nuisances' priors (vergence
+// offsets, the whitened calibration error) neither count towards the pose's rank nor set
+// the scale of the floor.
+//
+// Full rank: the covariance is Ceres' (the pose block of the inverse of the whole
+// information, which is the inverse of the marginal information).
+//
+// Rank deficient (DEGRADED): the problem first gets a gauge prior lambda * N N^T on the
+// null directions N of the marginal information A (lambda its largest eigenvalue, the
+// residual zero at the solution), which makes the problem full rank without changing what
+// the measurements say about the observable directions: (A + lambda N N^T)^-1 = A^+ +
+// N N^T / lambda. Ceres' covariance C of that problem then becomes
+// (I - N N^T) C (I - N N^T) + kUnobservableVariance N N^T: the pseudo-inverse of the marginal
+// information on its observable subspace and "unknown" along the null directions. (Ceres'
+// pseudo-inverse of the whole, singular problem is not that: its null vectors have
+// nuisance components, and its pose block does not say "unknown" along N.)
+//
+// Ceres' floor on the whole problem is the same fraction, of the whole information's largest
+// eigenvalue (Ceres' tangent, nuisances included); it drops no direction the rank test keeps
+// while no nuisance prior outweighs the pose's information by orders of magnitude. Ceres
+// failing (non-finite Jacobians) leaves kUnobservableVariance * I, not full rank.
+void SetCovariance(ceres::Problem* problem, double* x, const Mat6& information,
                    const PoseSolverOptions& options, PoseSolution* out) {
-  Eigen::SelfAdjointEigenSolver<Mat6> eig(information);
+  const Eigen::SelfAdjointEigenSolver<Mat6> eig(information);
   const double largest = std::max(eig.eigenvalues().maxCoeff(), 0.0);
   const double floor = options.min_reciprocal_condition_number * largest;
+  Mat6 null_projector = Mat6::Zero();
   int rank = 0;
-  for (int i = 0; i < 6; ++i)
-    if (eig.eigenvalues()[i] > floor && largest > 0) ++rank;
-  out->information_rank = rank;
-  out->covariance_full_rank = ceres_computed && rank == 6;
-  Mat6 cov_tangent =
-      ceres_computed ? ceres_covariance : Mat6(Mat6::Identity() * kUnobservableVariance);
-  if (!out->covariance_full_rank) {
-    Mat6 c = Mat6::Zero();
-    for (int i = 0; i < 6; ++i) {
-      const Vec6 v = eig.eigenvectors().col(i);
-      const double l = eig.eigenvalues()[i];
-      const bool observable = largest > 0 && l > floor;
-      c += (observable ? 1.0 / l : kUnobservableVariance) * v * v.transpose();
+  for (int i = 0; i < 6; ++i) {
+    const Vec6 v = eig.eigenvectors().col(i);
+    if (largest > 0 && eig.eigenvalues()[i] > floor) {
+      ++rank;
+    } else {
+      null_projector += v * v.transpose();
     }
-    cov_tangent = c;
+  }
+  out->information_rank = rank;
+  if (rank < 6) {
+    const double lambda = largest > 0 ? largest : 1.0;
+    Eigen::Quaterniond q0(x[3], x[0], x[1], x[2]);
+    auto* gauge = new PriorCost{Vec3(x[4], x[5], x[6]), q0.normalized().inverse(),
+                                std::sqrt(lambda) * null_projector};
+    problem->AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 6, kPoseSize>(gauge),
+                              nullptr, x);
+  }
+  ceres::Covariance::Options cov_options;
+  cov_options.algorithm_type = ceres::DENSE_SVD;
+  cov_options.min_reciprocal_condition_number = options.min_reciprocal_condition_number;
+  cov_options.null_space_rank = -1;
+  cov_options.num_threads = 1;
+  ceres::Covariance covariance(cov_options);
+  const std::vector<std::pair<const double*, const double*>> blocks = {{x, x}};
+  Eigen::Matrix<double, 6, 6, Eigen::RowMajor> c;
+  const bool computed = covariance.Compute(blocks, problem) &&
+                        covariance.GetCovarianceMatrixInTangentSpace({x}, c.data());
+  out->covariance_full_rank = computed && rank == 6;
+  Mat6 cov_tangent = Mat6::Identity() * kUnobservableVariance;
+  if (computed) {
+    const Mat6 T = CeresToTangent();
+    cov_tangent = T * Mat6(c) * T.transpose();
+    if (rank < 6) {
+      const Mat6 observable = Mat6::Identity() - null_projector;
+      cov_tangent = observable * cov_tangent * observable + kUnobservableVariance * null_projector;
+    }
   }
   out->covariance = 0.5 * (cov_tangent + cov_tangent.transpose());
 }
@@ -724,10 +749,8 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   p.EvaluateChi2(&out);
   out.dof = measurement_dims + prior_dims - 6;
 
-  Mat6 ceres_covariance = Mat6::Identity() * kUnobservableVariance;
-  const bool computed = CeresPoseCovariance(&p.problem(), p.pose(), options, &ceres_covariance);
   const Eigen::MatrixXd JtJ = ProblemInformation(&p.problem());
-  SetCovariance(PoseInformation(JtJ), computed, ceres_covariance, options, &out);
+  SetCovariance(&p.problem(), p.pose(), PoseInformation(JtJ), options, &out);
   const int nz = p.nuisances().nz;
   if (nz > 0 && out.covariance_full_rank) {
     SetCalibrationPosterior(JtJ, p.nuisances().S, p.z(), nz, &out);

@@ -309,6 +309,67 @@ TEST(PoseSolver, OneJunctionIsRankDeficientNotACrash) {
   EXPECT_TRUE(AllFinite(s.covariance));
 }
 
+// Points on one line fix everything but the rotation about that line: DEGRADED, rank 5,
+// kUnobservableVariance along the direction the points cannot see, and on the rest the
+// pseudo-inverse of the information (nothing inflated there).
+TEST(PoseSolver, CollinearJunctionsLeaveOnlyTheRotationAboutTheirLineUnknown) {
+  const Pose3 truth = RobotPose(0.1, -0.2, 15.0);
+  const auto cal = NominalHead();
+  const Vec3 p0(1.5, 0.3, 0.8);
+  const Vec3 u = Vec3(1.0, 2.0, 0.5).normalized();
+  std::vector<PoseMeasurement> ms;
+  for (double s : {-0.6, -0.2, 0.3, 0.9}) {
+    measurement::PointObservation po;
+    const Vec3 p_in_world = p0 + s * u;
+    po.p_in_head = cal.robot_T_head.inverse() * (truth.inverse() * p_in_world);
+    po.covariance = Vec3(1e-6, 2e-6, 4e-6).asDiagonal();
+    ms.push_back(PoseMeasurement::Point(p_in_world, po));
+  }
+  const PoseSolution s = SolvePose(ms, cal, truth, nullptr, PoseSolverOptions{});
+  ASSERT_EQ(s.status, SolveStatus::kDegraded) << s.message;
+  EXPECT_FALSE(s.covariance_full_rank);
+  EXPECT_EQ(s.information_rank, 5);
+  ASSERT_TRUE(AllFinite(s.covariance));
+  // The unknown direction: the rotation about the line. The tangent (dt, dtheta) maps
+  // p_in_robot = R^T (p - t) to R^T Exp(-dtheta) (p - t - dt); that is first-order
+  // unchanged on the line for dtheta = u, dt = (p0 - t) x u.
+  const Vec3 t = s.world_T_robot.translation();
+  Vec6 n;
+  n << (p0 - t).cross(u), u;
+  n.normalize();
+  EXPECT_NEAR(n.dot(s.covariance * n), kUnobservableVariance, 1e-6 * kUnobservableVariance);
+  // Elsewhere: the pseudo-inverse of J^T J at the solution (the information the
+  // measurements give). Tolerance: the analytic n and the solver's null vector agree to
+  // ~1e-8, which leaks kUnobservableVariance * 1e-16 ~ 1e-10 onto this projection (1e-5 of
+  // it; a second inflated direction or a missing pseudo-inverse would be off by 100%).
+  Mat6 information = Mat6::Zero();
+  for (const auto& m : ms) {
+    Eigen::Matrix<double, Eigen::Dynamic, 6> J;
+    WhitenedResidual(m, cal, s.world_T_robot, &J);
+    information += J.transpose() * J;
+  }
+  const Mat6 observable = Mat6::Identity() - n * n.transpose();
+  const Mat6 on_observable = observable * s.covariance * observable;
+  const Eigen::SelfAdjointEigenSolver<Mat6> eig(information);
+  Mat6 pinv = Mat6::Zero();
+  for (int i = 1; i < 6; ++i)  // eigenvalue 0 (the null direction) first
+    pinv +=
+        eig.eigenvectors().col(i) * eig.eigenvectors().col(i).transpose() / eig.eigenvalues()[i];
+  EXPECT_LT((on_observable - pinv).norm(), 1e-4 * pinv.norm())
+      << "covariance on the observable subspace\n"
+      << on_observable << "\npseudo-inverse\n"
+      << pinv;
+  // Finite and small there: a few mm and mrad from 1-2 mm points half a metre apart.
+  EXPECT_LT(std::sqrt(Eigen::SelfAdjointEigenSolver<Mat6>(on_observable).eigenvalues().maxCoeff()),
+            0.05);
+  // The points do not see a move along n (to first order: a 1e-4 step moves a whitened
+  // residual by ~1e-5, against ~0.1 along an observable direction).
+  const Pose3 moved = PoseFromTangent(s.world_T_robot, 1e-4 * n);
+  for (const auto& m : ms)
+    EXPECT_LT((WhitenedResidual(m, cal, moved) - WhitenedResidual(m, cal, s.world_T_robot)).norm(),
+              1e-3);
+}
+
 TEST(PoseSolver, EmptyProblemIsNoSolution) {
   const PoseSolution s =
       SolvePose({}, NominalHead(), Pose3::Identity(), nullptr, PoseSolverOptions{});

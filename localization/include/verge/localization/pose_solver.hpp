@@ -72,8 +72,9 @@ struct PoseSolverOptions {
   int max_iterations = 50;
   double function_tolerance = 1e-12;
   double parameter_tolerance = 1e-12;
-  // Covariance (ceres::Covariance, DENSE_SVD): eigenvalues of the information below this
-  // fraction of the largest count as null space.
+  // Rank: eigenvalues of the pose's information (nuisances marginalised, m and rad) below
+  // this fraction of its largest count as null space; also the floor of the covariance
+  // (ceres::Covariance, DENSE_SVD) on the whole problem.
   double min_reciprocal_condition_number = 1e-12;
   // A solution whose predicted standard deviation along any tangent direction exceeds
   // these is DEGRADED (too few or badly placed junctions).
