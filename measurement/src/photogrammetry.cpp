@@ -7,6 +7,7 @@
 
 #include "opencv_convert.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/lines.hpp"
 #include "verge/measurement/fixation_fit.hpp"
 
 namespace verge::measurement {
@@ -193,17 +194,19 @@ BearingObservation PhotogrammetryBearing(const HeadCalibration& calibration,
   o.covariance.diagonal() = var_e;
   if (!resolution_rad.isZero()) {
     // The bearing's sensitivity to the joints at the observed point: approximate the point
-    // by where the rays pass closest (only the Jacobian needs it).
+    // by the midpoint of the rays' closest points (only the Jacobian needs it). The rays'
+    // directions are unit, so ClosestPointsOfLines' denominator is sin^2 of the angle
+    // between them: rays within 1e-6 rad of parallel (sin^2 <= kParallelSin2) give no
+    // point, and the covariance stays the centring term alone.
+    constexpr double kParallelSin2 = 1e-12;
     const HeadKinematics k(calibration.geometry);
     const JointVector q = k.TrueFromEncoder(encoders);
     const Pose3 l = k.HeadTCamera(q, Side::kLeft), r = k.HeadTCamera(q, Side::kRight);
     const Vec3 dl = l.linear() * Vec3(xl.x(), xl.y(), 1).normalized();
     const Vec3 dr = r.linear() * Vec3(xr.x(), xr.y(), 1).normalized();
-    const Vec3 w0 = l.translation() - r.translation();
-    const double a = 1, b = dl.dot(dr), c = 1, d = dl.dot(w0), e = dr.dot(w0);
-    const double den = a * c - b * b;
-    if (den > 1e-12) {
-      const double s = (b * e - c * d) / den, t = (a * e - b * d) / den;
+    double s = 0.0, t = 0.0;
+    if (ClosestPointsOfLines<double>(l.translation(), dl, r.translation(), dr, &s, &t,
+                                     kParallelSin2)) {
       const Vec3 p = 0.5 * (l.translation() + s * dl + r.translation() + t * dr);
       Eigen::Matrix4d Jq;
       k.Residual(q, p, &Jq, nullptr);
