@@ -194,17 +194,22 @@ FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const He
   const Vec2 xl = calibration.left.NormalizedFromPixel(pixel_left);
   const Vec2 xr = calibration.right.NormalizedFromPixel(pixel_right);
   const Vec4 xn(xl.x(), xl.y(), xr.x(), xr.y());
-  // K(q) refined by one Gauss-Newton step on the residual of the last detection: the loop
-  // stops within half an encoder count, and that remainder is measured, not unknown.
-  Eigen::Matrix4d Jq;
-  Eigen::Matrix<double, 4, 3> Jp;
-  const Vec4 r0 = k.Residual(q, f.p_in_head, &Jq, &Jp);
-  const Eigen::Matrix<double, 3, 4> Jp_pinv = (Jp.transpose() * Jp).ldlt().solve(Jp.transpose());
-  m.p_in_head = f.p_in_head + Jp_pinv * (xn - r0);
+  // K(q) refined by one Gauss-Newton step of the point fit (FitFixationPoint, unweighted,
+  // from K(q)) on the residual of the last detection: the loop stops within half an encoder
+  // count, and that remainder is measured, not unknown.
+  FixationFitOptions one_step;
+  one_step.max_iterations = 1;
+  const FixationFit fit = FitFixationPoint(k, q, xn, f.p_in_head, one_step);
+  if (!fit.valid) return m;
+  m.p_in_head = fit.p_in_head;
   m.miss_distance_m = f.miss_distance_m;
   // Covariance: encoder quantisation (the shaft is anywhere inside a count: res^2/12) moves
   // the axes, J_K Sigma_q J_K^T; centring noise moves the point off them, through the
-  // residual's Jacobian in p.
+  // pseudo-inverse of the residual's Jacobian in p (the step's, at K(q)).
+  Eigen::Matrix4d Jq;
+  Eigen::Matrix<double, 4, 3> Jp;
+  k.Residual(q, f.p_in_head, &Jq, &Jp);
+  const Eigen::Matrix<double, 3, 4> Jp_pinv = (Jp.transpose() * Jp).ldlt().solve(Jp.transpose());
   const Vec4 var_q = spec.resolution_rad.array().square() / 12.0;
   const Vec4 var_e = CentringVariance(calibration, centring_sigma_px);
   m.covariance = f.jacobian * var_q.asDiagonal() * f.jacobian.transpose() +
@@ -213,15 +218,11 @@ FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const He
   m.observation.xn = xn;
   m.observation.covariance = BearingCovariance(Jq, spec.resolution_rad, var_e);
   m.observation.method = "verging";
-  // Consistency: weighted least squares of the residual over p; what remains is the part
-  // no point explains (xn lives in 4 dimensions, p in 3).
-  Eigen::Matrix4d gate_cov = m.observation.covariance;
-  gate_cov.diagonal() += CentringVariance(calibration, calibration_sigma_px);
-  const Eigen::Matrix4d W = gate_cov.inverse();
-  const Vec3 dp = (Jp.transpose() * W * Jp).ldlt().solve(Jp.transpose() * W * (xn - r0));
-  const Vec4 rest = xn - r0 - Jp * dp;
-  m.consistency_chi2 = rest.dot(W * rest);
-  m.valid = AllFinite(m.p_in_head) && AllFinite(m.covariance) && std::isfinite(m.consistency_chi2);
+  // Consistency: the stereo gate every bearing gets (BearingConsistencyChi2, from K(q)).
+  m.consistency_chi2 =
+      BearingConsistencyChi2(calibration, m.observation, f.p_in_head, calibration_sigma_px);
+  // (+inf when its fit fails: the gate then rejects the pair.)
+  m.valid = AllFinite(m.p_in_head) && AllFinite(m.covariance);
   return m;
 }
 

@@ -185,9 +185,10 @@ struct FixationMeasurement {
   Mat3 covariance = Mat3::Zero();
   double miss_distance_m = 0.0;
   BearingObservation observation;
-  // Stereo consistency of the two pixels: min over 3D points p of the whitened squared
-  // residual (xn - r(p)), 1 dof, with the centring variance widened by
-  // calibration_sigma_px^2 (see VergeOptions::max_consistency_chi2).
+  // Stereo consistency of the two pixels: BearingConsistencyChi2 of `observation` from K(q),
+  // min over 3D points p of the whitened squared residual (xn - r(p)), 1 dof, with the
+  // centring variance widened by calibration_sigma_px^2 (see
+  // VergeOptions::max_consistency_chi2); +inf when that fit fails.
   double consistency_chi2 = 0.0;
 };
 FixationMeasurement MeasureFixation(const HeadCalibration& calibration, const HeadSpec& spec,
