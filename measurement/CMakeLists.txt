@@ -13,6 +13,7 @@ verge_add_library(measurement
     src/fixation_fit.cpp
     src/verging.cpp
     src/photogrammetry.cpp
+    src/parallel_shot.cpp
     src/calibration.cpp
     src/mount_calibration.cpp
   PUBLIC_LINK verge::cad verge::common

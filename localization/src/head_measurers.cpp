@@ -6,6 +6,7 @@
 
 #include "verge/common/error.hpp"
 #include "verge/measurement/cad_detector.hpp"
+#include "verge/measurement/parallel_shot.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 
 namespace verge::localization {
@@ -160,66 +161,66 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
     m.message = "the junction cannot be pointed at from the estimated head pose";
     return m;
   }
-  JointVector q_true = *q_fix;
-  q_true[measurement::kVergeLeft] = 0.0;
-  q_true[measurement::kVergeRight] = 0.0;
+  // The vergence encoders of true vergence zero, in whole counts.
   const measurement::HeadSpec& spec = head_.spec();
-  JointVector target = kin.EncoderFromTrue(q_true);
-  for (int j = 0; j < 4; ++j) {
-    target[j] = std::round(target[j] / spec.resolution_rad[j]) * spec.resolution_rad[j];
+  const JointVector zero_reading = kin.EncoderFromTrue(JointVector::Zero());
+  Vec2 vergence;
+  for (int i = 0; i < 2; ++i) {
+    const int v = measurement::kVergeLeft + i;
+    vergence[i] = std::round(zero_reading[v] / spec.resolution_rad[v]) * spec.resolution_rad[v];
   }
   {
     const JointVector before = head_.ReadEncoders();
-    for (int v : {measurement::kVergeLeft, measurement::kVergeRight}) {
-      if (std::abs(before[v] - target[v]) > 0.5 * spec.resolution_rad[v]) {
+    for (int i = 0; i < 2; ++i) {
+      const int v = measurement::kVergeLeft + i;
+      if (std::abs(before[v] - vergence[i]) > 0.5 * spec.resolution_rad[v]) {
         ++vergence_group_;  // the vergence joints move: their in-count errors are new
         break;
       }
     }
   }
-  const HeadStatus move = head_.MoveTo(target);
-  if (move != HeadStatus::kOk) {
-    m.status =
-        move == HeadStatus::kJointLimit ? MeasureStatus::kJointLimit : MeasureStatus::kHeadFault;
-    m.message = std::string("move: ") + measurement::HeadStatusName(move);
+  std::unique_ptr<measurement::JunctionDetector> detector;
+  const measurement::ParallelShot shot = measurement::ShootParallelStereo(
+      head_,
+      [&]() -> measurement::JunctionDetector& {
+        detector = MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id,
+                                p_in_world, world_T_head_estimate, believed_);
+        return *detector;
+      },
+      believed_, p_in_head, vergence);
+  if (!shot.ok()) {
+    using measurement::ParallelShotStatus;
     m.head_time_s = head_.HeadTime() - t0;
+    switch (shot.status) {
+      case ParallelShotStatus::kMoveFailed:
+        m.status = shot.head_status == HeadStatus::kJointLimit ? MeasureStatus::kJointLimit
+                                                               : MeasureStatus::kHeadFault;
+        m.message = std::string("move: ") + measurement::HeadStatusName(shot.head_status);
+        break;
+      case ParallelShotStatus::kGrabFailed:
+        m.status = MeasureStatus::kHeadFault;
+        m.message = std::string("grab: ") + measurement::HeadStatusName(shot.head_status);
+        break;
+      case ParallelShotStatus::kOutsideImage:
+        m.status = MeasureStatus::kNotFound;
+        m.message = "the junction is predicted outside the image with parallel cameras";
+        break;
+      case ParallelShotStatus::kNotFound:
+        m.status = MeasureStatus::kNotFound;
+        m.message =
+            std::string(shot.failed_side == Side::kLeft ? "left" : "right") + ": " + shot.reason;
+        break;
+      default:
+        m.status = MeasureStatus::kJointLimit;
+        m.message = "the junction cannot be pointed at from the estimated head pose";
+        break;
+    }
     return m;
   }
-  measurement::StereoFrame frame;
-  const HeadStatus grab = head_.Grab(&frame);
-  if (grab != HeadStatus::kOk) {
-    m.status = MeasureStatus::kHeadFault;
-    m.message = std::string("grab: ") + measurement::HeadStatusName(grab);
-    m.head_time_s = head_.HeadTime() - t0;
-    return m;
-  }
-  const JointVector encoders = frame.encoders;
-  const JointVector q_believed = kin.TrueFromEncoder(encoders);
-  const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(WithWindow(options_, search_half_size_px), model_, junction_id, p_in_world,
-                   world_T_head_estimate, believed_);
-  Vec2 pixel[2];
-  double sigma_px = options_.centring_sigma_px;
-  for (Side side : {Side::kLeft, Side::kRight}) {
-    const auto& cam = side == Side::kLeft ? believed_.left : believed_.right;
-    const Vec3 p_in_cam = kin.HeadTCamera(q_believed, side).inverse() * p_in_head;
-    const auto predicted = cam.Project(p_in_cam);
-    if (!predicted || !cam.InImage(*predicted)) {
-      m.status = MeasureStatus::kNotFound;
-      m.message = "the junction is predicted outside the image with parallel cameras";
-      m.head_time_s = head_.HeadTime() - t0;
-      return m;
-    }
-    const measurement::PixelDetection d = detector->Detect(frame, side, *predicted, q_believed);
-    if (!d.found) {
-      m.status = MeasureStatus::kNotFound;
-      m.message = std::string(side == Side::kLeft ? "left" : "right") + ": " + d.reason;
-      m.head_time_s = head_.HeadTime() - t0;
-      return m;
-    }
-    pixel[static_cast<int>(side)] = d.pixel;
-    sigma_px = std::max(sigma_px, d.sigma_px);
-  }
+  const JointVector& encoders = shot.encoders;
+  const Vec2 pixel[2] = {shot.pixel_left, shot.pixel_right};
+  const double sigma_px =
+      std::max({options_.centring_sigma_px, shot.sigma_px_left, shot.sigma_px_right});
   // The vergence joints' quantisation is common to every shot of the group: it is not in
   // the shot's covariance but in the shared offset the solver estimates.
   JointVector resolution = spec.resolution_rad;

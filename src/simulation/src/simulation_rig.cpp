@@ -5,6 +5,7 @@
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 #include "verge/measurement/cad_detector.hpp"
+#include "verge/measurement/parallel_shot.hpp"
 
 namespace verge::simulation {
 
@@ -268,46 +269,34 @@ bool SimulationRig::ShootParallel(JunctionDetector& detector, const HeadCalibrat
                                   const Vec3& p_in_head, const Vec2& vergence_encoders,
                                   Vec2* pixel_left, Vec2* pixel_right, JointVector* encoders,
                                   std::string* message) {
-  const HeadKinematics k(believed.geometry);
-  const auto q = k.InverseFixate(p_in_head);
-  if (!q) {
-    *message = "the point cannot be aimed at";
-    return false;
-  }
-  JointVector target = k.EncoderFromTrue(*q);
-  target[kVergeLeft] = vergence_encoders[0];
-  target[kVergeRight] = vergence_encoders[1];
-  const HeadStatus hs = head().MoveTo(target);
-  if (hs != HeadStatus::kOk) {
-    *message = std::string("move: ") + HeadStatusName(hs);
-    return false;
-  }
-  StereoFrame frame;
-  if (head().Grab(&frame) != HeadStatus::kOk) {
-    *message = "grab failed";
-    return false;
-  }
-  *encoders = frame.encoders;
-  const JointVector qt = k.TrueFromEncoder(frame.encoders);
-  Vec2 pred[2];
-  for (Side s : {Side::kLeft, Side::kRight}) {
-    const CameraIntrinsics& cam = s == Side::kLeft ? believed.left : believed.right;
-    const auto px = cam.Project(k.HeadTCamera(qt, s).inverse() * p_in_head);
-    if (!px) {
-      *message = "the point is behind a camera";
+  const measurement::ParallelShot shot =
+      measurement::ShootParallelStereo(head(), detector, believed, p_in_head, vergence_encoders);
+  if (shot.status == measurement::ParallelShotStatus::kOk ||
+      shot.status == measurement::ParallelShotStatus::kOutsideImage ||
+      shot.status == measurement::ParallelShotStatus::kNotFound)
+    *encoders = shot.encoders;  // a frame was grabbed
+  switch (shot.status) {
+    case measurement::ParallelShotStatus::kOk:
+      *pixel_left = shot.pixel_left;
+      *pixel_right = shot.pixel_right;
+      return true;
+    case measurement::ParallelShotStatus::kUnreachable:
+      *message = "the point cannot be aimed at";
       return false;
-    }
-    pred[static_cast<int>(s)] = *px;
+    case measurement::ParallelShotStatus::kMoveFailed:
+      *message = std::string("move: ") + HeadStatusName(shot.head_status);
+      return false;
+    case measurement::ParallelShotStatus::kGrabFailed:
+      *message = "grab failed";
+      return false;
+    case measurement::ParallelShotStatus::kOutsideImage:
+      *message = "the point is behind a camera or outside its image";
+      return false;
+    case measurement::ParallelShotStatus::kNotFound:
+      *message = "junction not found: " + shot.reason;
+      return false;
   }
-  const PixelDetection dl = detector.Detect(frame, Side::kLeft, pred[0], qt);
-  const PixelDetection dr = detector.Detect(frame, Side::kRight, pred[1], qt);
-  if (!dl.found || !dr.found) {
-    *message = "junction not found: " + (dl.found ? dr.reason : dl.reason);
-    return false;
-  }
-  *pixel_left = dl.pixel;
-  *pixel_right = dr.pixel;
-  return true;
+  return false;
 }
 
 }  // namespace verge::simulation

@@ -82,9 +82,10 @@ class SimulationRig {
                                                          const Pose3& world_T_head_believed,
                                                          const HeadCalibration& believed,
                                                          std::uint64_t seed);
-  // Pointing for photogrammetry: moves to pan/tilt aimed at p_in_head (believed kinematics)
-  // with the vergence encoders at `vergence_encoders`, grabs and detects the junction in
-  // both images. False when a move, the grab or a detection fails.
+  // Pointing for photogrammetry (measurement::ShootParallelStereo on the rig's head):
+  // pan/tilt aimed at p_in_head (believed kinematics) with the vergence encoders at
+  // `vergence_encoders`, one frame, the junction detected in both images. False (and the
+  // reason) when the move, the grab, the prediction or a detection fails.
   bool ShootParallel(JunctionDetector& detector, const HeadCalibration& believed,
                      const Vec3& p_in_head, const Vec2& vergence_encoders, Vec2* pixel_left,
                      Vec2* pixel_right, JointVector* encoders, std::string* message);
