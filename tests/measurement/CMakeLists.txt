@@ -13,7 +13,7 @@ verge_add_test(measurement_junction_tracker_tests
   SOURCES junction_tracker_test.cpp
   LINK verge::measurement opencv_core opencv_imgproc)
 verge_add_test(measurement_verging_tests
-  SOURCES verging_test.cpp calibration_test.cpp photogrammetry_test.cpp
+  SOURCES verging_test.cpp calibration_test.cpp photogrammetry_test.cpp parallel_shot_test.cpp
   LINK verge::simulation verge::measurement)
 verge_add_test(measurement_verging_e2e_tests
   SOURCES verging_e2e_test.cpp
