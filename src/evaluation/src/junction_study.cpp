@@ -1,20 +1,17 @@
 #include "verge/evaluation/junction_study.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <fstream>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <sstream>
-#include <thread>
 
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
+#include "verge/common/parallel.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/engine.hpp"
@@ -276,33 +273,19 @@ PaperResult RunPaper(const PaperOptions& options) {
     jobs.push_back({"table", k, env.scene.left.mount_ypr_deg.x(), env.scene});
 
   std::vector<std::vector<PaperMeasurement>> results(jobs.size());
-  std::atomic<size_t> next{0}, done{0};
-  std::mutex mutex;
-  std::exception_ptr error;
-  auto worker = [&]() {
-    for (;;) {
-      const size_t j = next.fetch_add(1);
-      if (j >= jobs.size()) return;
-      try {
+  ParallelProgress progress;
+  if (options.progress)
+    progress = [&options](int done, int total, const std::string& label) {
+      options.progress(done, total, label);
+    };
+  ParallelFor(
+      static_cast<int>(jobs.size()), options.threads,
+      [&](int j) {
         const Job& job = jobs[j];
         results[j] = RunSetting(env, options, targets, job.experiment, job.setting,
                                 job.misalignment_deg, job.scene, DeriveSeed(options.seed, j));
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (!error) error = std::current_exception();
-        return;
-      }
-      const size_t d = ++done;
-      if (options.progress) options.progress(d, jobs.size(), "paper");
-    }
-  };
-  int threads =
-      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+      },
+      progress, "paper");
   for (auto& v : results)
     for (auto& m : v) r.measurements.push_back(std::move(m));
   r.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();

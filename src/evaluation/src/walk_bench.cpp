@@ -3,18 +3,15 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <fstream>
 #include <iomanip>
-#include <mutex>
 #include <sstream>
-#include <thread>
 
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/parallel.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
@@ -273,42 +270,21 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
 
   BenchResult result;
   result.options = options;
-  int threads =
-      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   // This shard's trials (all of them unsharded); trial t keeps DeriveSeed(seed, t).
   const TrialRange range = ShardTrials(options.trials, options.shard_index, options.shard_count);
   const int count = range.last - range.first;
-  threads = std::max(1, std::min(threads, count));
-  result.threads_used = threads;
 
   TrialContext ctx{&options, &env, &walk};
   std::vector<std::vector<FixRecord>> per_trial(count);
-  std::atomic<int> next{0}, done{0};
-  std::mutex error_mutex;
-  std::exception_ptr error;
-  auto worker = [&]() {
-    for (;;) {
-      const int t = next.fetch_add(1);
-      if (t >= count) return;
-      {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (error) return;
-      }
-      try {
-        per_trial[t] = RunTrial(ctx, range.first + t);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        return;
-      }
-      const int d = ++done;
-      if (options.progress) options.progress(d, count, "bench");
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
-  for (std::thread& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  ParallelProgress progress;
+  if (options.progress)
+    progress = [&options](int done, int total, const std::string& label) {
+      options.progress(done, total, label);
+    };
+  const int used = ParallelFor(
+      count, options.threads, [&](int t) { per_trial[t] = RunTrial(ctx, range.first + t); },
+      progress, "bench");
+  result.threads_used = std::max(1, used);
 
   // Ordered by (trial, method, stop) whatever the thread count.
   for (auto& v : per_trial)
