@@ -30,13 +30,11 @@
 #include "verge/common/json.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/engine.hpp"
-#include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/simulation/geometric_measurer.hpp"
 #include "verge/simulation/scene.hpp"
-#include "verge/simulation/simulated_head.hpp"
 
 namespace verge::cli {
 namespace {
@@ -198,7 +196,8 @@ Json StopJson(const StopResult& s) {
   return j;
 }
 
-int Run(const LocalizeArgs& args) {
+// The anytime options of the fix: --target-sigma and --head-budget.
+LocalizerOptions AnytimeOptions(const LocalizeArgs& args) {
   LocalizerOptions lo;
   if (!args.target_sigma.empty()) ParseTargetSigma(args.target_sigma, &lo);
   if (!args.head_budget.empty()) {
@@ -206,20 +205,22 @@ int Run(const LocalizeArgs& args) {
     VERGE_THROW_IF(!(lo.head_budget_s > 0),
                    "--head-budget: '" << args.head_budget << "' must be positive");
   }
-  const std::string path = args.sequence.empty() ? DefaultSequencePath() : args.sequence;
+  return lo;
+}
+
+// The walk file with the command line's overrides (method, seed, head calibration).
+Sequence LoadWalk(const LocalizeArgs& args, const std::string& path) {
   Sequence seq = LoadSequence(path);
   if (!args.method.empty()) seq.method = args.method;
   if (args.seed >= 0) seq.seed = static_cast<std::uint64_t>(args.seed);
   if (!args.head_calibration.empty()) seq.head_calibration = args.head_calibration;
   seq.Validate();
-  const Logger logger = StderrLogger(args.quiet ? LogLevel::kWarning : LogLevel::kInfo);
-  logger.Info("loading " + seq.scene_path);
-  const evaluation::SceneAndModel loaded = evaluation::LoadSceneAndModel(seq.scene_path);
-  const simulation::Scene& scene = loaded.scene;
-  const std::shared_ptr<const cad::Model>& model = loaded.model;
-  const std::shared_ptr<const JunctionMap>& map = loaded.map;
-  logger.Info(Format("%zu junctions, %zu lines", model->junctions().size(), model->lines().size()));
+  return seq;
+}
 
+// What the software believes about the head: truth, nominal or a calibrated head file.
+measurement::HeadCalibration BelieveHead(const LocalizeArgs& args, const Sequence& seq,
+                                         const simulation::Scene& scene, const Logger& logger) {
   const measurement::HeadCalibration believed =
       seq.head_calibration == "truth"     ? scene.truth
       : seq.head_calibration == "nominal" ? scene.nominal
@@ -232,43 +233,46 @@ int Run(const LocalizeArgs& args) {
                 "' carries no error covariance to refine (write one with `verge calibrate --out "
                 "DIR`, then pass --head-calibration DIR/head.json)");
   }
-  // The measurer: the full chain on rendered images, or the geometric noise model.
-  std::shared_ptr<JunctionMeasurer> measurer;
-  std::function<void(const Pose3&)> set_robot_pose;
-  std::unique_ptr<simulation::SimulatedHead> head;
-  double selection_sigma_px = scene.centring_noise_px;
+  return believed;
+}
+
+// The measurement engine of verge::evaluation with the walk's belief: the full chain on
+// rendered images (the head's streams from the scene's seed), or the geometric noise model.
+std::unique_ptr<evaluation::TrialMeasurer> MakeWalkEngine(
+    const LocalizeArgs& args, const Sequence& seq, const evaluation::SceneAndModel& loaded,
+    const measurement::HeadCalibration& believed) {
+  evaluation::EngineOptions eo;
+  eo.method = seq.method;
+  eo.head_calibration = "given";
+  eo.given_belief = believed;
   if (args.simulation == "rendered") {
-    head = std::make_unique<simulation::SimulatedHead>(model, scene);
-    HeadMeasurerOptions ho;
-    ho.centring_sigma_px = scene.centring_noise_px;
-    if (seq.method == "verging") {
-      measurer = std::make_shared<VergingMeasurer>(model, *head, believed, ho);
-    } else {
-      measurer = std::make_shared<PhotogrammetryMeasurer>(model, *head, believed, ho);
-    }
-    simulation::SimulatedHead* h = head.get();
-    set_robot_pose = [h](const Pose3& p) { h->SetRobotPose(p); };
+    eo.engine = "rendered";
+    eo.rig_seed = loaded.scene.seed;
   } else {
-    // The geometric engine of verge::evaluation with the walk's belief.
-    evaluation::EngineOptions eo;
     eo.engine = "geometric";
-    eo.method = seq.method;
-    eo.head_calibration = "given";
-    eo.given_belief = believed;
     eo.measurer_seed = DeriveSeed(seq.seed, 2002);
-    std::shared_ptr<evaluation::TrialMeasurer> engine = evaluation::MakeEngine(eo, loaded, scene);
-    if (seq.method != "verging") selection_sigma_px = GeometricMeasurerOptions{}.detection_sigma_px;
-    set_robot_pose = [engine](const Pose3& p) { engine->SetRobotPose(p); };
-    measurer = engine->measurer();
   }
+  return evaluation::MakeEngine(eo, loaded, loaded.scene);
+}
+
+// Runs the localiser along the walk with a progress bar per junction: the stops done plus
+// the fraction of this stop's junction attempts, never moving back when a later stage
+// (coarse, hypotheses) starts its own count; a fix that ends early jumps to the next stop.
+// The time left is at the rate so far. *calibration: the head calibration after the walk.
+WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
+                              const evaluation::SceneAndModel& loaded,
+                              const measurement::HeadCalibration& believed,
+                              measurement::HeadCalibration* calibration) {
+  const std::unique_ptr<evaluation::TrialMeasurer> engine =
+      MakeWalkEngine(args, seq, loaded, believed);
+  LocalizerOptions lo = AnytimeOptions(args);
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
-  lo.selection.centring_sigma_px = selection_sigma_px;
+  lo.selection.centring_sigma_px = args.simulation != "rendered" && seq.method != "verging"
+                                       ? GeometricMeasurerOptions{}.detection_sigma_px
+                                       : loaded.scene.centring_noise_px;
   lo.refine_calibration = args.refine_calibration;
   lo.logger = StderrLogger(LogLevel::kWarning);
-  // Progress per junction: the stops done plus the fraction of this stop's junction attempts,
-  // never moving back when a later stage (coarse, hypotheses) starts its own count; a fix
-  // that ends early jumps to the next stop. The time left is at the rate so far.
   ProgressBar bar("localize", !args.quiet);
   const size_t stop_count = seq.stops.size();
   size_t stops_done = 0;
@@ -280,36 +284,107 @@ int Run(const LocalizeArgs& args) {
     bar.Update(static_cast<double>(stops_done) + within, stop_count,
                Format("stop %zu: %s %zu/%zu", stops_done + 1, stage.c_str(), tried, cap));
   };
-  Localizer localizer(map, measurer, believed, scene.spec, lo);
+  Localizer localizer(loaded.map, engine->measurer(), believed, loaded.scene.spec, lo);
   const ProgressCallback stop_done = [&bar, &stops_done, &within](size_t done, size_t total,
                                                                   const std::string&) {
     stops_done = done;
     within = 0.0;
     bar.Update(static_cast<double>(done), total);
   };
-  const WalkSummary walk =
-      RunWalk(seq, localizer, set_robot_pose, stop_done, StderrLogger(LogLevel::kWarning));
+  evaluation::TrialMeasurer* trial = engine.get();
+  const WalkSummary walk = RunWalk(
+      seq, localizer, [trial](const Pose3& p) { trial->SetRobotPose(p); }, stop_done,
+      StderrLogger(LogLevel::kWarning));
   bar.Finish();
+  *calibration = localizer.calibration();
+  return walk;
+}
+
+// What the walk taught about the vergence zeros (the calibration's depth scale).
+void ReportRefinement(const Logger& logger, const measurement::HeadCalibration& believed,
+                      const measurement::HeadCalibration& now) {
+  const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
+  const int right_zero = measurement::kCalibrationErrorPerCamera;
+  logger.Info(
+      Format("calibration refined along the walk: vergence zeros moved %.4f / %.4f deg, sigma "
+             "%.4f / %.4f -> %.4f / %.4f deg",
+             RadToDeg(now.geometry.joint_zero[vl] - believed.geometry.joint_zero[vl]),
+             RadToDeg(now.geometry.joint_zero[vr] - believed.geometry.joint_zero[vr]),
+             RadToDeg(std::sqrt(believed.error_covariance(0, 0))),
+             RadToDeg(std::sqrt(believed.error_covariance(right_zero, right_zero))),
+             RadToDeg(std::sqrt(now.error_covariance(0, 0))),
+             RadToDeg(std::sqrt(now.error_covariance(right_zero, right_zero)))));
+}
+
+// The walk as one JSON document on stdout: every stop and the summary.
+void PrintWalkJson(const std::string& path, const Sequence& seq,
+                   const std::string& measurement_kind, const WalkSummary& walk) {
+  Json j;
+  j["sequence"] = path;
+  j["method"] = seq.method;
+  j["measurement"] = measurement_kind;
+  j["head_calibration"] = seq.head_calibration;
+  j["seed"] = seq.seed;
+  Json stops = Json::array();
+  for (const StopResult& s : walk.stops) stops.push_back(StopJson(s));
+  j["stops"] = stops;
+  j["summary"] = {{"ok", walk.ok},
+                  {"degraded", walk.degraded},
+                  {"lost", walk.lost},
+                  {"rejected", walk.rejected},
+                  {"rms_translation_mm", walk.rms_translation_m * 1e3},
+                  {"rms_rotation_deg", RadToDeg(walk.rms_rotation_rad)},
+                  {"predicted_translation_mm", walk.predicted_translation_m * 1e3},
+                  {"predicted_rotation_deg", RadToDeg(walk.predicted_rotation_rad)},
+                  {"mean_nees", walk.mean_nees},
+                  {"head_time_s", walk.head_time_s},
+                  {"motion_bound_s", walk.motion_bound_s},
+                  {"compute_time_s", walk.compute_time_s}};
+  std::printf("%s\n", j.dump(2).c_str());
+}
+
+// The walk as a table on stdout: one line a stop, the reason of each unusable fix, the
+// summary.
+void PrintWalkTable(const std::string& path, const Sequence& seq,
+                    const std::string& measurement_kind, const WalkSummary& walk) {
+  std::printf("# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(), seq.method.c_str(),
+              seq.head_calibration.c_str(), static_cast<unsigned long long>(seq.seed),
+              measurement_kind.c_str());
+  std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %7s %9s %s\n", "stop", "t_s", "status",
+              "err_mm", "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "bound_s",
+              "compute_ms", "stopped_by");
+  for (size_t k = 0; k < walk.stops.size(); ++k) {
+    const StopResult& s = walk.stops[k];
+    const double st = std::sqrt(std::max(0.0, s.fix.covariance.topLeftCorner<3, 3>().trace()));
+    const double sr = std::sqrt(std::max(0.0, s.fix.covariance.bottomRightCorner<3, 3>().trace()));
+    std::printf("%4zu %8.1f %-9s %9.3f %9.4f %8.3f %8.4f %5zu %5zu %7.2f %7.2f %9.1f %s\n", k,
+                s.truth.timestamp_s, LocalizationStatusName(s.fix.status),
+                s.error.translation_m * 1e3, RadToDeg(s.error.rotation_rad), st * 1e3, RadToDeg(sr),
+                s.fix.junctions_used.size(), s.fix.junctions_rejected.size(), s.fix.head_time_s,
+                s.fix.motion_bound_s, s.fix.compute_time_s * 1e3, FixStopName(s.fix.stop));
+    if (!s.fix.usable()) std::printf("     reason: %s\n", s.fix.reason.c_str());
+  }
+  std::printf("summary: %s\n", walk.BriefReport().c_str());
+}
+
+int Run(const LocalizeArgs& args) {
+  AnytimeOptions(args);  // the options' errors before the scene loads
+  const std::string path = args.sequence.empty() ? DefaultSequencePath() : args.sequence;
+  const Sequence seq = LoadWalk(args, path);
+  const Logger logger = StderrLogger(args.quiet ? LogLevel::kWarning : LogLevel::kInfo);
+  logger.Info("loading " + seq.scene_path);
+  const evaluation::SceneAndModel loaded = evaluation::LoadSceneAndModel(seq.scene_path);
+  const cad::Model& model = *loaded.model;
+  logger.Info(Format("%zu junctions, %zu lines", model.junctions().size(), model.lines().size()));
+  const measurement::HeadCalibration believed = BelieveHead(args, seq, loaded.scene, logger);
+  measurement::HeadCalibration refined;
+  const WalkSummary walk = LocalizeAlongWalk(args, seq, loaded, believed, &refined);
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
   if (!args.truth_out.empty()) WriteTum(args.truth_out, walk, true);
-  if (args.refine_calibration) {
-    // What the walk taught about the vergence zeros (the calibration's depth scale).
-    const measurement::HeadCalibration& now = localizer.calibration();
-    const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
-    const int right_zero = measurement::kCalibrationErrorPerCamera;
-    logger.Info(
-        Format("calibration refined along the walk: vergence zeros moved %.4f / %.4f deg, sigma "
-               "%.4f / %.4f -> %.4f / %.4f deg",
-               RadToDeg(now.geometry.joint_zero[vl] - believed.geometry.joint_zero[vl]),
-               RadToDeg(now.geometry.joint_zero[vr] - believed.geometry.joint_zero[vr]),
-               RadToDeg(std::sqrt(believed.error_covariance(0, 0))),
-               RadToDeg(std::sqrt(believed.error_covariance(right_zero, right_zero))),
-               RadToDeg(std::sqrt(now.error_covariance(0, 0))),
-               RadToDeg(std::sqrt(now.error_covariance(right_zero, right_zero)))));
-  }
+  if (args.refine_calibration) ReportRefinement(logger, believed, refined);
   if (!args.plot.empty()) {
-    WriteTopView(args.plot, *model, walk, seq.method);
+    WriteTopView(args.plot, model, walk, seq.method);
     logger.Info("top view written to " + args.plot);
   }
   if (!args.time_plot.empty()) {
@@ -320,49 +395,9 @@ int Run(const LocalizeArgs& args) {
       args.simulation == "rendered" ? "rendered images, CAD junction tracker"
                                     : "geometric simulation of the fixation noise model, no images";
   if (args.json) {
-    Json j;
-    j["sequence"] = path;
-    j["method"] = seq.method;
-    j["measurement"] = measurement_kind;
-    j["head_calibration"] = seq.head_calibration;
-    j["seed"] = seq.seed;
-    Json stops = Json::array();
-    for (const StopResult& s : walk.stops) stops.push_back(StopJson(s));
-    j["stops"] = stops;
-    j["summary"] = {{"ok", walk.ok},
-                    {"degraded", walk.degraded},
-                    {"lost", walk.lost},
-                    {"rejected", walk.rejected},
-                    {"rms_translation_mm", walk.rms_translation_m * 1e3},
-                    {"rms_rotation_deg", RadToDeg(walk.rms_rotation_rad)},
-                    {"predicted_translation_mm", walk.predicted_translation_m * 1e3},
-                    {"predicted_rotation_deg", RadToDeg(walk.predicted_rotation_rad)},
-                    {"mean_nees", walk.mean_nees},
-                    {"head_time_s", walk.head_time_s},
-                    {"motion_bound_s", walk.motion_bound_s},
-                    {"compute_time_s", walk.compute_time_s}};
-    std::printf("%s\n", j.dump(2).c_str());
+    PrintWalkJson(path, seq, measurement_kind, walk);
   } else {
-    std::printf("# %s: method %s, head model %s, seed %llu (%s)\n", path.c_str(),
-                seq.method.c_str(), seq.head_calibration.c_str(),
-                static_cast<unsigned long long>(seq.seed), measurement_kind.c_str());
-    std::printf("%4s %8s %-9s %9s %9s %8s %8s %5s %5s %7s %7s %9s %s\n", "stop", "t_s", "status",
-                "err_mm", "err_deg", "sig_mm", "sig_deg", "used", "rej", "head_s", "bound_s",
-                "compute_ms", "stopped_by");
-    for (size_t k = 0; k < walk.stops.size(); ++k) {
-      const StopResult& s = walk.stops[k];
-      const double st = std::sqrt(std::max(0.0, s.fix.covariance.topLeftCorner<3, 3>().trace()));
-      const double sr =
-          std::sqrt(std::max(0.0, s.fix.covariance.bottomRightCorner<3, 3>().trace()));
-      std::printf("%4zu %8.1f %-9s %9.3f %9.4f %8.3f %8.4f %5zu %5zu %7.2f %7.2f %9.1f %s\n", k,
-                  s.truth.timestamp_s, LocalizationStatusName(s.fix.status),
-                  s.error.translation_m * 1e3, RadToDeg(s.error.rotation_rad), st * 1e3,
-                  RadToDeg(sr), s.fix.junctions_used.size(), s.fix.junctions_rejected.size(),
-                  s.fix.head_time_s, s.fix.motion_bound_s, s.fix.compute_time_s * 1e3,
-                  FixStopName(s.fix.stop));
-      if (!s.fix.usable()) std::printf("     reason: %s\n", s.fix.reason.c_str());
-    }
-    std::printf("summary: %s\n", walk.BriefReport().c_str());
+    PrintWalkTable(path, seq, measurement_kind, walk);
   }
   return walk.failed() ? 1 : 0;
 }

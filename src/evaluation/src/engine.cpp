@@ -23,6 +23,10 @@ std::vector<std::string> EngineNames() { return {"geometric", "synthetic", "rend
 
 namespace {
 
+std::uint64_t RigSeed(const EngineOptions& o) {
+  return o.rig_seed ? *o.rig_seed : DeriveSeed(o.seed, 1);
+}
+
 // The walk preset of the user's calibration: the cameras, section II.B and the mounts, with
 // the nominal baseline. `rig` is used only for "rig"; *failure says why its calibration
 // failed ("" when it succeeded).
@@ -48,7 +52,7 @@ class GeometricTrial : public TrialMeasurer {
   GeometricTrial(const EngineOptions& o, const BenchEnvironment& env,
                  const simulation::Scene& scene) {
     if (o.head_calibration == "rig") {
-      SimulationRig rig(env.model, scene, Observer::kSynthetic, DeriveSeed(o.seed, 1), o.rig);
+      SimulationRig rig(env.model, scene, Observer::kSynthetic, RigSeed(o), o.rig);
       belief_ = Believe(&rig, scene, o, &calibration_failure_);
     } else {
       belief_ = Believe(nullptr, scene, o, &calibration_failure_);
@@ -73,24 +77,28 @@ class LoopTrial : public TrialMeasurer {
  public:
   LoopTrial(Observer observer, const EngineOptions& o, const BenchEnvironment& env,
             const simulation::Scene& scene)
-      : rig_(env.model, scene, observer, DeriveSeed(o.seed, 1), o.rig) {
+      : rig_(env.model, scene, observer, RigSeed(o), o.rig) {
     const std::string& method = o.method;
     const std::uint64_t seed = o.seed;
     belief_ = Believe(&rig_, scene, o, &calibration_failure_);
     // The library's head measurers (the closed loop, or one photogrammetry shot) on the
-    // rig's head, with the rig's detector (synthetic or the CAD tracker on renderings).
+    // rig's head. Synthetic: the rig's detector (the truth projected, with its own noise
+    // stream per junction). Rendered: the CAD junction tracker on the images, which the
+    // measurers make themselves (with the tracker window widened to their search region).
     // Both use the scene's centring noise as the detector's accuracy.
     localization::HeadMeasurerOptions ho;
     ho.centring_sigma_px = scene.centring_noise_px;
-    SimulationRig* rig = &rig_;
-    const HeadCalibration belief = belief_;
-    const std::uint64_t detector_seed = DeriveSeed(seed, 3);
-    auto counter = std::make_shared<std::uint64_t>(0);
-    ho.detector_factory = [rig, belief, detector_seed, counter](int id, const Vec3& p_in_world,
-                                                                const Pose3& world_T_head) {
-      return rig->MakeJunctionDetector(id, p_in_world, world_T_head, belief,
-                                       DeriveSeed(detector_seed, (*counter)++));
-    };
+    if (observer == Observer::kSynthetic) {
+      SimulationRig* rig = &rig_;
+      const HeadCalibration belief = belief_;
+      const std::uint64_t detector_seed = DeriveSeed(seed, 3);
+      auto counter = std::make_shared<std::uint64_t>(0);
+      ho.detector_factory = [rig, belief, detector_seed, counter](int id, const Vec3& p_in_world,
+                                                                  const Pose3& world_T_head) {
+        return rig->MakeJunctionDetector(id, p_in_world, world_T_head, belief,
+                                         DeriveSeed(detector_seed, (*counter)++));
+      };
+    }
     if (method == "verging") {
       measurer_ =
           std::make_shared<localization::VergingMeasurer>(env.model, rig_.head(), belief_, ho);

@@ -7,14 +7,15 @@
 //    detector projects the truth through the TRUE cameras (with their misalignment, focal
 //    mismatch and distortion) plus the scene's centring noise.
 //  * "rendered": the same loop on the SimulatedHead's rendered images with the CAD junction
-//    tracker (slow: seconds per junction).
-// `verge bench` makes one engine per trial and method; `verge localize --simulation
-// geometric` makes one for its walk. Every engine owns its head, rig and random streams:
+//    tracker the measurers make with their own tracker options (slow: seconds per junction).
+// `verge bench` makes one engine per trial and method; `verge localize` makes one for its
+// walk. Every engine owns its head, rig and random streams:
 // nothing is shared between threads but the immutable model, map and scene.
 #pragma once
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,10 @@ struct EngineOptions {
   std::uint64_t seed = 1;  // the rig, calibration and detector streams derive from it
   // The geometric measurer's stream; 0 = DeriveSeed(seed, 3).
   std::uint64_t measurer_seed = 0;
+  // The rig's streams (the rendered head's noise, the geometric head's, the calibration
+  // targets'): DeriveSeed(seed, 1) by default; set: this seed (`verge localize` gives the
+  // scene's own, the streams of a SimulatedHead made from the scene alone).
+  std::optional<std::uint64_t> rig_seed;
   // Where the calibration rig puts its targets ("rig" belief).
   simulation::RigOptions rig;
   Logger logger;
