@@ -1,11 +1,15 @@
-// The single-junction study (evaluation/junction_study.hpp) on a small setting: the
-// section IV table's verging column is filled (the verging loop's stereo gate accepts the
-// fixations of a head calibrated with the mount step) and its numbers are plausible.
+// The single-junction study (evaluation/junction_study.hpp) on small settings: the section
+// IV table's verging column is filled (the verging loop's stereo gate accepts the fixations
+// of a head calibrated with the mount step) and its numbers are plausible; the sweep preset
+// verges at the physical limit and its recalibration absorbs an extra camera yaw that a
+// stale calibration does not.
 #include "verge/evaluation/junction_study.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <string>
 
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
@@ -79,6 +83,50 @@ TEST(JunctionStudy, AFailedCalibrationIsNotMeasured) {
   }
 }
 
+// The sweep preset (`verge measure`) at 1, 2 and 3 m, two junctions each, and one extra
+// left-camera yaw of 1 deg at 2 m.
+TEST(JunctionStudy, SweepVergesAtTheLimitAndRecalibrationAbsorbsTheYaw) {
+  SweepOptions o;
+  o.scene_path = test::DatasetPath("mockup/scene.json");
+  o.seed = test::TestSeed(1);
+  o.distances_m = {1.0, 2.0, 3.0};
+  o.misalignments_deg = {1.0};
+  o.trials = 2;
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  const SweepResult r = RunSweep(o);
+  int verging = 0, verging_ok = 0;
+  double sum_sq = 0.0;
+  std::map<std::string, double> mis_range_error, mis_limit;
+  for (const JunctionMeasurement& m : r.measurements) {
+    EXPECT_EQ(m.observer, "synthetic");
+    if (m.experiment == "misalignment") {
+      if (!m.ok) continue;
+      mis_range_error[m.method] += std::abs(m.range_error_m);
+      mis_limit[m.method] += m.limit_m;
+      continue;
+    }
+    EXPECT_NE(m.method, "verging-stale") << "the distance sweep has no stale calibration";
+    if (m.method != "verging") continue;
+    ++verging;
+    verging_ok += m.ok;
+    SCOPED_TRACE("junction " + std::to_string(m.junction_id) + ": " + m.status);
+    EXPECT_NEAR(m.distance_m, m.nominal_distance_m, 0.1 * m.nominal_distance_m);
+    if (m.ok) sum_sq += std::pow(m.range_error_m / m.limit_m, 2);
+  }
+  ASSERT_GE(verging, 5) << "placements at 1-3 m exist";
+  EXPECT_GE(verging_ok, verging - 1) << "nearly every fixation converges";
+  // At the limit: were the range errors unit normals in limit units, the RMS of 6 of them
+  // would stay below 1.94 with probability 0.999 (chi-square, 6 dof); the tolerance is 2.
+  EXPECT_LT(std::sqrt(sum_sq / std::max(1, verging_ok)), 2.0);
+  // 1 deg of extra yaw biases the range by ~Z^2/b * psi (~390 mm at 2 m): a stale
+  // calibration carries it (more than 20 limits), the recalibrated head does not (within
+  // 3 limits).
+  ASSERT_GT(mis_limit["verging-stale"], 0.0);
+  ASSERT_GT(mis_limit["verging"], 0.0);
+  EXPECT_GT(mis_range_error["verging-stale"] / mis_limit["verging-stale"], 20.0);
+  EXPECT_LT(mis_range_error["verging"] / mis_limit["verging"], 3.0);
+}
+
 TEST(JunctionStudy, BadOptionsAreNamed) {
   PaperOptions o = SmallPaper();
   o.junctions_per_bin = 0;
@@ -90,6 +138,14 @@ TEST(JunctionStudy, BadOptionsAreNamed) {
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("nominal"), std::string::npos) << e.what();
+  }
+  SweepOptions s;
+  s.distances_m = {0.3};
+  try {
+    s.Validate();
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--distances"), std::string::npos) << e.what();
   }
 }
 

@@ -1,25 +1,18 @@
+// The single-junction study's building blocks (junction_study.hpp): the calibration of each
+// method, the measurement of one junction by each method and its score.
 #include "verge/evaluation/junction_study.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <fstream>
 #include <limits>
-#include <map>
-#include <sstream>
 
-#include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
-#include "verge/common/json.hpp"
-#include "verge/common/parallel.hpp"
 #include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
-#include "verge/evaluation/engine.hpp"
 #include "verge/evaluation/metrics.hpp"
 #include "verge/evaluation/user_calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/verging.hpp"
-#include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::evaluation {
 
@@ -28,291 +21,225 @@ using measurement::HeadKinematics;
 using measurement::JointVector;
 using measurement::Side;
 
-void PaperOptions::Validate() const {
-  rig.Validate();
-  VERGE_THROW_IF(misalignments_deg.empty(), "--paper: no misalignments");
-  for (double m : misalignments_deg)
-    VERGE_THROW_IF(!(std::abs(m) <= 10), "--paper: misalignment " << m << " deg out of [-10, 10]");
-  VERGE_THROW_IF(junctions_per_bin < 1 || junctions_per_bin > 100,
-                 "--paper: junctions_per_bin must be in [1, 100]");
-  VERGE_THROW_IF(table_repeats < 1 || table_repeats > 1000,
-                 "--paper: table_repeats must be in [1, 1000]");
-  VERGE_THROW_IF(threads < 0 || threads > 256, "--threads must be in [0, 256]");
-  VERGE_THROW_IF(
-      head_calibration != "rig" && head_calibration != "truth",
-      "--head-calibration for --paper must be rig or truth, got '" << head_calibration << "'");
-}
-
-namespace {
-
-using Clock = std::chrono::steady_clock;
-
-struct Target {
-  Pose3 world_T_robot;
-  int junction_id;
-  Vec3 p_in_world;
-  double distance_m;
-};
-
-}  // namespace
-
-PaperClaim ClaimFor(const std::string& label) {
-  if (label == "~1 m") return {10.0, 20.0};
-  if (label == ">=3 m") return {5.0, 20.0};
-  return {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
-}
-
-namespace {
-
-// Junctions the true head can fixate from the scene's robot pose turned in steps of 45 deg
-// (in front, inside the joint range with a 2 deg margin, seen by both cameras), `per_bin` of each
-// distance bin spread evenly over the bin.
-std::vector<Target> ChooseTargets(const BenchEnvironment& env, const std::vector<PaperBin>& bins,
-                                  int per_bin) {
-  const simulation::Scene& scene = env.scene;
-  const HeadKinematics kin(scene.truth.geometry);
-  const double margin = DegToRad(2.0);
-  std::vector<std::vector<Target>> in_bin(bins.size());
-  std::map<int, bool> seen;  // one measurement per junction
-  for (int k = 0; k < 8; ++k) {
-    Pose3 pose = scene.world_T_robot;
-    pose.linear() = RotationFromRpy(0, 0, DegToRad(45.0 * k)) * pose.linear();
-    const Pose3 world_T_head = pose * scene.truth.robot_T_head;
-    for (const cad::Junction& j : env.model->junctions()) {
-      if (seen[j.id]) continue;
-      const Vec3 p = world_T_head.inverse() * j.position;
-      const double d = p.norm();
-      if (d < bins.front().lo_m || d >= bins.back().hi_m) continue;
-      const auto q = kin.InverseFixate(p);
-      if (!q) continue;
-      const JointVector e = kin.EncoderFromTrue(*q);
-      bool ok = true;
-      for (int i = 0; i < 4; ++i)
-        ok = ok && e[i] > scene.spec.min_rad[i] + margin && e[i] < scene.spec.max_rad[i] - margin;
-      for (Side side : {Side::kLeft, Side::kRight})
-        ok = ok && env.model->IsVisible((world_T_head * kin.HeadTCamera(*q, side)).translation(),
-                                        j.position);
-      if (!ok) continue;
-      for (size_t b = 0; b < bins.size(); ++b) {
-        if (d >= bins[b].lo_m && d < bins[b].hi_m) {
-          in_bin[b].push_back({pose, j.id, j.position, d});
-          seen[j.id] = true;
-        }
-      }
-    }
+const char* JunctionMethodName(JunctionMethod method) {
+  switch (method) {
+    case JunctionMethod::kVerging:
+      return "verging";
+    case JunctionMethod::kVergingProbe:
+      return "verging-probe";
+    case JunctionMethod::kVergingIib:
+      return "verging-iib";
+    case JunctionMethod::kVergingStale:
+      return "verging-stale";
+    case JunctionMethod::kPhotogrammetry:
+      return "photogrammetry";
+    case JunctionMethod::kTriangulation:
+      return "triangulation";
   }
-  std::vector<Target> out;
-  for (auto& v : in_bin) {
-    std::sort(v.begin(), v.end(),
-              [](const Target& a, const Target& b) { return a.distance_m < b.distance_m; });
-    const int n = static_cast<int>(v.size());
-    const int take = std::min(per_bin, n);
-    for (int i = 0; i < take; ++i) out.push_back(v[(2 * i + 1) * n / (2 * take)]);
-  }
-  return out;
+  return "unknown";
 }
 
-// One setting: a rig with its own imperfections, calibrated for each method, measuring every
-// target by verging, formula (1) and triangulation.
-std::vector<PaperMeasurement> RunSetting(const BenchEnvironment& env, const PaperOptions& o,
-                                         const std::vector<Target>& targets,
-                                         const std::string& experiment, int setting,
-                                         double misalignment_deg, const simulation::Scene& scene,
-                                         std::uint64_t seed) {
-  simulation::SimulationRig rig(
-      env.model, scene,
-      o.rendered ? simulation::Observer::kRendered : simulation::Observer::kSynthetic,
-      DeriveSeed(seed, 1), o.rig);
-  // Each method as its user calibrates it (user_calibration.hpp, the `verge calibrate`
-  // preset: stereo baseline and camera mounts). Verging: the calibrated head.
+StudyCalibration CalibrateForStudy(simulation::SimulationRig& rig, const simulation::Scene& scene,
+                                   bool truth, std::uint64_t seed, const Logger& logger) {
+  // The `verge calibrate` preset: stereo baseline and camera mounts.
   UserCalibrationOptions uo;
   uo.camera_seed = DeriveSeed(seed, 2);
   uo.stereo_baseline = true;
   uo.calibrate_mounts = true;
   uo.mounts.seed = DeriveSeed(seed, 3);
-  uo.logger = o.logger;
+  uo.logger = logger;
   const UserCalibration cal = CalibrateAsUser(rig, scene, uo);
-  const simulation::CameraCalibrationSet& cs = cal.cameras;
-  HeadCalibration vbelief = cal.calibrated;
-  // Photogrammetry: the calibrated intrinsics and baseline, pan/tilt zeros from the hard
-  // stops, the vergence at its nominal parallel setting (where the cameras were calibrated).
-  HeadCalibration pbelief = cal.intrinsics;
-  if (cal.head.hard_stops.ok) {
-    pbelief.geometry.joint_zero[measurement::kPan] =
-        cal.head.hard_stops.joint_zero[measurement::kPan];
-    pbelief.geometry.joint_zero[measurement::kTilt] =
-        cal.head.hard_stops.joint_zero[measurement::kTilt];
+  StudyCalibration c;
+  c.stereo_ok = cal.cameras.ok;
+  c.stereo = cal.cameras.stereo;
+  if (truth) {
+    c.verging = c.ii_b = c.photogrammetry = scene.truth;
+    c.ok = true;
+    return c;
   }
-  const Vec2 parallel = Vec2::Zero();
-  if (o.head_calibration == "truth") vbelief = pbelief = scene.truth;
-  const HeadKinematics pkin(pbelief.geometry);
-  const double sigma_px = scene.centring_noise_px;
+  c.ok = cal.ok;
+  c.message = cal.message;
+  c.verging = cal.calibrated;
+  c.photogrammetry = cal.intrinsics;
+  const measurement::HeadCalibrationSummary& h = cal.head;
+  if (h.hard_stops.ok) {
+    c.photogrammetry.geometry.joint_zero[measurement::kPan] =
+        h.hard_stops.joint_zero[measurement::kPan];
+    c.photogrammetry.geometry.joint_zero[measurement::kTilt] =
+        h.hard_stops.joint_zero[measurement::kTilt];
+  }
+  // Section II.B alone: the hard-stop zeros and the vergence zeros, nominal mounts.
+  c.ii_b = cal.calibrated;
+  c.ii_b.geometry = cal.intrinsics.geometry;
+  c.ii_b.geometry.joint_zero = h.hard_stops.joint_zero;
+  c.ii_b.geometry.joint_zero[measurement::kVergeLeft] = h.vergence.zero_left_rad;
+  c.ii_b.geometry.joint_zero[measurement::kVergeRight] = h.vergence.zero_right_rad;
+  c.ii_b.geometry.left_mount_ypr.x() = c.ii_b.geometry.right_mount_ypr.x() = 0.0;
+  return c;
+}
 
-  std::vector<PaperMeasurement> out;
-  if (!cal.ok && o.head_calibration != "truth") {
-    // No measurement on a head whose calibration failed: each target and method says so.
-    for (const Target& t : targets) {
-      rig.SetRobotPose(t.world_T_robot);
-      PaperMeasurement m;
-      m.experiment = experiment;
-      m.setting = setting;
-      m.misalignment_deg = misalignment_deg;
-      m.junction_id = t.junction_id;
-      m.distance_m = (rig.WorldTHeadTrue().inverse() * t.p_in_world).norm();
-      m.status = kCalibrationFailed;
-      for (const char* method : {"verging", "photogrammetry", "triangulation"}) {
-        m.method = method;
-        out.push_back(m);
-      }
+double CyclopeanRange(const HeadCalibration& head, const Vec3& p_in_head) {
+  return (p_in_head - Vec3(0, 0, head.geometry.tilt_axis_height_m + head.geometry.camera_up_m))
+      .norm();
+}
+
+namespace {
+
+bool IsVerging(JunctionMethod m) {
+  return m == JunctionMethod::kVerging || m == JunctionMethod::kVergingProbe ||
+         m == JunctionMethod::kVergingIib || m == JunctionMethod::kVergingStale;
+}
+
+// The scoring of one measurement against the truth.
+struct Scorer {
+  const HeadCalibration& truth;
+  Vec3 p_true;
+  double range;
+  void Finish(JunctionMeasurement* m, bool ok, const Vec3& p, const Mat3& cov,
+              const std::string& status, const std::string& message) const {
+    m->ok = ok && AllFinite(p);
+    m->status = m->ok ? "OK" : status;
+    if (!m->ok) {
+      m->message = message;
+      return;
     }
-    return out;  // CalibrateAsUser has warned through o.logger
+    m->error_m = (p - p_true).norm();
+    m->range_error_m = CyclopeanRange(truth, p) - range;
+    const Vec3 c(0, 0, truth.geometry.tilt_axis_height_m + truth.geometry.camera_up_m);
+    const Vec3 dir = (p_true - c).normalized();
+    m->sigma_m = std::sqrt(std::max(0.0, dir.dot(cov * dir)));
   }
-  std::uint64_t stream = 10;
-  for (const Target& t : targets) {
-    rig.SetRobotPose(t.world_T_robot);
-    const Pose3 world_T_head = rig.WorldTHeadTrue();
-    const Vec3 p_true = world_T_head.inverse() * t.p_in_world;
-    PaperMeasurement base;
-    base.experiment = experiment;
-    base.setting = setting;
-    base.misalignment_deg = misalignment_deg;
-    base.junction_id = t.junction_id;
-    base.distance_m = p_true.norm();
-    auto finish = [&](PaperMeasurement m, bool ok, const Vec3& p, const std::string& status) {
-      m.ok = ok && AllFinite(p);
-      m.status = m.ok ? "OK" : status;
-      if (m.ok) {
-        m.error_m = (p - p_true).norm();
-        m.range_error_m = p.norm() - p_true.norm();
-      }
-      out.push_back(m);
-    };
-    {  // Verging.
-      auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, vbelief,
-                                          DeriveSeed(seed, stream++));
-      measurement::VergeOptions vo;
-      vo.junction_id = t.junction_id;
-      vo.centring_sigma_px = sigma_px;
-      const measurement::VergeSummary vs =
-          measurement::Verge(rig.head(), *det, vbelief, p_true, vo);
-      PaperMeasurement m = base;
-      m.method = "verging";
-      m.head_time_s = vs.head_time_s;
-      finish(m, vs.usable(), vs.p_in_head, measurement::VergeStatusName(vs.status));
-    }
-    {  // Photogrammetry at the parallel setting.
-      auto det = rig.MakeJunctionDetector(t.junction_id, t.p_in_world, world_T_head, pbelief,
-                                          DeriveSeed(seed, stream++));
-      Vec2 pl, pr;
-      JointVector enc;
-      std::string message;
-      const double t0 = rig.head().HeadTime();
-      const bool shot =
-          rig.ShootParallel(*det, pbelief, p_true, parallel, &pl, &pr, &enc, &message);
-      PaperMeasurement m = base;
-      m.head_time_s = rig.head().HeadTime() - t0;
-      m.method = "photogrammetry";
-      if (!shot) {
-        finish(m, false, Vec3::Zero(), message);
-        m.method = "triangulation";
-        finish(m, false, Vec3::Zero(), message);
-        continue;
-      }
-      const Pose3 head_T_cam_left = pkin.HeadTCamera(pkin.TrueFromEncoder(enc), Side::kLeft);
-      const measurement::PointObservation f1 =
-          measurement::ParallelStereoPoint(pl, pr, pbelief.left, pbelief.right,
-                                           pbelief.geometry.baseline_m, head_T_cam_left, sigma_px);
-      finish(m, AllFinite(f1.covariance), f1.p_in_head, "no disparity");
-      m.method = "triangulation";
-      if (cs.ok) {
-        const measurement::PointObservation tr =
-            measurement::TriangulateStereoPoint(pl, pr, cs.stereo, head_T_cam_left, sigma_px);
-        finish(m, AllFinite(tr.covariance), tr.p_in_head, "triangulation failed");
-      } else {
-        finish(m, false, Vec3::Zero(), "no stereo calibration");
-      }
-    }
+};
+
+// The closed loop on `belief`, from the prediction `p_pred`.
+void MeasureByVerging(simulation::SimulationRig& rig, const simulation::Scene& scene,
+                      const HeadCalibration& belief, JunctionMethod method,
+                      const JunctionTarget& target, const Pose3& guess, const Vec3& p_pred,
+                      std::uint64_t seed, const Scorer& score, JunctionMeasurement* m) {
+  auto det = rig.MakeJunctionDetector(target.junction_id, target.p_in_world, guess, belief, seed);
+  measurement::VergeOptions vo;
+  vo.table = method == JunctionMethod::kVergingProbe ? measurement::TableSource::kProbe
+                                                     : measurement::TableSource::kModel;
+  vo.junction_id = target.junction_id;
+  vo.centring_sigma_px = scene.centring_noise_px;
+  // Section II.B alone does not model the mount pitch: the rows of the two cameras disagree
+  // by the pitch difference (~0.9 deg on the bundled scene) and the loop's stereo gate calls
+  // every fixation STEREO_MISMATCH. The comparison is about the range: gate off.
+  if (method == JunctionMethod::kVergingIib)
+    vo.max_consistency_chi2 = std::numeric_limits<double>::infinity();
+  const measurement::VergeSummary s = measurement::Verge(rig.head(), *det, belief, p_pred, vo);
+  m->iterations = s.iterations;
+  m->frames = s.frames;
+  m->head_time_s = s.head_time_s;
+  score.Finish(m, s.usable(), s.p_in_head, s.covariance, measurement::VergeStatusName(s.status),
+               s.message);
+}
+
+// One stereo shot at the parallel setting (vergence encoders at zero, where the cameras
+// were calibrated), then formula (1) and the triangulation from the same pixels.
+struct Shot {
+  bool taken = false, found = false;
+  Vec2 pl, pr;
+  JointVector encoders;
+  std::string message;
+  double head_time_s = 0.0;
+};
+
+void MeasureByShot(const simulation::Scene& scene, const StudyCalibration& cal,
+                   JunctionMethod method, const Shot& shot, const Scorer& score,
+                   JunctionMeasurement* m) {
+  m->head_time_s = shot.head_time_s;
+  m->frames = 1;
+  if (!shot.found) {
+    score.Finish(m, false, Vec3::Zero(), Mat3::Zero(), "JUNCTION_NOT_FOUND", shot.message);
+    return;
   }
-  return out;
+  const HeadCalibration& belief = cal.photogrammetry;
+  const HeadKinematics kin(belief.geometry);
+  const Pose3 head_T_cam_left = kin.HeadTCamera(kin.TrueFromEncoder(shot.encoders), Side::kLeft);
+  const double sigma_px = scene.centring_noise_px;
+  if (method == JunctionMethod::kPhotogrammetry) {
+    const measurement::PointObservation f1 =
+        measurement::ParallelStereoPoint(shot.pl, shot.pr, belief.left, belief.right,
+                                         belief.geometry.baseline_m, head_T_cam_left, sigma_px);
+    score.Finish(m, AllFinite(f1.covariance), f1.p_in_head, f1.covariance, "NO_DISPARITY",
+                 "formula (1): no disparity");
+  } else if (cal.stereo_ok) {
+    const measurement::PointObservation tr = measurement::TriangulateStereoPoint(
+        shot.pl, shot.pr, cal.stereo, head_T_cam_left, sigma_px);
+    score.Finish(m, AllFinite(tr.covariance), tr.p_in_head, tr.covariance, "TRIANGULATION_FAILED",
+                 "the triangulation is not finite");
+  } else {
+    score.Finish(m, false, Vec3::Zero(), Mat3::Zero(), "NO_STEREO_CALIBRATION",
+                 "the stereo calibration failed");
+  }
 }
 
 }  // namespace
 
-PaperResult RunPaper(const PaperOptions& options) {
-  options.Validate();
-  const auto t0 = Clock::now();
-  PaperResult r;
-  r.options = options;
-  const BenchEnvironment env = LoadEnvironment(options.scene_path);
-  r.bins = {{"~1 m", 0.7, 1.5}, {"~2 m", 1.5, 2.5}, {">=3 m", 2.5, 4.5}};
-  const std::vector<Target> targets = ChooseTargets(env, r.bins, options.junctions_per_bin);
-  VERGE_THROW_IF(targets.empty(), options.scene_path
-                                      << ": no junction at 0.7-4.5 m from the scene's robot pose "
-                                         "can be fixated and seen by both cameras");
-  r.baseline_m = env.scene.nominal.geometry.baseline_m;
-  r.focal_px = env.scene.nominal.left.fx;
-  r.vergence_resolution_rad = env.scene.spec.resolution_rad[measurement::kVergeLeft];
-  r.centring_px = env.scene.centring_noise_px;
-
-  // Jobs: Fig. 8 settings, then the table's repeats.
-  struct Job {
-    std::string experiment;
-    int setting;
-    double misalignment_deg;
-    simulation::Scene scene;
-  };
-  std::vector<Job> jobs;
-  for (size_t i = 0; i < options.misalignments_deg.size(); ++i) {
-    // The paper's theoretical case: only the left camera's yaw, nothing else imperfect.
-    simulation::CameraImperfection left, right;
-    left.mount_ypr_deg = Vec3(options.misalignments_deg[i], 0, 0);
-    jobs.push_back({"fig8", static_cast<int>(i), options.misalignments_deg[i],
-                    env.scene.WithImperfections(left, right, JointVector::Zero())});
+std::vector<JunctionMeasurement> MeasureJunction(
+    simulation::SimulationRig& rig, const simulation::Scene& scene, const StudyCalibration& current,
+    const StudyCalibration* stale, const JunctionTarget& target,
+    const MeasureJunctionOptions& options, const JunctionMeasurement& base, std::uint64_t seed) {
+  rig.SetRobotPose(target.world_T_robot);
+  const Pose3 world_T_head = rig.WorldTHeadTrue();
+  const Vec3 p_true = world_T_head.inverse() * target.p_in_world;
+  // The robot's pose guess (the loop must find the junction anyway).
+  Pose3 guess = world_T_head;
+  if (options.guess_sigma_m > 0 || options.guess_sigma_rad > 0) {
+    Rng rng(DeriveSeed(seed, 3));
+    const Vec3 dt =
+        options.guess_sigma_m * Vec3(StandardNormal(rng), StandardNormal(rng), StandardNormal(rng));
+    const Vec3 dr = options.guess_sigma_rad *
+                    Vec3(StandardNormal(rng), StandardNormal(rng), StandardNormal(rng));
+    guess = world_T_head * PoseFromXyzRpy(dt, dr);
   }
-  for (int k = 0; k < options.table_repeats; ++k)
-    jobs.push_back({"table", k, env.scene.left.mount_ypr_deg.x(), env.scene});
+  const Vec3 p_pred = guess.inverse() * target.p_in_world;
+  const Scorer score{scene.truth, p_true, CyclopeanRange(scene.truth, p_true)};
 
-  std::vector<std::vector<PaperMeasurement>> results(jobs.size());
-  ParallelProgress progress;
-  if (options.progress)
-    progress = [&options](int done, int total, const std::string& label) {
-      options.progress(done, total, label);
-    };
-  ParallelFor(
-      static_cast<int>(jobs.size()), options.threads,
-      [&](int j) {
-        const Job& job = jobs[j];
-        results[j] = RunSetting(env, options, targets, job.experiment, job.setting,
-                                job.misalignment_deg, job.scene, DeriveSeed(options.seed, j));
-      },
-      progress, "paper");
-  for (auto& v : results)
-    for (auto& m : v) r.measurements.push_back(std::move(m));
-  r.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  return r;
-}
-
-double MeanErrorPercent(const PaperResult& r, const std::string& experiment,
-                        const std::string& method, int setting, double lo_m, double hi_m,
-                        int* count) {
-  double sum = 0;
-  int n = 0;
-  for (const PaperMeasurement& m : r.measurements) {
-    if (m.experiment != experiment || m.method != method || !m.ok) continue;
-    if (setting >= 0 && m.setting != setting) continue;
-    if (m.distance_m < lo_m || m.distance_m >= hi_m) continue;
-    sum += m.error_percent();
-    ++n;
+  JunctionMeasurement b = base;
+  b.observer = simulation::ObserverName(rig.observer());
+  b.junction_id = target.junction_id;
+  b.distance_m = score.range;
+  b.limit_m = measurement::DepthSigmaLimit(score.range, scene.truth.geometry.baseline_m,
+                                           scene.spec.resolution_rad[measurement::kVergeLeft],
+                                           scene.centring_noise_px, scene.nominal.left.fx);
+  std::vector<JunctionMeasurement> out;
+  Shot shot;
+  for (size_t k = 0; k < options.methods.size(); ++k) {
+    const JunctionMethod method = options.methods[k];
+    JunctionMeasurement m = b;
+    m.method = JunctionMethodName(method);
+    const bool stale_method = method == JunctionMethod::kVergingStale;
+    VERGE_THROW_IF(stale_method && stale == nullptr,
+                   "MeasureJunction: verging-stale needs the calibration before the misalignment");
+    const StudyCalibration& cal = stale_method ? *stale : current;
+    if (!cal.ok) {  // no measurement on a head whose calibration failed
+      m.status = kCalibrationFailed;
+      m.message = cal.message;
+      out.push_back(m);
+      continue;
+    }
+    if (IsVerging(method)) {
+      const HeadCalibration& belief =
+          method == JunctionMethod::kVergingIib ? cal.ii_b : cal.verging;
+      MeasureByVerging(rig, scene, belief, method, target, guess, p_pred, DeriveSeed(seed, 10 + k),
+                       score, &m);
+    } else {
+      if (!shot.taken) {
+        auto det = rig.MakeJunctionDetector(target.junction_id, target.p_in_world, guess,
+                                            cal.photogrammetry, DeriveSeed(seed, 20));
+        const double t0 = rig.head().HeadTime();
+        shot.found = rig.ShootParallel(*det, cal.photogrammetry, p_pred, Vec2::Zero(), &shot.pl,
+                                       &shot.pr, &shot.encoders, &shot.message);
+        shot.head_time_s = rig.head().HeadTime() - t0;
+        shot.taken = true;
+      }
+      MeasureByShot(scene, cal, method, shot, score, &m);
+    }
+    out.push_back(m);
   }
-  if (count) *count = n;
-  return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
-}
-
-double LimitPercent(const PaperResult& r, double distance_m) {
-  return 100.0 *
-         measurement::DepthSigmaLimit(distance_m, r.baseline_m, r.vergence_resolution_rad,
-                                      r.centring_px, r.focal_px) /
-         distance_m;
+  return out;
 }
 
 }  // namespace verge::evaluation
