@@ -2,8 +2,8 @@
 # the metrics and the false-accept rule (metrics.hpp), the measurement engines
 # (engine.hpp), calibrating a simulated head as a user would (user_calibration.hpp), the
 # single-junction study with its section IV and sweep presets (junction_study.hpp) and
-# loading a scene with its model (scene_and_model.hpp). `verge bench`, `verge localize`, `verge measure` and
-# `verge calibrate` call it; a notebook or an embedding program can too.
+# loading a scene with its model (scene_and_model.hpp). `verge bench`, `verge localize`,
+# `verge measure` and `verge calibrate` call it; a notebook or an embedding program can too.
 verge_add_library(evaluation
   SOURCES
     src/scene_and_model.cpp
