@@ -13,6 +13,7 @@
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
+#include "verge/localization/localizer.hpp"
 #include "verge/localization/method.hpp"
 #include "verge/localization/pose_solver.hpp"
 
@@ -32,7 +33,7 @@ FixRecord Fix(int trial, int stop, const std::string& status, const Pose3& truth
   f.trial = trial;
   f.stop = stop;
   f.method = method;
-  f.status = status;
+  f.status = ParseFixStatus(status);
   f.truth = truth;
   f.estimate = estimate;
   f.covariance = localization::DiagonalCovariance(0.01, DegToRad(0.1));
@@ -54,6 +55,24 @@ std::vector<std::string> SplitCsv(const std::string& line) {
       out.back() += c;
   }
   return out;
+}
+
+TEST(BenchStatistics, FixStatusNamesRoundTripAndAnUnknownOneIsNamed) {
+  for (FixStatus st : {FixStatus::kOk, FixStatus::kDegraded, FixStatus::kLost, FixStatus::kRejected,
+                       FixStatus::kCalibrationFailed})
+    EXPECT_EQ(ParseFixStatus(FixStatusName(st)), st);
+  // The localiser's names are the fix names of its statuses.
+  EXPECT_STREQ(FixStatusName(FixStatus::kOk),
+               localization::LocalizationStatusName(localization::LocalizationStatus::kOk));
+  EXPECT_STREQ(FixStatusName(FixStatus::kRejected),
+               localization::LocalizationStatusName(localization::LocalizationStatus::kRejected));
+  try {
+    ParseFixStatus("FINE");
+    FAIL() << "no error for an unknown status";
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("'FINE'"));
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("CALIBRATION_FAILED"));
+  }
 }
 
 TEST(BenchStatistics, PercentileInterpolatesLinearly) {
@@ -228,7 +247,8 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
   // at most 2.79 / 2.50 mm and 0.064 / 0.079 deg.
   for (const FixRecord& f : a.fixes) {
     SCOPED_TRACE(std::string(MethodName(f.method)) + " trial " + std::to_string(f.trial) +
-                 " stop " + std::to_string(f.stop) + ": " + f.status + ", " + f.reason);
+                 " stop " + std::to_string(f.stop) + ": " + FixStatusName(f.status) + ", " +
+                 f.reason);
     const bool verging = f.method == Method::kVerging;
     EXPECT_TRUE(f.ok());
     EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
@@ -264,7 +284,7 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
   while (std::getline(in, line)) {
     const std::vector<std::string> cells = SplitCsv(line);
     ASSERT_EQ(cells.size(), header.size()) << line;
-    EXPECT_EQ(cells[status_col], a.fixes[rows].status);
+    EXPECT_EQ(cells[status_col], FixStatusName(a.fixes[rows].status));
     EXPECT_NEAR(std::stod(cells[terr_col]), a.fixes[rows].translation_error_m,
                 1e-8 * (1 + a.fixes[rows].translation_error_m));
     ++rows;
@@ -302,7 +322,8 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
   const BenchResult r = RunBench(o);
   ASSERT_EQ(r.fixes.size(), 3u);
   for (const FixRecord& f : r.fixes) {
-    SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + f.status + ", " + f.reason);
+    SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + FixStatusName(f.status) + ", " +
+                 f.reason);
     EXPECT_TRUE(f.ok());
     EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
     EXPECT_LT(f.translation_error_m, 0.002);
@@ -321,7 +342,7 @@ TEST(Bench, AFailedCalibrationIsAFailedTrialNotAFallback) {
   const BenchResult r = RunBench(o);
   ASSERT_EQ(r.fixes.size(), 2u);
   for (const FixRecord& f : r.fixes) {
-    EXPECT_EQ(f.status, kCalibrationFailed);
+    EXPECT_EQ(f.status, FixStatus::kCalibrationFailed);
     EXPECT_THAT(f.reason, ::testing::HasSubstr("head calibration FAILED"));
     EXPECT_THAT(f.reason, ::testing::HasSubstr("cross")) << f.reason;
     EXPECT_EQ(f.head_time_s, 0.0);

@@ -147,7 +147,7 @@ Json FixJson(const FixRecord& f) {
               {"method", localization::MethodName(f.method)},
               {"stop", f.stop},
               {"timestamp_s", Num(f.timestamp_s)},
-              {"status", f.status},
+              {"status", FixStatusName(f.status)},
               {"reason", f.reason},
               {"truth", Matrix(f.truth.matrix())},
               {"estimate", Matrix(f.estimate.matrix())},
@@ -185,7 +185,11 @@ FixRecord FixFrom(const Json& j, const std::string& src) {
   f.method = MethodFrom(S(j, src, "method"), src + ": 'method'");
   f.stop = I(j, src, "stop");
   f.timestamp_s = D(j, src, "timestamp_s");
-  f.status = S(j, src, "status");
+  try {
+    f.status = ParseFixStatus(S(j, src, "status"));
+  } catch (const Error& e) {
+    throw Error(src + ": 'status'", e.what());
+  }
   f.reason = S(j, src, "reason");
   Eigen::Matrix4d m;
   MatrixFrom(At(j, src, "truth"), src, "truth", &m);

@@ -215,7 +215,7 @@ std::vector<JunctionMeasurement> MeasureJunction(
                    "MeasureJunction: verging-stale needs the calibration before the misalignment");
     const StudyCalibration& cal = stale_method ? *stale : current;
     if (!cal.ok) {  // no measurement on a head whose calibration failed
-      m.status = kCalibrationFailed;
+      m.status = FixStatusName(FixStatus::kCalibrationFailed);
       m.message = cal.message;
       out.push_back(m);
       continue;

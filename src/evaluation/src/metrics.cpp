@@ -4,12 +4,37 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 #include "verge/localization/pose_solver.hpp"
 
 namespace verge::evaluation {
+
+namespace {
+constexpr std::pair<FixStatus, const char*> kFixStatusNames[] = {
+    {FixStatus::kOk, "OK"},
+    {FixStatus::kDegraded, "DEGRADED"},
+    {FixStatus::kLost, "LOST"},
+    {FixStatus::kRejected, "REJECTED"},
+    {FixStatus::kCalibrationFailed, "CALIBRATION_FAILED"}};
+}  // namespace
+
+const char* FixStatusName(FixStatus status) {
+  for (const auto& [s, name] : kFixStatusNames)
+    if (s == status) return name;
+  return "UNKNOWN";
+}
+
+FixStatus ParseFixStatus(const std::string& name) {
+  std::string known;
+  for (const auto& [s, n] : kFixStatusNames) {
+    if (name == n) return s;
+    known += (known.empty() ? "" : ", ") + std::string(n);
+  }
+  throw Error("unknown fix status '" + name + "' (" + known + ")");
+}
 
 using localization::ChiSquareQuantile;
 using localization::PoseFromTangent;
@@ -122,11 +147,23 @@ std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,
     for (const FixRecord& f : fixes) {
       if (f.method != method) continue;
       ++s.fixes;
-      if (f.status == "OK") ++s.ok;
-      if (f.status == "DEGRADED") ++s.degraded;
-      if (f.status == "LOST") ++s.lost;
-      if (f.status == "REJECTED") ++s.rejected;
-      if (f.status == kCalibrationFailed) ++s.calibration_failed;
+      switch (f.status) {
+        case FixStatus::kOk:
+          ++s.ok;
+          break;
+        case FixStatus::kDegraded:
+          ++s.degraded;
+          break;
+        case FixStatus::kLost:
+          ++s.lost;
+          break;
+        case FixStatus::kRejected:
+          ++s.rejected;
+          break;
+        case FixStatus::kCalibrationFailed:
+          ++s.calibration_failed;
+          break;
+      }
       head += f.head_time_s;
       motion_bound += f.motion_bound_s;
       compute += f.compute_time_s;

@@ -200,7 +200,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
         f.method = method;
         f.stop = static_cast<int>(k);
         f.timestamp_s = seq.stops[k].timestamp_s;
-        f.status = kCalibrationFailed;
+        f.status = FixStatus::kCalibrationFailed;
         f.reason = measurer->calibration_failure();
         f.truth = seq.stops[k].world_T_robot;
         f.estimate = localization::PoseFromTangent(f.truth, cond.guess_error);  // no fix ran
@@ -227,7 +227,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
       f.method = method;
       f.stop = static_cast<int>(k);
       f.timestamp_s = r.truth.timestamp_s;
-      f.status = LocalizationStatusName(s.status);
+      f.status = ParseFixStatus(LocalizationStatusName(s.status));
       f.reason = s.reason;
       f.truth = r.truth.world_T_robot;
       f.estimate = s.world_T_robot;
@@ -398,7 +398,7 @@ void WriteFixesCsv(const std::string& path, const std::vector<FixRecord>& fixes)
                                           localization::MethodName(f.method),
                                           std::to_string(f.stop),
                                           Num(f.timestamp_s),
-                                          f.status,
+                                          FixStatusName(f.status),
                                           CsvQuote(f.reason),
                                           Num(f.truth.translation().x()),
                                           Num(f.truth.translation().y()),
@@ -553,7 +553,7 @@ Json ResultToJson(const BenchResult& r) {
              {"method", localization::MethodName(f.method)},
              {"stop", f.stop},
              {"timestamp_s", f.timestamp_s},
-             {"status", f.status},
+             {"status", FixStatusName(f.status)},
              {"reason", f.reason},
              {"truth", PoseToJson(f.truth)},
              {"estimate", PoseToJson(f.estimate)},

@@ -98,7 +98,7 @@ struct JunctionMeasurement {
   double distance_m = 0.0;  // true range from the cyclopean point
   bool ok = false;
   // OK, or the measurer's status (VergeStatusName, JUNCTION_NOT_FOUND for a shot that found
-  // no junction, ...), or kCalibrationFailed (not measured).
+  // no junction, ...), or CALIBRATION_FAILED (FixStatus::kCalibrationFailed) (not measured).
   std::string status;
   std::string message;  // why, when not ok
   int iterations = 0, frames = 0;
@@ -118,7 +118,8 @@ struct MeasureJunctionOptions {
 
 // Places the robot at `target` and measures the junction by each method, scored against the
 // truth; `base` gives the study fields (experiment, setting, ...). `stale` is needed for
-// kVergingStale only. A calibration that is not ok gives kCalibrationFailed measurements.
+// kVergingStale only. A calibration that is not ok gives CALIBRATION_FAILED
+// (FixStatus::kCalibrationFailed) measurements.
 std::vector<JunctionMeasurement> MeasureJunction(
     simulation::SimulationRig& rig, const simulation::Scene& scene, const StudyCalibration& current,
     const StudyCalibration* stale, const JunctionTarget& target,
@@ -139,7 +140,8 @@ struct PaperOptions {
   int table_repeats = 4;      // independent rigs (calibration + noise) for the table
   // "rig": each method calibrated as its user would (above); "truth": both given the true
   // head (separates the calibration's error from the measurement's). A setting whose "rig"
-  // calibration fails is not measured: its measurements have status kCalibrationFailed.
+  // calibration fails is not measured: its measurements have status CALIBRATION_FAILED
+  // (FixStatus::kCalibrationFailed).
   std::string head_calibration = "rig";
   // Where the calibration rig puts its checkerboard and three-crosses plate.
   simulation::RigOptions rig;

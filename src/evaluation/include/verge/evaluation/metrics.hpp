@@ -35,8 +35,14 @@ struct TrialConditions {
   double max_misalignment_deg() const;
 };
 
-// The status of every fix of a trial whose head calibration failed (no walk was run).
-inline constexpr const char* kCalibrationFailed = "CALIBRATION_FAILED";
+// The outcome of one fix: the localiser's status (LocalizationStatus), or kCalibrationFailed
+// for every fix of a trial whose head calibration failed (no walk was run).
+enum class FixStatus { kOk, kDegraded, kLost, kRejected, kCalibrationFailed };
+// "OK", "DEGRADED", "LOST", "REJECTED", "CALIBRATION_FAILED": the names of the CSV, JSON and
+// shard files (the first four are LocalizationStatusName's).
+const char* FixStatusName(FixStatus status);
+// The inverse of FixStatusName; throws verge::Error naming the value and the known names.
+FixStatus ParseFixStatus(const std::string& name);
 
 // One fix of one method at one stop of one trial.
 struct FixRecord {
@@ -44,7 +50,7 @@ struct FixRecord {
   localization::Method method = localization::Method::kVerging;
   int stop = 0;
   double timestamp_s = 0.0;
-  std::string status;  // OK, DEGRADED, LOST, REJECTED, or kCalibrationFailed
+  FixStatus status = FixStatus::kLost;
   std::string reason;
   Pose3 truth = Pose3::Identity();
   Pose3 estimate = Pose3::Identity();
@@ -66,8 +72,8 @@ struct FixRecord {
   TrialConditions conditions;
   bool false_accept_mahalanobis = false;
   bool false_accept_gate = false;
-  bool ok() const { return status == "OK"; }
-  bool usable() const { return status == "OK" || status == "DEGRADED"; }
+  bool ok() const { return status == FixStatus::kOk; }
+  bool usable() const { return status == FixStatus::kOk || status == FixStatus::kDegraded; }
   bool false_accept() const { return false_accept_mahalanobis || false_accept_gate; }
 };
 
