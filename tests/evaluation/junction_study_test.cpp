@@ -78,7 +78,8 @@ TEST(JunctionStudy, AFailedCalibrationIsNotMeasured) {
   const PaperResult r = RunPaper(o);
   ASSERT_FALSE(r.measurements.empty());
   for (const PaperMeasurement& m : r.measurements) {
-    EXPECT_EQ(m.status, FixStatusName(FixStatus::kCalibrationFailed)) << m.method << " junction " << m.junction_id;
+    EXPECT_EQ(m.status, FixStatusName(FixStatus::kCalibrationFailed))
+        << m.method << " junction " << m.junction_id;
     EXPECT_FALSE(m.ok);
   }
 }
