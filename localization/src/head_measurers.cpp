@@ -31,7 +31,7 @@ void HeadMeasurerOptions::Validate() const {
 
 namespace {
 
-std::unique_ptr<measurement::JunctionDetector> MakeDetector(
+std::unique_ptr<measurement::JunctionDetector> DetectorFor(
     JunctionDetectorSource* source, const HeadMeasurerOptions& options,
     const std::shared_ptr<const cad::Model>& model, int junction_id, const Vec3& p_in_world,
     const Pose3& world_T_head_estimate, const measurement::HeadCalibration& believed) {
@@ -77,33 +77,46 @@ MeasureStatus FromVergeStatus(VergeStatus s) {
 
 }  // namespace
 
-VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
-                                 measurement::HeadDriver& head,
-                                 measurement::HeadCalibration believed, HeadMeasurerOptions options,
-                                 std::shared_ptr<JunctionDetectorSource> detectors)
+HeadMeasurer::HeadMeasurer(const char* what, std::shared_ptr<const cad::Model> model,
+                           measurement::HeadDriver& head, measurement::HeadCalibration believed,
+                           HeadMeasurerOptions options,
+                           std::shared_ptr<JunctionDetectorSource> detectors)
     : model_(std::move(model)),
       head_(head),
       believed_(std::move(believed)),
       options_(std::move(options)),
       detectors_(std::move(detectors)) {
-  VERGE_THROW_IF(!model_, "VergingMeasurer: model is null");
+  VERGE_THROW_IF(!model_, what << ": model is null");
   options_.Validate();
 }
 
-JointVector VergingMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
+JointVector HeadMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
 
-JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
-                                             const Pose3& world_T_head_estimate) {
+JunctionMeasurement HeadMeasurer::Measure(int junction_id, const Vec3& p_in_world,
+                                          const Pose3& world_T_head_estimate) {
   return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
 }
+
+std::unique_ptr<measurement::JunctionDetector> HeadMeasurer::MakeDetector(
+    int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate,
+    double search_half_size_px) const {
+  return DetectorFor(detectors_.get(), WithWindow(options_, search_half_size_px), model_,
+                     junction_id, p_in_world, world_T_head_estimate, believed_);
+}
+
+VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
+                                 measurement::HeadDriver& head,
+                                 measurement::HeadCalibration believed, HeadMeasurerOptions options,
+                                 std::shared_ptr<JunctionDetectorSource> detectors)
+    : HeadMeasurer("VergingMeasurer", std::move(model), head, std::move(believed),
+                   std::move(options), std::move(detectors)) {}
 
 JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                              const Pose3& world_T_head_estimate,
                                              double search_half_size_px) {
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
   const std::unique_ptr<measurement::JunctionDetector> detector =
-      MakeDetector(detectors_.get(), WithWindow(options_, search_half_size_px), model_, junction_id,
-                   p_in_world, world_T_head_estimate, believed_);
+      MakeDetector(junction_id, p_in_world, world_T_head_estimate, search_half_size_px);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
@@ -134,21 +147,8 @@ PhotogrammetryMeasurer::PhotogrammetryMeasurer(std::shared_ptr<const cad::Model>
                                                measurement::HeadCalibration believed,
                                                HeadMeasurerOptions options,
                                                std::shared_ptr<JunctionDetectorSource> detectors)
-    : model_(std::move(model)),
-      head_(head),
-      believed_(std::move(believed)),
-      options_(std::move(options)),
-      detectors_(std::move(detectors)) {
-  VERGE_THROW_IF(!model_, "PhotogrammetryMeasurer: model is null");
-  options_.Validate();
-}
-
-JointVector PhotogrammetryMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
-
-JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
-                                                    const Pose3& world_T_head_estimate) {
-  return Measure(junction_id, p_in_world, world_T_head_estimate, 0.0);
-}
+    : HeadMeasurer("PhotogrammetryMeasurer", std::move(model), head, std::move(believed),
+                   std::move(options), std::move(detectors)) {}
 
 JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                                     const Pose3& world_T_head_estimate,
@@ -187,8 +187,8 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   const measurement::ParallelShot shot = measurement::ShootParallelStereo(
       head_,
       [&]() -> measurement::JunctionDetector& {
-        detector = MakeDetector(detectors_.get(), WithWindow(options_, search_half_size_px), model_,
-                                junction_id, p_in_world, world_T_head_estimate, believed_);
+        detector =
+            MakeDetector(junction_id, p_in_world, world_T_head_estimate, search_half_size_px);
         return *detector;
       },
       believed_, p_in_head, vergence);

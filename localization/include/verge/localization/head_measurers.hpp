@@ -51,62 +51,73 @@ class JunctionDetectorSource {
       int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate) = 0;
 };
 
-class VergingMeasurer : public JunctionMeasurer {
+// What both head measurers share: the model, the head, the believed calibration, the options
+// and where detectors come from. The head must outlive the measurer. `believed`: the head
+// calibration the software uses (nominal or calibrated). `detectors`: null for the CAD
+// junction tracker (measurement::CadJunctionDetector with options.tracker and options.view).
+class HeadMeasurer : public JunctionMeasurer {
  public:
-  // `believed`: the head calibration the software uses (nominal or calibrated).
-  // The head must outlive the measurer. `detectors`: null for the CAD junction tracker
-  // (measurement::CadJunctionDetector with options.tracker and options.view).
+  // The three-argument Measure is the four-argument one with the tracker's own window.
+  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
+                              const Pose3& world_T_head_estimate) override;
+  using JunctionMeasurer::Measure;
+  double miss_probability() const override { return options_.miss_probability; }
+  double spurious_probability() const override { return options_.spurious_probability; }
+  measurement::JointVector CurrentEncoders() const override;
+
+ protected:
+  // Throws verge::Error naming `what` on a null model or invalid options.
+  HeadMeasurer(const char* what, std::shared_ptr<const cad::Model> model,
+               measurement::HeadDriver& head, measurement::HeadCalibration believed,
+               HeadMeasurerOptions options, std::shared_ptr<JunctionDetectorSource> detectors);
+  // The detector of one Measure call: the source's, or the CAD junction tracker with its
+  // window widened to search_half_size_px (never narrowed).
+  std::unique_ptr<measurement::JunctionDetector> MakeDetector(int junction_id,
+                                                              const Vec3& p_in_world,
+                                                              const Pose3& world_T_head_estimate,
+                                                              double search_half_size_px) const;
+
+  std::shared_ptr<const cad::Model> model_;
+  measurement::HeadDriver& head_;
+  measurement::HeadCalibration believed_;
+  HeadMeasurerOptions options_;
+  std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
+};
+
+class VergingMeasurer : public HeadMeasurer {
+ public:
   VergingMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
                   measurement::HeadCalibration believed, HeadMeasurerOptions options = {},
                   std::shared_ptr<JunctionDetectorSource> detectors = nullptr);
   Method method() const override { return Method::kVerging; }
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override;
+  using HeadMeasurer::Measure;
   // A window wider than the tracker's (options.tracker.window_half_size_px) widens it;
   // narrower ones leave it (the coarse stage asks for wide windows, the fine stage's are
   // at most the tracker's).
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate,
                               double search_half_size_px) override;
-  double miss_probability() const override { return options_.miss_probability; }
-  double spurious_probability() const override { return options_.spurious_probability; }
-  measurement::JointVector CurrentEncoders() const override;
   // The loop summary of the last Measure (for reports).
   const measurement::VergeSummary& last_summary() const { return last_; }
 
  private:
-  std::shared_ptr<const cad::Model> model_;
-  measurement::HeadDriver& head_;
-  measurement::HeadCalibration believed_;
-  HeadMeasurerOptions options_;
-  std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
   measurement::VergeSummary last_;
 };
 
-class PhotogrammetryMeasurer : public JunctionMeasurer {
+class PhotogrammetryMeasurer : public HeadMeasurer {
  public:
   // `believed`: calibrated intrinsics (e.g. from cv::calibrateCamera) and head geometry.
-  // `detectors`: as for VergingMeasurer.
   PhotogrammetryMeasurer(std::shared_ptr<const cad::Model> model, measurement::HeadDriver& head,
                          measurement::HeadCalibration believed, HeadMeasurerOptions options = {},
                          std::shared_ptr<JunctionDetectorSource> detectors = nullptr);
   Method method() const override { return Method::kPhotogrammetry; }
-  JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
-                              const Pose3& world_T_head_estimate) override;
+  using HeadMeasurer::Measure;
   // Widens the tracker's window as VergingMeasurer does.
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate,
                               double search_half_size_px) override;
-  double miss_probability() const override { return options_.miss_probability; }
-  double spurious_probability() const override { return options_.spurious_probability; }
-  measurement::JointVector CurrentEncoders() const override;
 
  private:
-  std::shared_ptr<const cad::Model> model_;
-  measurement::HeadDriver& head_;
-  measurement::HeadCalibration believed_;
-  HeadMeasurerOptions options_;
-  std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
   // Shots between two vergence moves share the vergence joints' true angles inside their
   // counts (BearingObservation::vergence_group); a move starts a new group.
   int vergence_group_ = 0;
