@@ -1,8 +1,5 @@
 #include "verge/localization/robot_config.hpp"
 
-#include <filesystem>
-#include <fstream>
-
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
@@ -85,11 +82,7 @@ TEST(RobotConfig, SceneReadAsARobotFileMatchesTheScene) {
 }
 
 std::string WriteRobot(const std::string& tag, const std::string& text) {
-  const std::string dir = test::MakeTempDir(tag);
-  std::filesystem::copy_file(test::DatasetPath("mockup/camera_nominal.yaml"), dir + "/cam.yaml");
-  const std::string path = dir + "/robot.json";
-  std::ofstream(path) << text;
-  return path;
+  return test::WriteBesideNominalCamera(tag, "robot.json", text);
 }
 
 std::string ErrorOf(const std::string& path) {

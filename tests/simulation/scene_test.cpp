@@ -1,7 +1,6 @@
 #include "verge/simulation/scene.hpp"
 
 #include <filesystem>
-#include <fstream>
 
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
@@ -63,11 +62,7 @@ TEST(Scene, WithImperfectionsRecomputesTheTruth) {
 
 // Writes `text` as a scene next to a copy of the nominal camera and returns its path.
 std::string WriteScene(const std::string& tag, const std::string& text) {
-  const std::string dir = test::MakeTempDir(tag);
-  std::filesystem::copy_file(test::DatasetPath("mockup/camera_nominal.yaml"), dir + "/cam.yaml");
-  const std::string path = dir + "/scene.json";
-  std::ofstream(path) << text;
-  return path;
+  return test::WriteBesideNominalCamera(tag, "scene.json", text);
 }
 
 std::string ErrorOf(const std::string& path) {

@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 namespace verge::test {
@@ -23,6 +24,15 @@ std::string MakeTempDir(const std::string& tag) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir.string();
+}
+
+std::string WriteBesideNominalCamera(const std::string& tag, const std::string& file_name,
+                                     const std::string& text) {
+  const std::string dir = MakeTempDir(tag);
+  std::filesystem::copy_file(DatasetPath("mockup/camera_nominal.yaml"), dir + "/cam.yaml");
+  const std::string path = dir + "/" + file_name;
+  std::ofstream(path) << text;
+  return path;
 }
 
 std::uint64_t TestSeed(std::uint64_t fallback) {

@@ -17,6 +17,10 @@ std::string DatasetPath(const std::string& relative);
 std::string AssimpModelsDir();
 // A fresh empty temporary directory for one test.
 std::string MakeTempDir(const std::string& tag);
+// Writes `text` as `file_name` in a fresh temporary directory beside a copy of the mockup's
+// nominal camera as cam.yaml (for scene and robot files that name it); returns the path.
+std::string WriteBesideNominalCamera(const std::string& tag, const std::string& file_name,
+                                     const std::string& text);
 
 // The seed of Monte Carlo tests: VERGE_TEST_SEED from the environment, or `fallback`.
 // Tests print it on failure (SCOPED_TRACE(SeedTrace(seed))) so a failure can be replayed.
