@@ -21,7 +21,12 @@ using evaluation::PaperResult;
 
 namespace {
 
-const char* const kMethods[] = {"verging", "photogrammetry", "triangulation"};
+using evaluation::JunctionMethod;
+using evaluation::JunctionMethodName;
+using evaluation::StudyExperiment;
+
+const JunctionMethod kMethods[] = {JunctionMethod::kVerging, JunctionMethod::kPhotogrammetry,
+                                   JunctionMethod::kTriangulation};
 
 std::string Pct(double v) {
   return std::isfinite(v) ? Format("%8.3f", v) : std::string("       -");
@@ -32,7 +37,7 @@ std::string Pct(double v) {
 std::string PaperReport(const PaperResult& r) {
   std::ostringstream os;
   int failures = 0, total = 0;
-  for (const PaperMeasurement& m : r.measurements) total++, failures += !m.ok;
+  for (const PaperMeasurement& m : r.measurements) total++, failures += !m.ok();
   os << Format("verge bench --paper: %zu single-junction measurements (%d failed), %s, %.1f s\n\n",
                r.measurements.size(), failures,
                r.options.rendered ? "rendered images + CAD junction tracker"
@@ -44,8 +49,9 @@ std::string PaperReport(const PaperResult& r) {
   const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
   for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
     os << Format("%10.2f", r.options.misalignments_deg[i]);
-    for (const char* m : kMethods)
-      os << "        " << Pct(MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi));
+    for (const JunctionMethod m : kMethods)
+      os << "        "
+         << Pct(MeanErrorPercent(r, StudyExperiment::kFig8, m, static_cast<int>(i), lo, hi));
     os << "\n";
   }
   os << "\nSection IV table: error in % of distance, the scene's imperfections, "
@@ -54,9 +60,12 @@ std::string PaperReport(const PaperResult& r) {
                "paper", "triang.", "limit");
   for (const PaperBin& b : r.bins) {
     int n = 0;
-    const double v = MeanErrorPercent(r, "table", "verging", -1, b.lo_m, b.hi_m, &n);
-    const double p = MeanErrorPercent(r, "table", "photogrammetry", -1, b.lo_m, b.hi_m);
-    const double t = MeanErrorPercent(r, "table", "triangulation", -1, b.lo_m, b.hi_m);
+    const double v = MeanErrorPercent(r, StudyExperiment::kTable, JunctionMethod::kVerging, -1,
+                                      b.lo_m, b.hi_m, &n);
+    const double p = MeanErrorPercent(r, StudyExperiment::kTable, JunctionMethod::kPhotogrammetry,
+                                      -1, b.lo_m, b.hi_m);
+    const double t = MeanErrorPercent(r, StudyExperiment::kTable, JunctionMethod::kTriangulation,
+                                      -1, b.lo_m, b.hi_m);
     const PaperClaim c = ClaimFor(b.label);
     os << Format("%8s %5d %s %s %s %s %s %s\n", b.label.c_str(), n, Pct(v).c_str(),
                  Pct(c.verging_percent).c_str(), Pct(p).c_str(),
@@ -74,20 +83,22 @@ Json PaperJson(const PaperResult& r) {
   const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
   for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
     Json row{{"left_yaw_deg", r.options.misalignments_deg[i]}};
-    for (const char* m : kMethods) {
-      const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
-      row[std::string(m) + "_percent"] = std::isfinite(v) ? Json(v) : Json(nullptr);
+    for (const JunctionMethod m : kMethods) {
+      const double v = MeanErrorPercent(r, StudyExperiment::kFig8, m, static_cast<int>(i), lo, hi);
+      row[std::string(JunctionMethodName(m)) + "_percent"] =
+          std::isfinite(v) ? Json(v) : Json(nullptr);
     }
     j["fig8"].push_back(row);
   }
   j["table"] = Json::array();
   for (const PaperBin& b : r.bins) {
     Json row{{"range", b.label}, {"lo_m", b.lo_m}, {"hi_m", b.hi_m}};
-    for (const char* m : kMethods) {
+    for (const JunctionMethod m : kMethods) {
       int n = 0;
-      const double v = MeanErrorPercent(r, "table", m, -1, b.lo_m, b.hi_m, &n);
-      row[std::string(m) + "_percent"] = std::isfinite(v) ? Json(v) : Json(nullptr);
-      row[std::string(m) + "_n"] = n;
+      const double v = MeanErrorPercent(r, StudyExperiment::kTable, m, -1, b.lo_m, b.hi_m, &n);
+      row[std::string(JunctionMethodName(m)) + "_percent"] =
+          std::isfinite(v) ? Json(v) : Json(nullptr);
+      row[std::string(JunctionMethodName(m)) + "_n"] = n;
     }
     const PaperClaim c = ClaimFor(b.label);
     row["paper_verging_percent"] =
@@ -113,11 +124,10 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
     out << "experiment,setting,misalignment_deg,method,junction_id,distance_m,status,error_m,"
            "range_error_m,error_percent,head_time_s\n";
     for (const PaperMeasurement& m : r.measurements)
-      out << m.experiment << "," << m.setting << "," << m.misalignment_deg << "," << m.method << ","
-          << m.junction_id << "," << m.distance_m << ","
-          << (m.status.find(',') == std::string::npos ? m.status : "\"" + m.status + "\"") << ","
-          << m.error_m << "," << m.range_error_m << "," << (m.ok ? m.error_percent() : 0.0) << ","
-          << m.head_time_s << "\n";
+      out << StudyExperimentName(m.experiment) << "," << m.setting << "," << m.misalignment_deg
+          << "," << JunctionMethodName(m.method) << "," << m.junction_id << "," << m.distance_m
+          << "," << JunctionStatusName(m.status) << "," << m.error_m << "," << m.range_error_m
+          << "," << (m.ok() ? m.error_percent() : 0.0) << "," << m.head_time_s << "\n";
     VERGE_THROW_IF(!out, csv << ": write failed");
   }
   files.push_back(csv);
@@ -133,11 +143,11 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
   fig8.xlabel = "initial misalignment of the left camera (deg)";
   fig8.ylabel = "mean error (% of distance, log)";
   fig8.log_y = true;
-  for (const char* m : kMethods) {
+  for (const JunctionMethod m : kMethods) {
     PlotSeries s;
-    s.name = m;
+    s.name = JunctionMethodName(m);
     for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
-      const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
+      const double v = MeanErrorPercent(r, StudyExperiment::kFig8, m, static_cast<int>(i), lo, hi);
       if (!std::isfinite(v) || v <= 0) continue;
       s.x.push_back(r.options.misalignments_deg[i]);
       s.y.push_back(v);
@@ -156,12 +166,13 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
   table.xlabel = "distance (m)";
   table.ylabel = "error (% of distance, log)";
   table.log_y = true;
-  for (const char* m : kMethods) {
+  for (const JunctionMethod m : kMethods) {
     PlotSeries s;
-    s.name = std::string(m) + " (ours)";
+    s.name = std::string(JunctionMethodName(m)) + " (ours)";
     s.style = PlotSeries::Style::kPoints;
     for (const PaperMeasurement& pm : r.measurements)
-      if (pm.experiment == "table" && pm.method == m && pm.ok && pm.error_percent() > 0) {
+      if (pm.experiment == StudyExperiment::kTable && pm.method == m && pm.ok() &&
+          pm.error_percent() > 0) {
         s.x.push_back(pm.distance_m);
         s.y.push_back(pm.error_percent());
       }

@@ -87,7 +87,7 @@ struct Stat {
          sum_limit = 0, sum_range = 0;
   void Add(const Meas& r) {
     ++n;
-    if (!r.ok) return;
+    if (!r.ok()) return;
     ++ok;
     sum += r.range_error_m;
     sum_abs += std::abs(r.range_error_m);
@@ -209,8 +209,12 @@ evaluation::SweepResult RunSweeps(const MeasureArgs* args, const std::string& sc
 StatMap Aggregate(const std::vector<Meas>& rows) {
   StatMap stats;
   for (const Meas& r : rows) {
-    const double key = r.experiment == "misalignment" ? r.misalignment_deg : r.nominal_distance_m;
-    stats[{r.experiment, r.observer, r.method, key}].Add(r);
+    const double key = r.experiment == evaluation::StudyExperiment::kMisalignment
+                           ? r.misalignment_deg
+                           : r.nominal_distance_m;
+    stats[{evaluation::StudyExperimentName(r.experiment), simulation::ObserverName(r.observer),
+           evaluation::JunctionMethodName(r.method), key}]
+        .Add(r);
   }
   return stats;
 }
@@ -288,10 +292,11 @@ Json ReportMeasure(const MeasureArgs* args, const std::string& scene_path,
   // n, ok, sum (range error / limit)^2, sum 3-D %, sum (3-D error / limit)^2
   std::map<std::pair<std::string, std::string>, std::array<double, 5>> pooled;
   for (const Meas& r : rows) {
-    if (r.experiment != "distance") continue;
-    auto& a = pooled[{r.observer, r.method}];
+    if (r.experiment != evaluation::StudyExperiment::kDistance) continue;
+    auto& a =
+        pooled[{simulation::ObserverName(r.observer), evaluation::JunctionMethodName(r.method)}];
     a[0] += 1;
-    if (!r.ok) continue;
+    if (!r.ok()) continue;
     a[1] += 1;
     a[2] += std::pow(r.range_error_m / r.limit_m, 2);
     a[3] += 100.0 * r.error_m / r.distance_m;
@@ -343,12 +348,15 @@ void WriteMeasureOutputs(const MeasureArgs* args, const evaluation::SweepResult&
       csv << "sweep,observer,method,distance_m,range_m,misalignment_deg,trial,status,ok,"
              "iterations,frames,head_time_s,err3d_m,range_err_m,sigma_m,limit_m,message\n";
       for (const Meas& r : rows) {
-        csv << r.experiment << ',' << r.observer << ',' << r.method << ',' << r.nominal_distance_m
-            << ',' << r.distance_m << ',' << r.misalignment_deg << ',' << r.trial << ',' << r.status
-            << ',' << (r.ok ? 1 : 0) << ',' << r.iterations << ',' << r.frames << ','
-            << r.head_time_s << ',' << (r.ok ? r.error_m : NAN) << ','
-            << (r.ok ? r.range_error_m : NAN) << ',' << (r.ok ? r.sigma_m : NAN) << ',' << r.limit_m
-            << ",\"" << CsvQuoted(r.message) << "\"\n";
+        csv << evaluation::StudyExperimentName(r.experiment) << ','
+            << simulation::ObserverName(r.observer) << ','
+            << evaluation::JunctionMethodName(r.method) << ',' << r.nominal_distance_m << ','
+            << r.distance_m << ',' << r.misalignment_deg << ',' << r.trial << ','
+            << evaluation::JunctionStatusName(r.status) << ',' << (r.ok() ? 1 : 0) << ','
+            << r.iterations << ',' << r.frames << ',' << r.head_time_s << ','
+            << (r.ok() ? r.error_m : NAN) << ',' << (r.ok() ? r.range_error_m : NAN) << ','
+            << (r.ok() ? r.sigma_m : NAN) << ',' << r.limit_m << ",\"" << CsvQuoted(r.message)
+            << "\"\n";
       }
     }
     WriteJsonFile(args->out + "/measure.json", all);

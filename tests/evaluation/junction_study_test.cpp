@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <map>
+#include <set>
 #include <string>
 
 #include "support/test_support.hpp"
@@ -36,19 +37,20 @@ TEST(JunctionStudy, SectionIvTableHasAVergingColumn) {
   ASSERT_EQ(r.bins.size(), 3u);
   int verging = 0, verging_ok = 0;
   for (const PaperMeasurement& m : r.measurements) {
-    if (m.experiment != "table" || m.method != "verging") continue;
+    if (m.experiment != StudyExperiment::kTable || m.method != JunctionMethod::kVerging) continue;
     ++verging;
-    verging_ok += m.ok;
-    SCOPED_TRACE("junction " + std::to_string(m.junction_id) + ": " + m.status);
+    verging_ok += m.ok();
+    SCOPED_TRACE("junction " + std::to_string(m.junction_id) + ": " + JunctionStatusName(m.status));
     // Never refused by the stereo gate: the calibration carries the mount step.
-    EXPECT_NE(m.status, "STEREO_MISMATCH");
+    EXPECT_NE(m.status, JunctionStatus::kStereoMismatch);
   }
   ASSERT_GT(verging, 0);
   EXPECT_GE(verging_ok, verging - 1) << "nearly every fixation converges";
   int bins_filled = 0;
   for (const PaperBin& b : r.bins) {
     int n = 0;
-    const double v = MeanErrorPercent(r, "table", "verging", -1, b.lo_m, b.hi_m, &n);
+    const double v = MeanErrorPercent(r, StudyExperiment::kTable, JunctionMethod::kVerging, -1,
+                                      b.lo_m, b.hi_m, &n);
     SCOPED_TRACE(b.label);
     if (n == 0) continue;
     ++bins_filled;
@@ -63,8 +65,8 @@ TEST(JunctionStudy, SectionIvTableHasAVergingColumn) {
   EXPECT_GE(bins_filled, 2);
   // Fig. 8 at zero misalignment: the verging column is filled too.
   int n8 = 0;
-  const double v8 =
-      MeanErrorPercent(r, "fig8", "verging", 0, r.bins.front().lo_m, r.bins.back().hi_m, &n8);
+  const double v8 = MeanErrorPercent(r, StudyExperiment::kFig8, JunctionMethod::kVerging, 0,
+                                     r.bins.front().lo_m, r.bins.back().hi_m, &n8);
   EXPECT_GT(n8, 0);
   EXPECT_LT(v8, 5.0);
 }
@@ -78,9 +80,10 @@ TEST(JunctionStudy, AFailedCalibrationIsNotMeasured) {
   const PaperResult r = RunPaper(o);
   ASSERT_FALSE(r.measurements.empty());
   for (const PaperMeasurement& m : r.measurements) {
-    EXPECT_EQ(m.status, FixStatusName(FixStatus::kCalibrationFailed))
-        << m.method << " junction " << m.junction_id;
-    EXPECT_FALSE(m.ok);
+    EXPECT_EQ(m.status, JunctionStatus::kCalibrationFailed)
+        << JunctionMethodName(m.method) << " junction " << m.junction_id;
+    EXPECT_STREQ(JunctionStatusName(m.status), FixStatusName(FixStatus::kCalibrationFailed));
+    EXPECT_FALSE(m.ok());
   }
 }
 
@@ -97,22 +100,23 @@ TEST(JunctionStudy, SweepVergesAtTheLimitAndRecalibrationAbsorbsTheYaw) {
   const SweepResult r = RunSweep(o);
   int verging = 0, verging_ok = 0;
   double sum_sq = 0.0;
-  std::map<std::string, double> mis_range_error, mis_limit;
+  std::map<JunctionMethod, double> mis_range_error, mis_limit;
   for (const JunctionMeasurement& m : r.measurements) {
-    EXPECT_EQ(m.observer, "synthetic");
-    if (m.experiment == "misalignment") {
-      if (!m.ok) continue;
+    EXPECT_EQ(m.observer, simulation::Observer::kSynthetic);
+    if (m.experiment == StudyExperiment::kMisalignment) {
+      if (!m.ok()) continue;
       mis_range_error[m.method] += std::abs(m.range_error_m);
       mis_limit[m.method] += m.limit_m;
       continue;
     }
-    EXPECT_NE(m.method, "verging-stale") << "the distance sweep has no stale calibration";
-    if (m.method != "verging") continue;
+    EXPECT_NE(m.method, JunctionMethod::kVergingStale)
+        << "the distance sweep has no stale calibration";
+    if (m.method != JunctionMethod::kVerging) continue;
     ++verging;
-    verging_ok += m.ok;
-    SCOPED_TRACE("junction " + std::to_string(m.junction_id) + ": " + m.status);
+    verging_ok += m.ok();
+    SCOPED_TRACE("junction " + std::to_string(m.junction_id) + ": " + JunctionStatusName(m.status));
     EXPECT_NEAR(m.distance_m, m.nominal_distance_m, 0.1 * m.nominal_distance_m);
-    if (m.ok) sum_sq += std::pow(m.range_error_m / m.limit_m, 2);
+    if (m.ok()) sum_sq += std::pow(m.range_error_m / m.limit_m, 2);
   }
   ASSERT_GE(verging, 5) << "placements at 1-3 m exist";
   EXPECT_GE(verging_ok, verging - 1) << "nearly every fixation converges";
@@ -122,10 +126,29 @@ TEST(JunctionStudy, SweepVergesAtTheLimitAndRecalibrationAbsorbsTheYaw) {
   // 1 deg of extra yaw biases the range by ~Z^2/b * psi (~390 mm at 2 m): a stale
   // calibration carries it (more than 20 limits), the recalibrated head does not (within
   // 3 limits).
-  ASSERT_GT(mis_limit["verging-stale"], 0.0);
-  ASSERT_GT(mis_limit["verging"], 0.0);
-  EXPECT_GT(mis_range_error["verging-stale"] / mis_limit["verging-stale"], 20.0);
-  EXPECT_LT(mis_range_error["verging"] / mis_limit["verging"], 3.0);
+  const JunctionMethod stale = JunctionMethod::kVergingStale, fresh = JunctionMethod::kVerging;
+  ASSERT_GT(mis_limit[stale], 0.0);
+  ASSERT_GT(mis_limit[fresh], 0.0);
+  EXPECT_GT(mis_range_error[stale] / mis_limit[stale], 20.0);
+  EXPECT_LT(mis_range_error[fresh] / mis_limit[fresh], 3.0);
+}
+
+// The statuses the CSV and the reports print: distinct names, the loop's own spelling for
+// the loop's statuses (VergeStatusName), OK only for a converged loop.
+TEST(JunctionStudy, StatusNamesAreDistinctAndFollowTheLoop) {
+  std::set<std::string> names;
+  for (int s = 0; s <= static_cast<int>(JunctionStatus::kCalibrationFailed); ++s)
+    names.insert(JunctionStatusName(static_cast<JunctionStatus>(s)));
+  EXPECT_EQ(names.size(), static_cast<size_t>(JunctionStatus::kCalibrationFailed) + 1);
+  EXPECT_EQ(names.count("unknown"), 0u);
+  using measurement::VergeStatus;
+  EXPECT_EQ(JunctionStatusFromVerge(VergeStatus::kConverged), JunctionStatus::kOk);
+  for (VergeStatus v :
+       {VergeStatus::kNotConverged, VergeStatus::kJunctionNotFound, VergeStatus::kJointLimit,
+        VergeStatus::kHeadFault, VergeStatus::kNoFixation, VergeStatus::kStereoMismatch}) {
+    EXPECT_STREQ(JunctionStatusName(JunctionStatusFromVerge(v)), measurement::VergeStatusName(v));
+  }
+  EXPECT_STREQ(StudyExperimentName(StudyExperiment::kMisalignment), "misalignment");
 }
 
 TEST(JunctionStudy, BadOptionsAreNamed) {

@@ -152,15 +152,17 @@ PaperResult RunPaper(const PaperOptions& options) {
     // The paper's theoretical case: only the left camera's yaw, nothing else imperfect.
     simulation::CameraImperfection left, right;
     left.mount_ypr_deg = Vec3(options.misalignments_deg[i], 0, 0);
-    Job job{{}, env.scene.WithImperfections(left, right, JointVector::Zero())};
-    job.base.experiment = "fig8";
+    Job job;
+    job.scene = env.scene.WithImperfections(left, right, JointVector::Zero());
+    job.base.experiment = StudyExperiment::kFig8;
     job.base.setting = static_cast<int>(i);
     job.base.misalignment_deg = options.misalignments_deg[i];
     jobs.push_back(job);
   }
   for (int k = 0; k < options.table_repeats; ++k) {
-    Job job{{}, env.scene};
-    job.base.experiment = "table";
+    Job job;
+    job.scene = env.scene;
+    job.base.experiment = StudyExperiment::kTable;
     job.base.setting = k;
     job.base.misalignment_deg = env.scene.left.mount_ypr_deg.x();
     jobs.push_back(job);
@@ -185,13 +187,12 @@ PaperResult RunPaper(const PaperOptions& options) {
   return r;
 }
 
-double MeanErrorPercent(const PaperResult& r, const std::string& experiment,
-                        const std::string& method, int setting, double lo_m, double hi_m,
-                        int* count) {
+double MeanErrorPercent(const PaperResult& r, StudyExperiment experiment, JunctionMethod method,
+                        int setting, double lo_m, double hi_m, int* count) {
   double sum = 0;
   int n = 0;
   for (const PaperMeasurement& m : r.measurements) {
-    if (m.experiment != experiment || m.method != method || !m.ok) continue;
+    if (m.experiment != experiment || m.method != method || !m.ok()) continue;
     if (setting >= 0 && m.setting != setting) continue;
     if (m.distance_m < lo_m || m.distance_m >= hi_m) continue;
     sum += m.error_percent();

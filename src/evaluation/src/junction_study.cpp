@@ -39,6 +39,70 @@ const char* JunctionMethodName(JunctionMethod method) {
   return "unknown";
 }
 
+const char* StudyExperimentName(StudyExperiment experiment) {
+  switch (experiment) {
+    case StudyExperiment::kFig8:
+      return "fig8";
+    case StudyExperiment::kTable:
+      return "table";
+    case StudyExperiment::kDistance:
+      return "distance";
+    case StudyExperiment::kMisalignment:
+      return "misalignment";
+  }
+  return "unknown";
+}
+
+const char* JunctionStatusName(JunctionStatus status) {
+  switch (status) {
+    case JunctionStatus::kOk:
+      return "OK";
+    case JunctionStatus::kNotConverged:
+      return measurement::VergeStatusName(measurement::VergeStatus::kNotConverged);
+    case JunctionStatus::kJunctionNotFound:
+      return measurement::VergeStatusName(measurement::VergeStatus::kJunctionNotFound);
+    case JunctionStatus::kJointLimit:
+      return measurement::VergeStatusName(measurement::VergeStatus::kJointLimit);
+    case JunctionStatus::kHeadFault:
+      return measurement::VergeStatusName(measurement::VergeStatus::kHeadFault);
+    case JunctionStatus::kNoFixation:
+      return measurement::VergeStatusName(measurement::VergeStatus::kNoFixation);
+    case JunctionStatus::kStereoMismatch:
+      return measurement::VergeStatusName(measurement::VergeStatus::kStereoMismatch);
+    case JunctionStatus::kNoDisparity:
+      return "NO_DISPARITY";
+    case JunctionStatus::kTriangulationFailed:
+      return "TRIANGULATION_FAILED";
+    case JunctionStatus::kNoStereoCalibration:
+      return "NO_STEREO_CALIBRATION";
+    case JunctionStatus::kNotFinite:
+      return "NOT_FINITE";
+    case JunctionStatus::kCalibrationFailed:
+      return FixStatusName(FixStatus::kCalibrationFailed);
+  }
+  return "unknown";
+}
+
+JunctionStatus JunctionStatusFromVerge(measurement::VergeStatus status) {
+  switch (status) {
+    case measurement::VergeStatus::kConverged:
+      return JunctionStatus::kOk;
+    case measurement::VergeStatus::kNotConverged:
+      return JunctionStatus::kNotConverged;
+    case measurement::VergeStatus::kJunctionNotFound:
+      return JunctionStatus::kJunctionNotFound;
+    case measurement::VergeStatus::kJointLimit:
+      return JunctionStatus::kJointLimit;
+    case measurement::VergeStatus::kHeadFault:
+      return JunctionStatus::kHeadFault;
+    case measurement::VergeStatus::kNoFixation:
+      return JunctionStatus::kNoFixation;
+    case measurement::VergeStatus::kStereoMismatch:
+      return JunctionStatus::kStereoMismatch;
+  }
+  return JunctionStatus::kNotConverged;
+}
+
 StudyCalibration CalibrateForStudy(simulation::SimulationRig& rig, const simulation::Scene& scene,
                                    bool truth, std::uint64_t seed, const Logger& logger) {
   // The `verge calibrate` preset: stereo baseline and camera mounts.
@@ -95,12 +159,13 @@ struct Scorer {
   const HeadCalibration& truth;
   Vec3 p_true;
   double range;
-  void Finish(JunctionMeasurement* m, bool ok, const Vec3& p, const Mat3& cov,
-              const std::string& status, const std::string& message) const {
-    m->ok = ok && AllFinite(p);
-    m->status = m->ok ? "OK" : status;
-    if (!m->ok) {
-      m->message = message;
+  // `status`: the method's outcome (kOk: `p` with covariance `cov` was measured).
+  void Finish(JunctionMeasurement* m, JunctionStatus status, const Vec3& p, const Mat3& cov,
+              const std::string& message) const {
+    m->status = status;
+    if (status == JunctionStatus::kOk && !AllFinite(p)) m->status = JunctionStatus::kNotFinite;
+    if (!m->ok()) {
+      m->message = status == JunctionStatus::kOk ? "the point is not finite" : message;
       return;
     }
     m->error_m = (p - p_true).norm();
@@ -131,8 +196,7 @@ void MeasureByVerging(simulation::SimulationRig& rig, const simulation::Scene& s
   m->iterations = s.iterations;
   m->frames = s.frames;
   m->head_time_s = s.head_time_s;
-  score.Finish(m, s.usable(), s.p_in_head, s.covariance, measurement::VergeStatusName(s.status),
-               s.message);
+  score.Finish(m, JunctionStatusFromVerge(s.status), s.p_in_head, s.covariance, s.message);
 }
 
 // One stereo shot at the parallel setting (vergence encoders at zero, where the cameras
@@ -151,7 +215,7 @@ void MeasureByShot(const simulation::Scene& scene, const StudyCalibration& cal,
   m->head_time_s = shot.head_time_s;
   m->frames = 1;
   if (!shot.found) {
-    score.Finish(m, false, Vec3::Zero(), Mat3::Zero(), "JUNCTION_NOT_FOUND", shot.message);
+    score.Finish(m, JunctionStatus::kJunctionNotFound, Vec3::Zero(), Mat3::Zero(), shot.message);
     return;
   }
   const HeadCalibration& belief = cal.photogrammetry;
@@ -162,15 +226,16 @@ void MeasureByShot(const simulation::Scene& scene, const StudyCalibration& cal,
     const measurement::PointObservation f1 =
         measurement::ParallelStereoPoint(shot.pl, shot.pr, belief.left, belief.right,
                                          belief.geometry.baseline_m, head_T_cam_left, sigma_px);
-    score.Finish(m, AllFinite(f1.covariance), f1.p_in_head, f1.covariance, "NO_DISPARITY",
-                 "formula (1): no disparity");
+    score.Finish(m, AllFinite(f1.covariance) ? JunctionStatus::kOk : JunctionStatus::kNoDisparity,
+                 f1.p_in_head, f1.covariance, "formula (1): no disparity");
   } else if (cal.stereo_ok) {
     const measurement::PointObservation tr = measurement::TriangulateStereoPoint(
         shot.pl, shot.pr, cal.stereo, head_T_cam_left, sigma_px);
-    score.Finish(m, AllFinite(tr.covariance), tr.p_in_head, tr.covariance, "TRIANGULATION_FAILED",
-                 "the triangulation is not finite");
+    score.Finish(
+        m, AllFinite(tr.covariance) ? JunctionStatus::kOk : JunctionStatus::kTriangulationFailed,
+        tr.p_in_head, tr.covariance, "the triangulation is not finite");
   } else {
-    score.Finish(m, false, Vec3::Zero(), Mat3::Zero(), "NO_STEREO_CALIBRATION",
+    score.Finish(m, JunctionStatus::kNoStereoCalibration, Vec3::Zero(), Mat3::Zero(),
                  "the stereo calibration failed");
   }
 }
@@ -198,7 +263,7 @@ std::vector<JunctionMeasurement> MeasureJunction(
   const Scorer score{scene.truth, p_true, CyclopeanRange(scene.truth, p_true)};
 
   JunctionMeasurement b = base;
-  b.observer = simulation::ObserverName(rig.observer());
+  b.observer = rig.observer();
   b.junction_id = target.junction_id;
   b.distance_m = score.range;
   b.limit_m = measurement::DepthSigmaLimit(score.range, scene.truth.geometry.baseline_m,
@@ -209,13 +274,13 @@ std::vector<JunctionMeasurement> MeasureJunction(
   for (size_t k = 0; k < options.methods.size(); ++k) {
     const JunctionMethod method = options.methods[k];
     JunctionMeasurement m = b;
-    m.method = JunctionMethodName(method);
+    m.method = method;
     const bool stale_method = method == JunctionMethod::kVergingStale;
     VERGE_THROW_IF(stale_method && stale == nullptr,
                    "MeasureJunction: verging-stale needs the calibration before the misalignment");
     const StudyCalibration& cal = stale_method ? *stale : current;
     if (!cal.ok) {  // no measurement on a head whose calibration failed
-      m.status = FixStatusName(FixStatus::kCalibrationFailed);
+      m.status = JunctionStatus::kCalibrationFailed;
       m.message = cal.message;
       out.push_back(m);
       continue;

@@ -146,7 +146,7 @@ class Sweeper {
       if (misalign || m != JunctionMethod::kVergingStale) mo.methods.push_back(m);
     for (size_t vi = 0; vi < values.size(); ++vi) {
       JunctionMeasurement base;
-      base.experiment = misalign ? "misalignment" : "distance";
+      base.experiment = misalign ? StudyExperiment::kMisalignment : StudyExperiment::kDistance;
       base.nominal_distance_m = misalign ? o_.misalignment_distance_m : values[vi];
       base.misalignment_deg = misalign ? values[vi] : 0.0;
       Scene s = scene;

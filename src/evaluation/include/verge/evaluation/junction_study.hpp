@@ -35,6 +35,7 @@
 #include "verge/common/log.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
+#include "verge/measurement/verging.hpp"
 #include "verge/simulation/simulation_rig.hpp"
 
 namespace verge::evaluation {
@@ -53,6 +54,40 @@ enum class JunctionMethod {
 // "verging", "verging-probe", "verging-iib", "verging-stale", "photogrammetry",
 // "triangulation".
 const char* JunctionMethodName(JunctionMethod method);
+
+// Which experiment a measurement belongs to.
+enum class StudyExperiment {
+  kFig8,          // paper: error against the left camera's yaw
+  kTable,         // paper: the table of section IV
+  kDistance,      // sweep: error against the range
+  kMisalignment,  // sweep: error against an extra left-camera yaw after calibration
+};
+// "fig8", "table", "distance", "misalignment".
+const char* StudyExperimentName(StudyExperiment experiment);
+
+// The outcome of one measurement.
+enum class JunctionStatus {
+  kOk,
+  // The verging loop's statuses (measurement::VergeStatus) other than converged.
+  kNotConverged,
+  kJunctionNotFound,  // also a photogrammetry shot that found no junction
+  kJointLimit,
+  kHeadFault,
+  kNoFixation,
+  kStereoMismatch,
+  // The stereo shot's.
+  kNoDisparity,          // formula (1) has no disparity
+  kTriangulationFailed,  // the triangulation is not finite
+  kNoStereoCalibration,  // cv::stereoCalibrate failed: no triangulation
+  kNotFinite,            // a method reported a point that is not finite
+  // Not measured: the method's calibration failed (FixStatusName(kCalibrationFailed)).
+  kCalibrationFailed,
+};
+// "OK", the VergeStatusName of the loop's statuses, "NO_DISPARITY", "TRIANGULATION_FAILED",
+// "NO_STEREO_CALIBRATION", "NOT_FINITE", "CALIBRATION_FAILED".
+const char* JunctionStatusName(JunctionStatus status);
+// The study status of a loop that ended with `status` (kConverged: kOk).
+JunctionStatus JunctionStatusFromVerge(measurement::VergeStatus status);
 
 // What each method believes after its user calibrated the head (CalibrateAsUser with the
 // stereo baseline and the camera mounts).
@@ -87,20 +122,18 @@ double CyclopeanRange(const measurement::HeadCalibration& head, const Vec3& p_in
 
 // One single-junction measurement by one method.
 struct JunctionMeasurement {
-  std::string experiment;           // paper: "fig8" or "table"; sweep: "distance" or "misalignment"
-  std::string observer;             // "synthetic" or "rendered"
+  StudyExperiment experiment = StudyExperiment::kTable;
+  simulation::Observer observer = simulation::Observer::kSynthetic;
   int setting = 0;                  // paper: misalignment index (fig8) or repeat (table)
   int trial = 0;                    // sweep: trial of the cell
   double misalignment_deg = 0.0;    // extra left-camera yaw (fig8, misalignment sweep)
   double nominal_distance_m = 0.0;  // sweep: the cell's distance
-  std::string method;               // JunctionMethodName
+  JunctionMethod method = JunctionMethod::kVerging;
   int junction_id = -1;
   double distance_m = 0.0;  // true range from the cyclopean point
-  bool ok = false;
-  // OK, or the measurer's status (VergeStatusName, JUNCTION_NOT_FOUND for a shot that found
-  // no junction, ...), or CALIBRATION_FAILED (FixStatus::kCalibrationFailed) (not measured).
-  std::string status;
+  JunctionStatus status = JunctionStatus::kCalibrationFailed;
   std::string message;  // why, when not ok
+  bool ok() const { return status == JunctionStatus::kOk; }
   int iterations = 0, frames = 0;
   double head_time_s = 0.0;
   double error_m = 0.0;        // |p_est - p_true| (head frame); 0 when not ok
@@ -168,9 +201,8 @@ struct PaperResult {
 PaperResult RunPaper(const PaperOptions& options);
 // Mean error (%) of `method` in `experiment` over the OK measurements matching the filter
 // (misalignment index, or -1 for all; distance bin [lo, hi)); NaN when there are none.
-double MeanErrorPercent(const PaperResult& r, const std::string& experiment,
-                        const std::string& method, int setting, double lo_m, double hi_m,
-                        int* count = nullptr);
+double MeanErrorPercent(const PaperResult& r, StudyExperiment experiment, JunctionMethod method,
+                        int setting, double lo_m, double hi_m, int* count = nullptr);
 // The paper's figures (section IV) for a bin label; NaN where the paper gives none.
 struct PaperClaim {
   double verging_percent, photogrammetry_percent;
