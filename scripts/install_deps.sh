@@ -50,7 +50,7 @@ if [ "$want_ros" = 1 ]; then
   PACKAGES+=(ros-core libroscpp-dev libtf2-ros-dev libtf2-geometry-msgs-dev
              libgeometry-msgs-dev libsensor-msgs-dev libnav-msgs-dev libstd-msgs-dev
              libstd-srvs-dev libmessage-filters-dev python3-rosbag python3-rospy
-             python3-tf2-ros python3-yaml)
+             python3-tf2-ros python3-geometry-msgs python3-std-srvs python3-yaml)
 fi
 
 missing=()

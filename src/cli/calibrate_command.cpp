@@ -269,11 +269,10 @@ CommandJob SetupCalibrate(CLI::App& sub) {
       log.Info("then the camera mounts: a checkerboard, " + std::to_string(args->mount_views) +
                " head settings");
     }
-    // The user's calibration (evaluation/user_calibration.hpp) with the baseline from
+    // The user's calibration (evaluation/user_calibration.hpp), the baseline from
     // cv::stereoCalibrate (see docs/measurement.md).
     evaluation::UserCalibrationOptions uo;
     uo.camera_seed = DeriveSeed(seed, 11);
-    uo.stereo_baseline = true;
     uo.calibrate_mounts = !args->skip_mounts;
     uo.mounts.views = args->mount_views;
     uo.mounts.seed = DeriveSeed(seed, 12);

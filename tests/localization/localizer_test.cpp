@@ -203,22 +203,73 @@ Eigen::MatrixXd CalibrationErrorCovariance() {
 // refines it; the refined vergence zeros' error is consistent with their posterior
 // covariance, which is tighter than the prior; every fix stays honest. Without the option
 // the calibration is left as given.
+// The nominal head believed with CalibrationErrorCovariance, and a true head drawn from
+// that covariance with `seed`.
+struct MisbelievedHead {
+  measurement::HeadCalibration believed, truth;
+  explicit MisbelievedHead(std::uint64_t seed) : believed(NominalHead()) {
+    Rng rng(seed);
+    believed.error_covariance = CalibrationErrorCovariance();
+    const Eigen::LLT<Eigen::MatrixXd> llt(believed.error_covariance);
+    Eigen::VectorXd draw(measurement::kCalibrationErrorSize);
+    for (int i = 0; i < draw.size(); ++i) draw[i] = StandardNormal(rng);
+    truth = measurement::PerturbedCalibration(believed, llt.matrixL() * draw);
+    truth.error_covariance.resize(0, 0);
+  }
+};
+
+// The 2x2 block of the two vergence zeros in a calibration error covariance.
+Eigen::Matrix2d ZerosBlock(const Eigen::MatrixXd& P) {
+  const int right_zero = measurement::kCalibrationErrorPerCamera;
+  Eigen::Matrix2d Z;
+  Z << P(0, 0), P(0, right_zero), P(right_zero, 0), P(right_zero, right_zero);
+  return Z;
+}
+
+// One OK fix with LocalizerOptions::refine_calibration moves the believed zeros and
+// tightens their covariance: prior - posterior positive semi-definite, the area of the
+// zeros' error ellipse smaller (one fix of this room says about 1.6 mrad about each zero
+// against their 0.4 mrad prior: a few per cent), the zeros' error consistent with the
+// posterior. The walk below checks the same over ten fixes, with the ellipse's shrink.
+TEST(Localizer, RefineCalibrationFoldsOneFixIntoTheBelief) {
+  const std::uint64_t seed = verge::test::TestSeed(31);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const MisbelievedHead head(seed);
+  const auto map = MakeRoom();
+  GeometricMeasurerOptions mo;
+  mo.seed = DeriveSeed(seed, 1);
+  const measurement::HeadSpec spec = measurement::HeadSpec::EuroHead();
+  auto measurer = std::make_shared<GeometricMeasurer>(map, head.truth, head.believed, spec, mo);
+  LocalizerOptions lo;
+  lo.refine_calibration = true;
+  Localizer localizer(map, measurer, head.believed, spec, lo);
+  const Pose3 pose = RobotPose(0.1, -0.2, 30);
+  measurer->SetRobotPose(pose);
+  localizer.SetEstimate(PoseFromTangent(pose, Vec6::Zero()), DiagonalCovariance(0.02, 0.01));
+  const LocalizationSummary s = localizer.LocalizeTracked();
+  ASSERT_EQ(s.status, LocalizationStatus::kOk) << Dump(s);
+  const measurement::HeadCalibration& now = localizer.calibration();
+  const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
+  EXPECT_NE(now.geometry.joint_zero, head.believed.geometry.joint_zero);
+  const Eigen::Matrix2d Zpost = ZerosBlock(now.error_covariance);
+  const Eigen::Matrix2d Zprior = ZerosBlock(head.believed.error_covariance);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> shrink(Zprior - Zpost);
+  EXPECT_GE(shrink.eigenvalues().minCoeff(), -1e-3 * Zprior.trace());
+  EXPECT_LT(Zpost.determinant(), Zprior.determinant());
+  const Eigen::Vector2d err(now.geometry.joint_zero[vl] - head.truth.geometry.joint_zero[vl],
+                            now.geometry.joint_zero[vr] - head.truth.geometry.joint_zero[vr]);
+  EXPECT_LT(err.dot(Zpost.ldlt().solve(err)), 13.8);  // chi2_2(0.999)
+}
+
 TEST(Localizer, RefinesTheCalibrationAlongAWalk) {
   const std::uint64_t seed = verge::test::TestSeed(31);
   SCOPED_TRACE(verge::test::SeedTrace(seed));
-  Rng rng(seed);
   const auto map = MakeRoom();
-  measurement::HeadCalibration believed = NominalHead();
-  believed.error_covariance = CalibrationErrorCovariance();
-  const Eigen::LLT<Eigen::MatrixXd> llt(believed.error_covariance);
-  Eigen::VectorXd draw(measurement::kCalibrationErrorSize);
-  for (int i = 0; i < draw.size(); ++i) draw[i] = StandardNormal(rng);
-  measurement::HeadCalibration truth =
-      measurement::PerturbedCalibration(believed, llt.matrixL() * draw);
-  truth.error_covariance.resize(0, 0);
+  const MisbelievedHead head(seed);
+  const measurement::HeadCalibration& believed = head.believed;
+  const measurement::HeadCalibration& truth = head.truth;
   const measurement::HeadSpec spec = measurement::HeadSpec::EuroHead();
   const int vl = measurement::kVergeLeft, vr = measurement::kVergeRight;
-  const int right_zero = measurement::kCalibrationErrorPerCamera;
   for (bool refine : {false, true}) {
     GeometricMeasurerOptions mo;
     mo.seed = DeriveSeed(seed, 1);
@@ -263,13 +314,8 @@ TEST(Localizer, RefinesTheCalibrationAlongAWalk) {
     // 31 (set by the geometry of the stops, not the draw). The difference of the zeros, which
     // sets every fixation's depth, is the direction the room teaches least (0.253 -> 0.244
     // mrad); without refinement the ratio is 1.
-    auto zeros = [&](const Eigen::MatrixXd& P) {
-      Eigen::Matrix2d Z;
-      Z << P(0, 0), P(0, right_zero), P(right_zero, 0), P(right_zero, right_zero);
-      return Z;
-    };
-    const Eigen::Matrix2d Zpost = zeros(now.error_covariance);
-    const Eigen::Matrix2d Zprior = zeros(believed.error_covariance);
+    const Eigen::Matrix2d Zpost = ZerosBlock(now.error_covariance);
+    const Eigen::Matrix2d Zprior = ZerosBlock(believed.error_covariance);
     const Eigen::Vector2d err(err_l, err_r), was(was_l, was_r);
     EXPECT_LT(err.dot(Zpost.ldlt().solve(err)), 13.8)  // chi2_2(0.999)
         << "zero errors " << err.transpose() << " rad, were " << was.transpose();

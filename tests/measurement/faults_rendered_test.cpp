@@ -83,9 +83,8 @@ void Report(const char* fault, const VergeSummary& s, const Vec3& p_true) {
               s.status == VergeStatus::kConverged ? (s.p_in_head - p_true).norm() * 1e3 : 0.0);
 }
 
-// The render-only occluder plate once gave CONVERGED 1.2 m from the truth (each camera
-// locked onto a different corner of it); the loop's stereo consistency gate now ends it in
-// STEREO_MISMATCH.
+// The render-only occluder plate can draw each camera onto a different corner of it; the
+// loop's stereo consistency gate then ends the fixation in STEREO_MISMATCH.
 class RenderedFaults : public ::testing::Test {
  protected:
   static void SetUpTestSuite() { rig_ = new RenderedRig(); }

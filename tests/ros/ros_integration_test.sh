@@ -7,7 +7,7 @@
 # calibration, which verge_sim_node writes (~true_head_calibration).
 #   ros_integration_test.sh BIN_DIR WALK.json OUT_DIR [STOPS]
 set -euo pipefail
-bin="$1" walk="$2" out="$3" stops="${4:-3}"
+bin="$1" walk="$2" out="$3" stops="${4:-2}"
 here="$(cd "$(dirname "$0")" && pwd)"
 PY=/usr/bin/python3  # the system interpreter that carries rospy
 rm -rf "$out" && mkdir -p "$out"

@@ -27,9 +27,9 @@ std::uint64_t RigSeed(const EngineOptions& o) {
   return o.rig_seed ? *o.rig_seed : DeriveSeed(o.seed, 1);
 }
 
-// The walk preset of the user's calibration: the cameras, section II.B and the mounts, with
-// the nominal baseline. `rig` is used only for "rig"; *failure says why its calibration
-// failed ("" when it succeeded).
+// The user's calibration of "rig" (CalibrateAsUser with its defaults, as `verge calibrate`
+// runs it: the cameras with the stereo baseline, section II.B and the mounts). `rig` is used
+// only for "rig"; *failure says why its calibration failed ("" when it succeeded).
 HeadCalibration Believe(SimulationRig* rig, const simulation::Scene& scene, const EngineOptions& o,
                         std::string* failure) {
   if (o.head_calibration == "truth") return scene.truth;
@@ -38,8 +38,6 @@ HeadCalibration Believe(SimulationRig* rig, const simulation::Scene& scene, cons
   const std::uint64_t seed = DeriveSeed(o.seed, 2);
   UserCalibrationOptions uo;
   uo.camera_seed = seed;
-  uo.stereo_baseline = false;
-  uo.calibrate_mounts = true;
   uo.mounts.seed = DeriveSeed(seed, 7);
   uo.logger = o.logger;
   const UserCalibration cal = CalibrateAsUser(*rig, scene, uo);

@@ -105,11 +105,9 @@ JunctionStatus JunctionStatusFromVerge(measurement::VergeStatus status) {
 
 StudyCalibration CalibrateForStudy(simulation::SimulationRig& rig, const simulation::Scene& scene,
                                    bool truth, std::uint64_t seed, const Logger& logger) {
-  // The `verge calibrate` preset: stereo baseline and camera mounts.
+  // CalibrateAsUser's defaults, as `verge calibrate` runs it: stereo baseline and mounts.
   UserCalibrationOptions uo;
   uo.camera_seed = DeriveSeed(seed, 2);
-  uo.stereo_baseline = true;
-  uo.calibrate_mounts = true;
   uo.mounts.seed = DeriveSeed(seed, 3);
   uo.logger = logger;
   const UserCalibration cal = CalibrateAsUser(rig, scene, uo);
