@@ -188,11 +188,11 @@ struct Run {
 }  // namespace
 
 void ModelOptions::Validate() const {
-  VERGE_THROW_IF(!(feature_angle_deg > 0 && feature_angle_deg < 180),
-                 "ModelOptions.feature_angle_deg must be in (0, 180), got " << feature_angle_deg);
+  VERGE_THROW_IF(!(feature_angle_rad > 0 && feature_angle_rad < kPi),
+                 "ModelOptions.feature_angle_rad must be in (0, pi), got " << feature_angle_rad);
   VERGE_THROW_IF(
-      !(collinear_angle_deg > 0 && collinear_angle_deg < 45),
-      "ModelOptions.collinear_angle_deg must be in (0, 45), got " << collinear_angle_deg);
+      !(collinear_angle_rad > 0 && collinear_angle_rad < DegToRad(45.0)),
+      "ModelOptions.collinear_angle_rad must be in (0, pi/4), got " << collinear_angle_rad);
   VERGE_THROW_IF(!(min_line_length_m >= 0) || !std::isfinite(min_line_length_m),
                  "ModelOptions.min_line_length_m must be >= 0, got " << min_line_length_m);
   VERGE_THROW_IF(!(merge_tolerance_m >= 0) || !std::isfinite(merge_tolerance_m),
@@ -208,12 +208,13 @@ void ViewOptions::Validate() const {
   VERGE_THROW_IF(!(min_branch_px >= 0), "ViewOptions.min_branch_px must be >= 0");
   VERGE_THROW_IF(!(sample_spacing_px > 0.5 && sample_spacing_px <= 1000),
                  "ViewOptions.sample_spacing_px must be in (0.5, 1000], got " << sample_spacing_px);
-  VERGE_THROW_IF(!(min_branch_angle_deg >= 0 && min_branch_angle_deg < 90),
-                 "ViewOptions.min_branch_angle_deg must be in [0, 90)");
+  VERGE_THROW_IF(!(min_branch_angle_rad >= 0 && min_branch_angle_rad < DegToRad(90.0)),
+                 "ViewOptions.min_branch_angle_rad must be in [0, pi/2)");
   VERGE_THROW_IF(!(contrast_offset_px > 0 && contrast_offset_px <= 100),
                  "ViewOptions.contrast_offset_px must be in (0, 100], got " << contrast_offset_px);
-  VERGE_THROW_IF(!(contrast_normal_deg >= 0 && contrast_normal_deg < 90),
-                 "ViewOptions.contrast_normal_deg must be in [0, 90), got " << contrast_normal_deg);
+  VERGE_THROW_IF(
+      !(contrast_normal_rad >= 0 && contrast_normal_rad < DegToRad(90.0)),
+      "ViewOptions.contrast_normal_rad must be in [0, pi/2), got " << contrast_normal_rad);
 }
 
 struct Model::Impl {
@@ -242,7 +243,7 @@ struct Model::Impl {
                    std::vector<char>* ok_buffer) const;
   // View: the junction as the camera sees it (pixel, visible branches, the segments of its
   // lines and the lines in its window); false when it is not visible with two branches at
-  // least min_branch_angle_deg apart.
+  // least min_branch_angle_rad apart.
   bool ViewJunction(const Junction& j, const PlacedCamera& cam,
                     const std::vector<std::vector<Run>>& runs,
                     const std::vector<ImageSegment>& segments, const ViewOptions& options,
@@ -356,9 +357,9 @@ TriangleMesh WeldVertices(const TriangleMesh& input, double scale) {
 // Stage 2: feature edges (vertex pairs, lo < hi) from an edge map. Around an edge, two
 // faces that leave it in the same direction with opposite normals are an internal
 // interface of touching parts and cancel; an edge is a feature when what remains is not
-// two faces meeting at a dihedral angle below feature_angle_deg (boundaries and
+// two faces meeting at a dihedral angle below feature_angle_rad (boundaries and
 // non-manifold edges are).
-std::vector<std::pair<int, int>> FeatureEdges(const TriangleMesh& mesh, double feature_angle_deg) {
+std::vector<std::pair<int, int>> FeatureEdges(const TriangleMesh& mesh, double feature_angle_rad) {
   const auto& V = mesh.vertices;
   struct EdgeUse {
     int lo, hi, tri;
@@ -378,7 +379,7 @@ std::vector<std::pair<int, int>> FeatureEdges(const TriangleMesh& mesh, double f
   });
   std::vector<Vec3> normals(mesh.triangles.size());
   for (size_t t = 0; t < mesh.triangles.size(); ++t) normals[t] = mesh.Normal(t);
-  const double cos_feature = std::cos(feature_angle_deg * kPi / 180.0);
+  const double cos_feature = std::cos(feature_angle_rad);
   std::vector<std::pair<int, int>> feature_edges;
   for (size_t i = 0; i < uses.size();) {
     size_t j = i;
@@ -673,11 +674,11 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options, const std
   const double tol = options.merge_tolerance_m > 0 ? options.merge_tolerance_m : 1e-4 * scale;
   impl->tolerance_m = tol;
   const double min_len = options.min_line_length_m > 0 ? options.min_line_length_m : 2.0 * tol;
-  const double cos_collinear = std::cos(options.collinear_angle_deg * kPi / 180.0);
+  const double cos_collinear = std::cos(options.collinear_angle_rad);
 
   impl->mesh = WeldVertices(input, scale);
   const std::vector<std::pair<int, int>> feature_edges =
-      FeatureEdges(impl->mesh, options.feature_angle_deg);
+      FeatureEdges(impl->mesh, options.feature_angle_rad);
   const std::vector<RawLine> raw =
       ChainFeatureEdges(impl->mesh.vertices, feature_edges, cos_collinear, tol);
   const std::vector<RawLine> merged = MergeCollinearLines(raw, cos_collinear, tol, min_len);
@@ -754,7 +755,7 @@ void Model::Impl::AddLineRuns(const FeatureLine& line, const PlacedCamera& cam,
   const Pose3& cam_T_world = cam.cam_T_world;
   const Vec3& centre = cam.centre;
   const double eps = options.occlusion_epsilon_m;
-  const double cos_contrast = std::cos(options.contrast_normal_deg * kPi / 180.0);
+  const double cos_contrast = std::cos(options.contrast_normal_rad);
   const double xmin = bounds.xmin, xmax = bounds.xmax, ymin = bounds.ymin, ymax = bounds.ymax;
   std::vector<double>& ts = *ts_buffer;
   std::vector<char>& ok = *ok_buffer;
@@ -842,7 +843,7 @@ bool Model::Impl::ViewJunction(const Junction& j, const PlacedCamera& cam,
                                const std::vector<std::vector<Run>>& runs,
                                const std::vector<ImageSegment>& segments,
                                const ViewOptions& options, VisibleJunction* out) const {
-  const double sin_branch = std::sin(options.min_branch_angle_deg * kPi / 180.0);
+  const double sin_branch = std::sin(options.min_branch_angle_rad);
   const double h = options.window_half_size_px;
   const Vec3 pc = cam.cam_T_world * j.position;
   if (pc.z() < kNearPlaneM || pc.norm() > options.max_distance_m) return false;

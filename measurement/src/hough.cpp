@@ -12,7 +12,6 @@ namespace verge::measurement {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
 
 struct Peak {
   int rho_bin = 0;
@@ -25,23 +24,23 @@ struct Peak {
 }  // namespace
 
 void HoughOptions::Validate() const {
-  VERGE_THROW_IF(!(theta_step_deg > 0.0 && theta_step_deg <= 10.0),
-                 "HoughOptions.theta_step_deg must be in (0, 10], got " << theta_step_deg);
+  VERGE_THROW_IF(!(theta_step_rad > 0.0 && theta_step_rad <= DegToRad(10.0)),
+                 "HoughOptions.theta_step_rad must be in (0, 10 deg], got " << theta_step_rad);
   VERGE_THROW_IF(!(rho_step_px > 0.0 && rho_step_px <= 10.0),
                  "HoughOptions.rho_step_px must be in (0, 10], got " << rho_step_px);
   VERGE_THROW_IF(
-      !(vote_half_width_deg >= 0.0 && vote_half_width_deg <= 90.0),
-      "HoughOptions.vote_half_width_deg must be in [0, 90], got " << vote_half_width_deg);
+      !(vote_half_width_rad >= 0.0 && vote_half_width_rad <= DegToRad(90.0)),
+      "HoughOptions.vote_half_width_rad must be in [0, pi/2], got " << vote_half_width_rad);
   VERGE_THROW_IF(!(min_chord_px >= 1.0),
                  "HoughOptions.min_chord_px must be >= 1, got " << min_chord_px);
-  VERGE_THROW_IF(!(nms_rho_px >= 0.0 && nms_theta_deg >= 0.0),
-                 "HoughOptions.nms_rho_px and nms_theta_deg must be >= 0");
+  VERGE_THROW_IF(!(nms_rho_px >= 0.0 && nms_theta_rad >= 0.0),
+                 "HoughOptions.nms_rho_px and nms_theta_rad must be >= 0");
   VERGE_THROW_IF(min_votes < 2, "HoughOptions.min_votes must be >= 2, got " << min_votes);
   VERGE_THROW_IF(!(min_score >= 0.0), "HoughOptions.min_score must be >= 0, got " << min_score);
   VERGE_THROW_IF(!(inlier_distance_px > 0.0),
                  "HoughOptions.inlier_distance_px must be > 0, got " << inlier_distance_px);
-  VERGE_THROW_IF(!(inlier_angle_deg > 0.0 && inlier_angle_deg <= 90.0),
-                 "HoughOptions.inlier_angle_deg must be in (0, 90], got " << inlier_angle_deg);
+  VERGE_THROW_IF(!(inlier_angle_rad > 0.0 && inlier_angle_rad <= DegToRad(90.0)),
+                 "HoughOptions.inlier_angle_rad must be in (0, pi/2], got " << inlier_angle_rad);
   VERGE_THROW_IF(refine_iterations < 1 || refine_iterations > 20,
                  "HoughOptions.refine_iterations must be in [1, 20], got " << refine_iterations);
   VERGE_THROW_IF(!(max_gap_px > 0.0), "HoughOptions.max_gap_px must be > 0, got " << max_gap_px);
@@ -135,7 +134,7 @@ struct HoughGrid {
   HoughGrid(const PixelRect& roi, const HoughOptions& opt)
       : c(roi.x + 0.5 * (roi.width - 1), roi.y + 0.5 * (roi.height - 1)) {
     const double half_diag = 0.5 * std::hypot(roi.width, roi.height) + 2.0;
-    n_theta = std::max(1, static_cast<int>(std::lround(180.0 / opt.theta_step_deg)));
+    n_theta = std::max(1, static_cast<int>(std::lround(kPi / opt.theta_step_rad)));
     theta_step = kPi / n_theta;
     rho_half = static_cast<int>(std::ceil(half_diag / opt.rho_step_px));
     n_rho = 2 * rho_half + 1;
@@ -149,13 +148,12 @@ struct HoughGrid {
   size_t Index(int k, int r) const { return static_cast<size_t>(k) * n_rho + r; }
 };
 
-// Votes of every edge pixel for the lines through it within vote_half_width_deg of its
+// Votes of every edge pixel for the lines through it within vote_half_width_rad of its
 // normal.
 std::vector<int> Vote(const std::vector<EdgePixel>& edges, const HoughGrid& g,
                       const HoughOptions& opt) {
   std::vector<int> acc(static_cast<size_t>(g.n_theta) * g.n_rho, 0);
-  const int vote_half =
-      static_cast<int>(std::lround(opt.vote_half_width_deg * kDeg / g.theta_step));
+  const int vote_half = static_cast<int>(std::lround(opt.vote_half_width_rad / g.theta_step));
   const double inv_rho_step = 1.0 / opt.rho_step_px;
   for (const EdgePixel& e : edges) {
     const Vec2 q = e.position - g.c;
@@ -250,7 +248,7 @@ bool Suppressed(const std::vector<std::pair<double, double>>& accepted, double r
       dt = kPi - dt;
       dr = std::abs(rho_c + ar);
     }
-    if (dt <= opt.nms_theta_deg * kDeg && dr <= opt.nms_rho_px) return true;
+    if (dt <= opt.nms_theta_rad && dr <= opt.nms_rho_px) return true;
   }
   return false;
 }
@@ -261,7 +259,7 @@ bool Suppressed(const std::vector<std::pair<double, double>>& accepted, double r
 // scratch buffers.
 bool RefineLine(const std::vector<EdgePixel>& edges, const HoughOptions& opt, HoughLine* line,
                 std::vector<std::pair<double, int>>* along, std::vector<Vec2>* pts) {
-  const double cos_inlier = std::cos(opt.inlier_angle_deg * kDeg);
+  const double cos_inlier = std::cos(opt.inlier_angle_rad);
   bool ok = false;
   for (int it = 0; it < opt.refine_iterations; ++it) {
     const Vec2 n = line->normal();
@@ -301,8 +299,7 @@ bool Duplicate(const std::vector<HoughLine>& lines, const HoughLine& line,
                const HoughOptions& opt) {
   for (const HoughLine& other : lines) {
     const double angle = std::acos(std::min(1.0, std::abs(other.direction.dot(line.direction))));
-    if (angle <= opt.nms_theta_deg * kDeg &&
-        std::abs(other.Distance(line.point)) <= opt.nms_rho_px &&
+    if (angle <= opt.nms_theta_rad && std::abs(other.Distance(line.point)) <= opt.nms_rho_px &&
         std::abs(line.Distance(other.point)) <= opt.nms_rho_px) {
       return true;
     }

@@ -120,12 +120,12 @@ void JunctionTrackerOptions::Validate() const {
                      << window_half_size_px);
   susan.Validate();
   hough.Validate();
-  VERGE_THROW_IF(
-      !(match_tolerance_deg > 0 && match_tolerance_deg < 45),
-      "JunctionTrackerOptions.match_tolerance_deg must be in (0, 45), got " << match_tolerance_deg);
-  VERGE_THROW_IF(!(min_intersection_angle_deg > 0 && min_intersection_angle_deg <= 90),
-                 "JunctionTrackerOptions.min_intersection_angle_deg must be in (0, 90], got "
-                     << min_intersection_angle_deg);
+  VERGE_THROW_IF(!(match_tolerance_rad > 0 && match_tolerance_rad < DegToRad(45.0)),
+                 "JunctionTrackerOptions.match_tolerance_rad must be in (0, pi/4), got "
+                     << match_tolerance_rad);
+  VERGE_THROW_IF(!(min_intersection_angle_rad > 0 && min_intersection_angle_rad <= DegToRad(90.0)),
+                 "JunctionTrackerOptions.min_intersection_angle_rad must be in (0, pi/2], got "
+                     << min_intersection_angle_rad);
   VERGE_THROW_IF(!(max_end_gap_px >= 0), "JunctionTrackerOptions.max_end_gap_px must be >= 0");
   VERGE_THROW_IF(!(extra_line_distance_px >= 0),
                  "JunctionTrackerOptions.extra_line_distance_px must be >= 0");
@@ -226,7 +226,7 @@ PairMatch BestPair(const JunctionDetection& det, const PredictedLines& p,
                    const JunctionTrackerOptions& options) {
   PairMatch m;
   const std::vector<Vec2>& predicted = p.direction;
-  const double tol = options.match_tolerance_deg * kDeg;
+  const double tol = options.match_tolerance_rad;
   const int nl = static_cast<int>(det.lines.size());
   const int np = static_cast<int>(predicted.size());
   const double half = options.window_half_size_px;
@@ -234,7 +234,7 @@ PairMatch BestPair(const JunctionDetection& det, const PredictedLines& p,
   for (int a = 0; a < nl; ++a) {
     for (int b = a + 1; b < nl; ++b) {
       const double angle = UndirectedAngle(det.lines[a].direction, det.lines[b].direction);
-      if (angle < options.min_intersection_angle_deg * kDeg) continue;
+      if (angle < options.min_intersection_angle_rad) continue;
       for (int ja = 0; ja < np; ++ja) {
         if (err[a][ja] < 0) continue;
         for (int jb = 0; jb < np; ++jb) {
@@ -359,7 +359,7 @@ JunctionDetection DetectJunction(const Image& image, const JunctionPrediction& p
   }
 
   // Candidate matches: (line, predicted direction, angle error).
-  const double tol = options.match_tolerance_deg * kDeg;
+  const double tol = options.match_tolerance_rad;
   const int nl = static_cast<int>(det.lines.size());
   const int np = static_cast<int>(predicted.size());
   std::vector<std::vector<double>> err(nl, std::vector<double>(np, -1.0));

@@ -66,13 +66,13 @@ void MountCalibrationOptions::Validate() const {
         "MountCalibrationOptions.board_distances_guess_m must be in (0.1, 20) m, got " << d);
   }
   VERGE_THROW_IF(views < 3 || views > 500, "MountCalibrationOptions.views must be in [3, 500]");
-  VERGE_THROW_IF(!(spread_deg > 0 && spread_deg <= 30),
-                 "MountCalibrationOptions.spread_deg must be in (0, 30] deg");
+  VERGE_THROW_IF(!(spread_rad > 0 && spread_rad <= DegToRad(30.0)),
+                 "MountCalibrationOptions.spread_rad must be in (0, 30 deg]");
   VERGE_THROW_IF(!(margin_px >= 0), "MountCalibrationOptions.margin_px must be >= 0");
   VERGE_THROW_IF(!(initial_corner_sigma_px > 0),
                  "MountCalibrationOptions.initial_corner_sigma_px must be > 0");
   VERGE_THROW_IF(!(offset_prior_m > 0), "MountCalibrationOptions.offset_prior_m must be > 0");
-  VERGE_THROW_IF(!(angle_prior_deg > 0), "MountCalibrationOptions.angle_prior_deg must be > 0");
+  VERGE_THROW_IF(!(angle_prior_rad > 0), "MountCalibrationOptions.angle_prior_rad must be > 0");
   VERGE_THROW_IF(!(max_rms_px > 0), "MountCalibrationOptions.max_rms_px must be > 0");
   VERGE_THROW_IF(!(principal_point_prior_px > 0) || !(focal_scale_prior > 0) ||
                      !(distortion_prior > 0) || !(tangential_prior > 0),
@@ -343,7 +343,7 @@ Solved SolveMounts(const HeadCalibration& base, const std::vector<View>& views,
   ceres::Problem problem;
   const Vec4 sigma_q = resolution / std::sqrt(12.0);
   Eigen::Matrix<double, kCamParams, 1> sigma_cam;
-  const double a = DegToRad(o.angle_prior_deg), d = o.offset_prior_m;
+  const double a = o.angle_prior_rad, d = o.offset_prior_m;
   sigma_cam << a, a, a, d, d, d, o.principal_point_prior_px, o.principal_point_prior_px,
       o.focal_scale_prior, o.distortion_prior, o.distortion_prior, o.tangential_prior,
       o.tangential_prior;
@@ -509,7 +509,7 @@ bool GrabBoth(HeadDriver& head, BoardDetector& detector, size_t board_points, Vi
 }
 
 // The head settings (true angles) of one placement: the one centred on the board, then
-// seeded draws within spread_deg that keep the board in view of both cameras and the
+// seeded draws within spread_rad that keep the board in view of both cameras and the
 // encoders inside the joint range.
 std::vector<JointVector> DrawSettings(const HeadKinematics& k, const HeadCalibration& base,
                                       const HeadSpec& spec, const MountCalibrationOptions& options,
@@ -518,7 +518,7 @@ std::vector<JointVector> DrawSettings(const HeadKinematics& k, const HeadCalibra
   const std::vector<Vec3>& board = options.board_points;
   std::vector<JointVector> settings = {q_centre};
   Rng rng(DeriveSeed(options.seed, static_cast<std::uint64_t>(placement)));
-  const double spread = DegToRad(options.spread_deg);
+  const double spread = options.spread_rad;
   for (int attempt = 0;
        static_cast<int>(settings.size()) < options.views && attempt < 100 * options.views;
        ++attempt) {

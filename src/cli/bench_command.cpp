@@ -18,6 +18,7 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
 #include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
@@ -147,11 +148,11 @@ int RunPaperJob(const BenchArgs& a, const Logger& logger) {
   po.junctions_per_bin = a.paper_junctions;
   po.table_repeats = a.paper_repeats;
   if (!a.paper_misalignments.empty()) {
-    po.misalignments_deg.clear();
+    po.misalignments_rad.clear();
     for (const std::string& v : SplitList(a.paper_misalignments)) {
       try {
         size_t used = 0;
-        po.misalignments_deg.push_back(std::stod(v, &used));
+        po.misalignments_rad.push_back(DegToRad(std::stod(v, &used)));
         VERGE_THROW_IF(used != v.size(), "");
       } catch (const std::exception&) {
         throw Error("--paper-misalignments: '" + v + "' is not a number (deg)");
@@ -199,8 +200,8 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   o.threads = a.threads;
   o.max_stops = a.stops;
   o.guess_translation_m = a.guess_m;
-  o.guess_rotation_deg = a.guess_deg;
-  o.max_misalignment_deg = a.misalignment_deg;
+  o.guess_rotation_rad = DegToRad(a.guess_deg);
+  o.max_misalignment_rad = DegToRad(a.misalignment_deg);
   if (!a.shard.empty()) ParseShard(a.shard, &o.shard_index, &o.shard_count);
   o.logger = logger;
   return o;

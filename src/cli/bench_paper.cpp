@@ -8,6 +8,7 @@
 #include "plot.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/json.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cli::bench {
 
@@ -42,8 +43,8 @@ std::string PaperReport(const PaperResult& r) {
         "(paper: verging insensitive to it, photogrammetry error grows with it)\n";
   os << Format("%10s %15s %15s %15s\n", "yaw_deg", "verging%", "photogramm.%", "triangul.%");
   const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
-  for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
-    os << Format("%10.2f", r.options.misalignments_deg[i]);
+  for (size_t i = 0; i < r.options.misalignments_rad.size(); ++i) {
+    os << Format("%10.2f", RadToDecimalDeg(r.options.misalignments_rad[i]));
     for (const char* m : kMethods)
       os << "        " << Pct(MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi));
     os << "\n";
@@ -72,8 +73,8 @@ Json PaperJson(const PaperResult& r) {
   Json j;
   j["fig8"] = Json::array();
   const double lo = r.bins.front().lo_m, hi = r.bins.back().hi_m;
-  for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
-    Json row{{"left_yaw_deg", r.options.misalignments_deg[i]}};
+  for (size_t i = 0; i < r.options.misalignments_rad.size(); ++i) {
+    Json row{{"left_yaw_deg", RadToDecimalDeg(r.options.misalignments_rad[i])}};
     for (const char* m : kMethods) {
       const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
       row[std::string(m) + "_percent"] = std::isfinite(v) ? Json(v) : Json(nullptr);
@@ -136,10 +137,10 @@ std::vector<std::string> WritePaperOutputs(const PaperResult& r, const std::stri
   for (const char* m : kMethods) {
     PlotSeries s;
     s.name = m;
-    for (size_t i = 0; i < r.options.misalignments_deg.size(); ++i) {
+    for (size_t i = 0; i < r.options.misalignments_rad.size(); ++i) {
       const double v = MeanErrorPercent(r, "fig8", m, static_cast<int>(i), lo, hi);
       if (!std::isfinite(v) || v <= 0) continue;
-      s.x.push_back(r.options.misalignments_deg[i]);
+      s.x.push_back(RadToDecimalDeg(r.options.misalignments_rad[i]));
       s.y.push_back(v);
     }
     if (!s.x.empty()) fig8.series.push_back(s);

@@ -101,7 +101,7 @@ std::vector<std::string> WriteBenchPlots(const BenchResult& r, const std::string
     p.xlabel = "largest |yaw|, |pitch|, |roll| of the two camera mounts in the trial (deg)";
     p.ylabel = "translation error (mm, log); lines: binned means";
     p.log_y = true;
-    const double hi = std::max(0.1, r.options.max_misalignment_deg);
+    const double hi = std::max(0.1, RadToDecimalDeg(r.options.max_misalignment_rad));
     for (const std::string& m : methods) {
       PlotSeries s = Points(m);
       for (const FixRecord& f : r.fixes)

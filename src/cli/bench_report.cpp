@@ -3,6 +3,7 @@
 
 #include "bench_report.hpp"
 #include "cli_util.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cli::bench {
 
@@ -57,7 +58,7 @@ std::string SummaryTable(const BenchResult& r) {
     os << "!!! FALSE ACCEPTS: " << total_false
        << " fixes were OK with an error beyond the gates (NEES > chi2_6("
        << o.false_accept_probability << ") or > " << 1e3 * o.gate_translation_m << " mm / "
-       << o.gate_rotation_deg << " deg):";
+       << RadToDecimalDeg(o.gate_rotation_rad) << " deg):";
     for (const MethodSummary& s : r.summaries)
       os << Format(" %s %d (Mahalanobis %d, absolute %d)", localization::MethodName(s.method),
                    s.false_accepts, s.false_accepts_mahalanobis, s.false_accepts_gate);
@@ -75,7 +76,8 @@ std::string SummaryTable(const BenchResult& r) {
     }
   } else {
     os << "false accepts: 0 (no OK fix beyond chi2_6(" << o.false_accept_probability << ") nor "
-       << 1e3 * o.gate_translation_m << " mm / " << o.gate_rotation_deg << " deg)\n";
+       << 1e3 * o.gate_translation_m << " mm / " << RadToDecimalDeg(o.gate_rotation_rad)
+       << " deg)\n";
   }
   return os.str();
 }

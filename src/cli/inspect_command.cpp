@@ -12,6 +12,7 @@
 #include "verge/cad/import.hpp"
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cli {
 
@@ -25,12 +26,12 @@ CommandJob SetupInspect(CLI::App& sub) {
     ModelImportArgs import;  // --unit, --up-axis
     bool json = false;
     bool quiet = false;
-    double feature_angle_deg = 30.0;
+    double feature_angle_flag_deg = 30.0;
   };
   auto args = std::make_shared<Args>();
   sub.add_option("MODEL", args->model, "CAD file (OBJ, STL, PLY, OFF, glTF, GLB, ...)")->required();
   AddModelImportOptions(sub, &args->import);
-  sub.add_option("--feature-angle", args->feature_angle_deg,
+  sub.add_option("--feature-angle", args->feature_angle_flag_deg,
                  "Dihedral angle above which an edge is a feature edge (deg)")
       ->capture_default_str();
   AddJsonFlag(sub, &args->json,
@@ -39,7 +40,7 @@ CommandJob SetupInspect(CLI::App& sub) {
   return [args]() -> int {
     const cad::ImportOptions import_options = args->import.ImportOptions();
     cad::ModelOptions model_options;
-    model_options.feature_angle_deg = args->feature_angle_deg;
+    model_options.feature_angle_rad = DegToRad(args->feature_angle_flag_deg);
     cad::ImportSummary summary;
     cad::TriangleMesh mesh = cad::ImportMesh(args->model, import_options, &summary);
     const cad::Model model = cad::Model::FromMesh(std::move(mesh), model_options, args->model);

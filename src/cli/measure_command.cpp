@@ -193,7 +193,7 @@ evaluation::SweepResult RunSweeps(const MeasureArgs* args, const std::string& sc
   o.scene_path = scene_path;
   o.seed = args->seed;
   o.distances_m = plan.distances;
-  o.misalignments_deg = plan.misalignments;
+  for (double m : plan.misalignments) o.misalignments_rad.push_back(DegToRad(m));
   o.misalignment_distance_m = args->misalignment_distance;
   o.rendered_distances_m = plan.rendered;
   o.trials = args->trials;

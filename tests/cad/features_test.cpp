@@ -154,7 +154,7 @@ TEST(Features, InvalidMeshIsAnErrorNamingTheSource) {
     EXPECT_NE(std::string(e.what()).find("part.obj"), std::string::npos);
   }
   ModelOptions o;
-  o.feature_angle_deg = 0;
+  o.feature_angle_rad = 0;
   EXPECT_THROW(Model::FromMesh(MakeBox(Vec3::Zero(), Vec3::Ones()), o), Error);
 }
 

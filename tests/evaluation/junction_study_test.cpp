@@ -23,7 +23,7 @@ PaperOptions SmallPaper() {
   o.scene_path = test::DatasetPath("mockup/scene.json");
   o.seed = test::TestSeed(1);
   o.threads = 2;
-  o.misalignments_deg = {0.0};
+  o.misalignments_rad = {DegToRad(0.0)};
   o.junctions_per_bin = 2;
   o.table_repeats = 1;
   return o;
@@ -91,7 +91,7 @@ TEST(JunctionStudy, SweepVergesAtTheLimitAndRecalibrationAbsorbsTheYaw) {
   o.scene_path = test::DatasetPath("mockup/scene.json");
   o.seed = test::TestSeed(1);
   o.distances_m = {1.0, 2.0, 3.0};
-  o.misalignments_deg = {1.0};
+  o.misalignments_rad = {DegToRad(1.0)};
   o.trials = 2;
   SCOPED_TRACE(test::SeedTrace(o.seed));
   const SweepResult r = RunSweep(o);

@@ -203,7 +203,7 @@ BenchOptions TinyOptions(int threads) {
   // A good first guess (the bundled walk's): the fine stage alone, which keeps the test
   // within its time under the sanitizers (the poor-guess path is the localiser's tests').
   o.guess_translation_m = 0.05;
-  o.guess_rotation_deg = 1.5;
+  o.guess_rotation_rad = DegToRad(1.5);
   return o;
 }
 
@@ -318,7 +318,7 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
   BenchOptions o = RigVergingOptions(3, 1, 2);
   SCOPED_TRACE(test::SeedTrace(o.seed));
   o.guess_translation_m = 0.05;
-  o.guess_rotation_deg = 1.5;
+  o.guess_rotation_rad = DegToRad(1.5);
   const BenchResult r = RunBench(o);
   ASSERT_EQ(r.fixes.size(), 3u);
   for (const FixRecord& f : r.fixes) {

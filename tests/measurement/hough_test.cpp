@@ -136,7 +136,7 @@ TEST(Hough, EdgeCasesAndBadInput) {
   EXPECT_THROW(DetectLines({}, roi, -1), Error);
   EXPECT_THROW(DetectLines({}, PixelRect{}, 1), Error);
   HoughOptions bad;
-  bad.theta_step_deg = 0;
+  bad.theta_step_rad = 0;
   EXPECT_THROW(bad.Validate(), Error);
   // Fewer lines than asked: only real ones are returned.
   test::SupersampledCanvas canvas(64, 64, 50);

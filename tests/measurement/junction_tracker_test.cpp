@@ -144,7 +144,7 @@ TEST(JunctionTracker, OutsideImageAndNoEdges) {
             JunctionStatus::kNoEdges);
   EXPECT_THROW(DetectJunction(Image(10, 10, 3), Vec2(5, 5), {}, 0), Error);
   JunctionTrackerOptions bad;
-  bad.match_tolerance_deg = 0;
+  bad.match_tolerance_rad = 0;
   EXPECT_THROW(DetectJunction(flat, Vec2(80, 80), {}, 0, bad), Error);
 }
 

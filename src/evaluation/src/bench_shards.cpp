@@ -7,6 +7,7 @@
 #include <set>
 
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::evaluation {
 
@@ -91,16 +92,16 @@ Json OptionsJson(const BenchOptions& o) {
               {"seed", o.seed},
               {"max_stops", o.max_stops},
               {"guess_translation_m", Num(o.guess_translation_m)},
-              {"guess_rotation_deg", Num(o.guess_rotation_deg)},
-              {"max_misalignment_deg", Num(o.max_misalignment_deg)},
+              {"guess_rotation_deg", Num(RadToDecimalDeg(o.guess_rotation_rad))},
+              {"max_misalignment_deg", Num(RadToDecimalDeg(o.max_misalignment_rad))},
               {"max_focal_mismatch", Num(o.max_focal_mismatch)},
               {"max_principal_offset_px", Num(o.max_principal_offset_px)},
               {"max_k1", Num(o.max_k1)},
-              {"max_joint_zero_deg", Num(o.max_joint_zero_deg)},
+              {"max_joint_zero_deg", Num(RadToDecimalDeg(o.max_joint_zero_rad))},
               {"head_calibration", o.head_calibration},
               {"refine_calibration", o.refine_calibration},
               {"gate_translation_m", Num(o.gate_translation_m)},
-              {"gate_rotation_deg", Num(o.gate_rotation_deg)},
+              {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
               {"false_accept_probability", Num(o.false_accept_probability)},
               {"shard_index", o.shard_index},
               {"shard_count", o.shard_count}};
@@ -125,16 +126,16 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   o.seed = seed.get<std::uint64_t>();
   o.max_stops = I(j, src, "max_stops");
   o.guess_translation_m = D(j, src, "guess_translation_m");
-  o.guess_rotation_deg = D(j, src, "guess_rotation_deg");
-  o.max_misalignment_deg = D(j, src, "max_misalignment_deg");
+  o.guess_rotation_rad = DegToRad(D(j, src, "guess_rotation_deg"));
+  o.max_misalignment_rad = DegToRad(D(j, src, "max_misalignment_deg"));
   o.max_focal_mismatch = D(j, src, "max_focal_mismatch");
   o.max_principal_offset_px = D(j, src, "max_principal_offset_px");
   o.max_k1 = D(j, src, "max_k1");
-  o.max_joint_zero_deg = D(j, src, "max_joint_zero_deg");
+  o.max_joint_zero_rad = DegToRad(D(j, src, "max_joint_zero_deg"));
   o.head_calibration = S(j, src, "head_calibration");
   o.refine_calibration = B(j, src, "refine_calibration");
   o.gate_translation_m = D(j, src, "gate_translation_m");
-  o.gate_rotation_deg = D(j, src, "gate_rotation_deg");
+  o.gate_rotation_rad = DegToRad(D(j, src, "gate_rotation_deg"));
   o.false_accept_probability = D(j, src, "false_accept_probability");
   o.shard_index = I(j, src, "shard_index");
   o.shard_count = I(j, src, "shard_count");

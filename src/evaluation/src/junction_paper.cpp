@@ -23,9 +23,10 @@ using measurement::Side;
 
 void PaperOptions::Validate() const {
   rig.Validate();
-  VERGE_THROW_IF(misalignments_deg.empty(), "--paper: no misalignments");
-  for (double m : misalignments_deg)
-    VERGE_THROW_IF(!(std::abs(m) <= 10), "--paper: misalignment " << m << " deg out of [-10, 10]");
+  VERGE_THROW_IF(misalignments_rad.empty(), "--paper: no misalignments");
+  for (double m : misalignments_rad)
+    VERGE_THROW_IF(!(std::abs(m) <= DegToRad(10.0)),
+                   "--paper: misalignment " << RadToDecimalDeg(m) << " deg out of [-10, 10]");
   VERGE_THROW_IF(junctions_per_bin < 1 || junctions_per_bin > 100,
                  "--paper: junctions_per_bin must be in [1, 100]");
   VERGE_THROW_IF(table_repeats < 1 || table_repeats > 1000,
@@ -148,14 +149,15 @@ PaperResult RunPaper(const PaperOptions& options) {
     simulation::Scene scene;
   };
   std::vector<Job> jobs;
-  for (size_t i = 0; i < options.misalignments_deg.size(); ++i) {
+  for (size_t i = 0; i < options.misalignments_rad.size(); ++i) {
     // The paper's theoretical case: only the left camera's yaw, nothing else imperfect.
+    const double yaw_deg = RadToDecimalDeg(options.misalignments_rad[i]);
     simulation::CameraImperfection left, right;
-    left.mount_ypr_deg = Vec3(options.misalignments_deg[i], 0, 0);
+    left.mount_ypr_deg = Vec3(yaw_deg, 0, 0);
     Job job{{}, env.scene.WithImperfections(left, right, JointVector::Zero())};
     job.base.experiment = "fig8";
     job.base.setting = static_cast<int>(i);
-    job.base.misalignment_deg = options.misalignments_deg[i];
+    job.base.misalignment_deg = yaw_deg;
     jobs.push_back(job);
   }
   for (int k = 0; k < options.table_repeats; ++k) {

@@ -30,8 +30,9 @@ void SweepOptions::Validate() const {
     VERGE_THROW_IF(!(d >= 0.45), "--distances: " << d << " m is too close");
   for (double d : rendered_distances_m)
     VERGE_THROW_IF(!(d >= 0.45), "--rendered-distances: " << d << " m is too close");
-  for (double m : misalignments_deg)
-    VERGE_THROW_IF(!(std::abs(m) <= 10), "--misalignments: " << m << " deg is beyond +-10 deg");
+  for (double m : misalignments_rad)
+    VERGE_THROW_IF(!(std::abs(m) <= DegToRad(10.0)),
+                   "--misalignments: " << RadToDecimalDeg(m) << " deg is beyond +-10 deg");
 }
 
 std::vector<JunctionMethod> SweepMethods() {
@@ -123,7 +124,7 @@ class Sweeper {
  public:
   Sweeper(const SweepOptions& o, const SceneAndModel& loaded, SweepResult* result)
       : o_(o), loaded_(loaded), result_(result), place_rng_(DeriveSeed(o.seed, 1000)) {
-    total_ = (o.distances_m.size() + o.misalignments_deg.size()) * o.trials +
+    total_ = (o.distances_m.size() + o.misalignments_rad.size()) * o.trials +
              o.rendered_distances_m.size() * o.rendered_trials;
   }
 
@@ -148,7 +149,7 @@ class Sweeper {
       JunctionMeasurement base;
       base.experiment = misalign ? "misalignment" : "distance";
       base.nominal_distance_m = misalign ? o_.misalignment_distance_m : values[vi];
-      base.misalignment_deg = misalign ? values[vi] : 0.0;
+      base.misalignment_deg = misalign ? RadToDecimalDeg(values[vi]) : 0.0;
       Scene s = scene;
       if (base.misalignment_deg != 0.0) {
         simulation::CameraImperfection left = scene.left;
@@ -204,7 +205,7 @@ SweepResult RunSweep(const SweepOptions& options) {
   r.centring_px = scene.centring_noise_px;
   Sweeper sweeper(options, loaded, &r);
   sweeper.Run(Observer::kSynthetic, options.distances_m, false, options.trials);
-  sweeper.Run(Observer::kSynthetic, options.misalignments_deg, true, options.trials);
+  sweeper.Run(Observer::kSynthetic, options.misalignments_rad, true, options.trials);
   sweeper.Run(Observer::kRendered, options.rendered_distances_m, false, options.rendered_trials);
   return r;
 }

@@ -130,7 +130,7 @@ void ScoreFix(const FalseAcceptRule& rule, FixRecord* f) {
   const double gate = ChiSquareQuantile(rule.probability, 6);
   f->false_accept_mahalanobis = f->ok() && !(f->nees <= gate);
   f->false_accept_gate = f->ok() && (f->translation_error_m > rule.gate_translation_m ||
-                                     f->rotation_error_deg > rule.gate_rotation_deg);
+                                     pe.rotation_rad > rule.gate_rotation_rad);
 }
 
 std::vector<MethodSummary> Summarize(const std::vector<FixRecord>& fixes,

@@ -51,18 +51,18 @@ void BenchOptions::Validate() const {
   VERGE_THROW_IF(max_stops < 0, "--stops must be >= 0, got " << max_stops);
   VERGE_THROW_IF(!(guess_translation_m >= 0 && guess_translation_m < 5),
                  "guess_translation_m must be in [0, 5) m");
-  VERGE_THROW_IF(!(guess_rotation_deg >= 0 && guess_rotation_deg < 90),
-                 "guess_rotation_deg must be in [0, 90) deg");
-  VERGE_THROW_IF(!(max_misalignment_deg >= 0 && max_misalignment_deg <= 10),
-                 "max_misalignment_deg must be in [0, 10] deg");
+  VERGE_THROW_IF(!(guess_rotation_rad >= 0 && guess_rotation_rad < DegToRad(90.0)),
+                 "guess_rotation_rad must be in [0, 90 deg)");
+  VERGE_THROW_IF(!(max_misalignment_rad >= 0 && max_misalignment_rad <= DegToRad(10.0)),
+                 "max_misalignment_rad must be in [0, 10 deg]");
   VERGE_THROW_IF(!(max_focal_mismatch >= 0 && max_focal_mismatch < 0.2),
                  "max_focal_mismatch must be in [0, 0.2)");
   VERGE_THROW_IF(!(max_principal_offset_px >= 0 && max_principal_offset_px < 50),
                  "max_principal_offset_px must be in [0, 50)");
   VERGE_THROW_IF(!(max_k1 >= 0 && max_k1 < 0.5), "max_k1 must be in [0, 0.5)");
-  VERGE_THROW_IF(!(max_joint_zero_deg >= 0 && max_joint_zero_deg < 5),
-                 "max_joint_zero_deg must be in [0, 5) deg");
-  VERGE_THROW_IF(!(gate_translation_m > 0) || !(gate_rotation_deg > 0),
+  VERGE_THROW_IF(!(max_joint_zero_rad >= 0 && max_joint_zero_rad < DegToRad(5.0)),
+                 "max_joint_zero_rad must be in [0, 5 deg)");
+  VERGE_THROW_IF(!(gate_translation_m > 0) || !(gate_rotation_rad > 0),
                  "the false-accept gates must be positive");
   VERGE_THROW_IF(!(false_accept_probability > 0.5 && false_accept_probability < 1),
                  "false_accept_probability must be in (0.5, 1)");
@@ -102,7 +102,8 @@ enum Stream : std::uint64_t {
 
 simulation::CameraImperfection DrawCamera(const BenchOptions& o, Rng& rng) {
   simulation::CameraImperfection c;
-  const double m = o.max_misalignment_deg;
+  // Drawn in degrees, the unit of CameraImperfection::mount_ypr_deg.
+  const double m = RadToDecimalDeg(o.max_misalignment_rad);
   c.mount_ypr_deg = Vec3(Uniform(rng, -m, m), Uniform(rng, -m, m), Uniform(rng, -m, m));
   c.focal_scale = 1.0 + Uniform(rng, -o.max_focal_mismatch, o.max_focal_mismatch);
   c.principal_offset_px = Vec2(Uniform(rng, -o.max_principal_offset_px, o.max_principal_offset_px),
@@ -118,7 +119,7 @@ Vec6 DrawGuessError(const BenchOptions& o, Rng& rng) {
   dir.normalize();
   const double mag = o.guess_translation_m * Uniform(rng, 0.5, 1.0);
   const double yaw_sign = Uniform(rng, 0, 1) < 0.5 ? -1.0 : 1.0;
-  const double yaw = yaw_sign * DegToRad(o.guess_rotation_deg) * Uniform(rng, 0.5, 1.0);
+  const double yaw = yaw_sign * o.guess_rotation_rad * Uniform(rng, 0.5, 1.0);
   Vec6 e;
   e << mag * dir, DegToRad(1.0) * StandardNormal(rng), DegToRad(1.0) * StandardNormal(rng), yaw;
   return e;
@@ -143,8 +144,8 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
   const simulation::CameraImperfection left = DrawCamera(o, imp_rng);
   const simulation::CameraImperfection right = DrawCamera(o, imp_rng);
   measurement::JointVector zero;
-  for (int i = 0; i < 4; ++i)
-    zero[i] = DegToRad(Uniform(imp_rng, -o.max_joint_zero_deg, o.max_joint_zero_deg));
+  const double max_zero_deg = RadToDecimalDeg(o.max_joint_zero_rad);  // drawn in degrees
+  for (int i = 0; i < 4; ++i) zero[i] = DegToRad(Uniform(imp_rng, -max_zero_deg, max_zero_deg));
   // A given head file was calibrated on the scene's head: that head, as written.
   const bool given = o.head_calibration == "given";
   const simulation::Scene scene =
@@ -177,7 +178,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
   seq.seed = DeriveSeed(trial_seed, kOdometry);
   seq.initial_guess_error = cond.guess_error;
   seq.initial_sigma_translation_m = o.guess_translation_m;
-  seq.initial_sigma_rotation_rad = DegToRad(o.guess_rotation_deg);
+  seq.initial_sigma_rotation_rad = o.guess_rotation_rad;
 
   std::vector<FixRecord> out;
   for (size_t mi = 0; mi < o.methods.size(); ++mi) {
@@ -527,17 +528,17 @@ Json ResultToJson(const BenchResult& r) {
                       {"threads", r.threads_used},
                       {"max_stops", o.max_stops},
                       {"guess_translation_m", o.guess_translation_m},
-                      {"guess_rotation_deg", o.guess_rotation_deg},
-                      {"max_misalignment_deg", o.max_misalignment_deg},
+                      {"guess_rotation_deg", RadToDecimalDeg(o.guess_rotation_rad)},
+                      {"max_misalignment_deg", RadToDecimalDeg(o.max_misalignment_rad)},
                       {"max_focal_mismatch", o.max_focal_mismatch},
                       {"max_principal_offset_px", o.max_principal_offset_px},
                       {"max_k1", o.max_k1},
-                      {"max_joint_zero_deg", o.max_joint_zero_deg},
+                      {"max_joint_zero_deg", RadToDecimalDeg(o.max_joint_zero_rad)},
                       {"head_calibration", o.head_calibration},
                       {"head_calibration_file", o.given_belief_path},
                       {"refine_calibration", o.refine_calibration},
                       {"gate_translation_m", o.gate_translation_m},
-                      {"gate_rotation_deg", o.gate_rotation_deg},
+                      {"gate_rotation_deg", RadToDecimalDeg(o.gate_rotation_rad)},
                       {"false_accept_probability", o.false_accept_probability}};
   j["wall_time_s"] = r.wall_time_s;
   j["summaries"] = Json::array();

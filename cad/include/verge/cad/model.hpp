@@ -13,6 +13,7 @@
 #include "verge/cad/mesh.hpp"
 #include "verge/common/camera.hpp"
 #include "verge/common/geometry.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cad {
 
@@ -39,9 +40,9 @@ struct Junction {
 
 struct ModelOptions {
   // An edge is a feature edge when its dihedral angle (between face normals) exceeds this.
-  double feature_angle_deg = 30.0;
+  double feature_angle_rad = DegToRad(30.0);  // rad (30 deg)
   // Edges within this angle are collinear and merge into one line.
-  double collinear_angle_deg = 0.5;
+  double collinear_angle_rad = DegToRad(0.5);  // rad (0.5 deg)
   // Lines shorter than this are ignored (metres; 0 = relative to the model size).
   double min_line_length_m = 0.0;
   // Distance below which end points, lines and junctions are taken to touch (T junctions of
@@ -58,17 +59,17 @@ struct ViewOptions {
   double max_distance_m = 1e9;
   double min_branch_px = 10.0;  // a junction needs >= 2 branches at least this long in view
   // ... whose image directions differ by at least this angle (not along one image line).
-  double min_branch_angle_deg = 10.0;
+  double min_branch_angle_rad = DegToRad(10.0);  // rad (10 deg)
   // Spacing of the occlusion samples along each line (pixels); transitions between a
   // visible and a hidden sample are refined by bisection to 1/32 of this.
   double sample_spacing_px = 8.0;
   // Only lines with contrast are image lines: on the two sides of a visible piece,
   // contrast_offset_px away in the image, the surfaces seen must differ (nothing on one
-  // side, normals more than contrast_normal_deg apart, or a step in depth). A seam between
+  // side, normals more than contrast_normal_rad apart, or a step in depth). A seam between
   // two flush parts (a stiffener flush with a frame) is a CAD line no camera sees.
   bool require_contrast = true;
   double contrast_offset_px = 2.5;
-  double contrast_normal_deg = 5.0;
+  double contrast_normal_rad = DegToRad(5.0);  // rad (5 deg)
   void Validate() const;
 };
 

@@ -5,7 +5,7 @@
 // (origin at the centre of the top-left pixel, x right, y down). Inside the transform rho
 // is measured from the centre of the region of interest, so that |rho| <= half its diagonal.
 //
-// * Each edge pixel votes only for theta within `vote_half_width_deg` of its own normal
+// * Each edge pixel votes only for theta within `vote_half_width_rad` of its own normal
 //   (not a full sinusoid): faster, and an edge cannot vote for lines across it.
 // * The accumulator is normalised by the paper's mask: the votes a line (rho, theta) can
 //   gather are bounded by its chord through the region, so the score is votes / max(chord,
@@ -20,14 +20,16 @@
 #include <vector>
 
 #include "verge/common/geometry.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/susan.hpp"
 
 namespace verge::measurement {
 
 struct HoughOptions {
-  double theta_step_deg = 0.5;       // accumulator resolution in theta
-  double rho_step_px = 1.0;          // accumulator resolution in rho
-  double vote_half_width_deg = 4.0;  // an edge votes for theta within this of its normal
+  double theta_step_rad = DegToRad(0.5);  // rad (0.5 deg): accumulator resolution in theta
+  double rho_step_px = 1.0;               // accumulator resolution in rho
+  // An edge votes for theta within this of its normal: rad (4 deg).
+  double vote_half_width_rad = DegToRad(4.0);
   // Normalisation by the chord length through the region (the paper's mask).
   bool normalise = true;
   // Floor of the chord length (px) so that the tiny chords at the corners do not explode;
@@ -35,13 +37,13 @@ struct HoughOptions {
   double min_chord_px = 20.0;
   // Non-maximum suppression: a peak suppresses others within these distances.
   double nms_rho_px = 4.0;
-  double nms_theta_deg = 4.0;
-  int min_votes = 10;       // a peak with fewer votes is not a line
+  double nms_theta_rad = DegToRad(4.0);  // rad (4 deg)
+  int min_votes = 10;                    // a peak with fewer votes is not a line
   double min_score = 0.15;  // normalised score (votes per px of chord) below which no line
   // Refinement: edge pixels within this distance (px) of the peak line, whose normal is
-  // within `inlier_angle_deg` of it, are inliers; the TLS fit is iterated this many times.
+  // within `inlier_angle_rad` of it, are inliers; the TLS fit is iterated this many times.
   double inlier_distance_px = 1.5;
-  double inlier_angle_deg = 10.0;
+  double inlier_angle_rad = DegToRad(10.0);  // rad (10 deg)
   int refine_iterations = 3;
   // Inliers are kept only on the longest run along the line with gaps < max_gap_px, so that
   // collinear but separate edges do not merge into one segment.

@@ -15,6 +15,7 @@
 
 #include "verge/common/geometry.hpp"
 #include "verge/common/image.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/hough.hpp"
 #include "verge/measurement/susan.hpp"
 
@@ -47,9 +48,9 @@ struct JunctionTrackerOptions {
   HoughOptions hough;
   // A detected line matches a predicted direction when their undirected angle is below
   // this (covers a small camera rotation and the pose error of the prediction).
-  double match_tolerance_deg = 10.0;
+  double match_tolerance_rad = DegToRad(10.0);  // rad (10 deg)
   // The two intersected lines must make at least this angle.
-  double min_intersection_angle_deg = 20.0;
+  double min_intersection_angle_rad = DegToRad(20.0);  // rad (20 deg)
   // The junction must lie on (or within this gap of) the inlier extent of each line used.
   double max_end_gap_px = 6.0;
   // Directed branches: each line of the pair must run at least min_branch_support_px from

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "verge/common/log.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/kinematics.hpp"
 
@@ -87,13 +88,14 @@ struct MountCalibrationOptions {
   int views = 16;
   // Pan, tilt and each vergence joint are moved up to this far from the setting that
   // centres the board (uniform, seeded); every predicted corner must stay margin_px inside
-  // both images, settings that would not are redrawn.
-  double spread_deg = 8.0;
+  // both images, settings that would not are redrawn. rad (8 deg).
+  double spread_rad = DegToRad(8.0);
   double margin_px = 12.0;
   double initial_corner_sigma_px = 0.1;  // weight of the first solve; then re-estimated
   // Mechanical tolerances (1 sigma priors, they keep weakly observed directions sane):
   double offset_prior_m = 0.005;  // optical centre from the nominal point on its axis
-  double angle_prior_deg = 5.0;   // mount pitch, roll and the vergence zero change
+  // Mount pitch, roll and the vergence zero change: rad (5 deg).
+  double angle_prior_rad = DegToRad(5.0);
   // The fit also corrects the calibrated intrinsics (the loop centres targets on the
   // principal point; an error there is not a camera turn over the whole image). Priors of
   // the corrections: principal point (px), focal scale (fraction), k1 and k2.

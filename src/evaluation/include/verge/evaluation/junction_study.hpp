@@ -33,6 +33,7 @@
 
 #include "verge/common/geometry.hpp"
 #include "verge/common/log.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/simulation/simulation_rig.hpp"
@@ -134,8 +135,11 @@ struct PaperOptions {
   int threads = 0;  // 0 = all cores
   bool rendered =
       false;  // rendered images + CAD junction tracker instead of the synthetic detector
-  std::vector<double> misalignments_deg{-1.5, -1.25, -1.0, -0.75, -0.5, -0.25, 0.0,
-                                        0.25, 0.5,   0.75, 1.0,   1.25, 1.5};
+  // Left-camera yaws of Fig. 8, rad (-1.5 to 1.5 deg in steps of 0.25 deg).
+  std::vector<double> misalignments_rad{
+      DegToRad(-1.5),  DegToRad(-1.25), DegToRad(-1.0), DegToRad(-0.75), DegToRad(-0.5),
+      DegToRad(-0.25), DegToRad(0.0),   DegToRad(0.25), DegToRad(0.5),   DegToRad(0.75),
+      DegToRad(1.0),   DegToRad(1.25),  DegToRad(1.5)};
   int junctions_per_bin = 6;  // per distance bin (~1 m, ~2 m, >= 3 m)
   int table_repeats = 4;      // independent rigs (calibration + noise) for the table
   // "rig": each method calibrated as its user would (above); "truth": both given the true
@@ -187,7 +191,7 @@ struct SweepOptions {
   std::string scene_path;
   std::uint64_t seed = 1;
   std::vector<double> distances_m;           // synthetic distance sweep (>= 0.45 m)
-  std::vector<double> misalignments_deg;     // synthetic misalignment sweep (|m| <= 10 deg)
+  std::vector<double> misalignments_rad;     // synthetic misalignment sweep, rad (|m| <= 10 deg)
   double misalignment_distance_m = 2.0;      // distance of the misalignment sweep
   std::vector<double> rendered_distances_m;  // rendered distance sweep (may be empty)
   int trials = 4;                            // junctions per synthetic cell

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "verge/common/geometry.hpp"
+#include "verge/common/units.hpp"
 #include "verge/localization/method.hpp"
 
 namespace verge::evaluation {
@@ -19,7 +20,7 @@ namespace verge::evaluation {
 // The false-accept rule.
 struct FalseAcceptRule {
   double gate_translation_m = 0.05;
-  double gate_rotation_deg = 1.0;
+  double gate_rotation_rad = DegToRad(1.0);  // rad (1 deg)
   // Probability whose chi2_6 quantile is the Mahalanobis gate (3 sigma in 1-D).
   double probability = 0.9973;
 };

@@ -1,10 +1,10 @@
 // The walk Monte Carlo of `verge bench`: of whole localisation fixes against ground truth.
 //
 // A trial is one walk of the robot through the mockup with its own draw of
-//  * head imperfections (camera mount yaw/pitch/roll up to max_misalignment_deg, focal
+//  * head imperfections (camera mount yaw/pitch/roll up to max_misalignment_rad, focal
 //    mismatch, principal point offset, radial distortion, joint zeros), applied with
 //    Scene::WithImperfections, so the simulated head differs from what the software knows;
-//  * the pose guess of the first stop (guess_translation_m / guess_rotation_deg off);
+//  * the pose guess of the first stop (guess_translation_m / guess_rotation_rad off);
 //  * the odometry drift between stops (each later fix starts from the previous estimate
 //    composed with the drifting odometry, as on the robot).
 // Every method (verging, photogrammetry) runs the same trial draw (paired comparison). A
@@ -24,6 +24,7 @@
 #include "verge/common/geometry.hpp"
 #include "verge/common/json.hpp"
 #include "verge/common/log.hpp"
+#include "verge/common/units.hpp"
 #include "verge/evaluation/metrics.hpp"
 #include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
@@ -45,18 +46,19 @@ struct BenchOptions {
   int threads = 0;    // 0 = std::thread::hardware_concurrency()
   int max_stops = 0;  // 0 = every stop of the walk
   // Pose guess of the first stop: translation error magnitude in [0.5, 1] x this, in a
-  // random direction; yaw error of +-[0.5, 1] x guess_rotation_deg, roll/pitch 1 deg sigma.
+  // random direction; yaw error of +-[0.5, 1] x guess_rotation_rad, roll/pitch 1 deg sigma.
   double guess_translation_m = 0.3;
-  double guess_rotation_deg = 10.0;
+  double guess_rotation_rad = DegToRad(10.0);  // rad (10 deg)
   // Imperfections drawn per trial and per camera: mount yaw, pitch, roll uniform in
-  // +-max_misalignment_deg; focal scale 1 + U(-max_focal_mismatch, +max_focal_mismatch);
+  // +-max_misalignment_rad; focal scale 1 + U(-max_focal_mismatch, +max_focal_mismatch);
   // principal point offset U(+-max_principal_offset_px); k1 in [-max_k1, 0], k2 = -0.2 k1;
-  // joint zeros U(+-max_joint_zero_deg).
-  double max_misalignment_deg = 1.5;
+  // joint zeros U(+-max_joint_zero_rad). Mount angles and joint zeros are drawn in degrees,
+  // within +-RadToDecimalDeg of these bounds (CameraImperfection::mount_ypr_deg is in degrees).
+  double max_misalignment_rad = DegToRad(1.5);  // rad (1.5 deg)
   double max_focal_mismatch = 0.01;
   double max_principal_offset_px = 4.0;
   double max_k1 = 0.06;
-  double max_joint_zero_deg = 0.3;
+  double max_joint_zero_rad = DegToRad(0.3);  // rad (0.3 deg)
   // What the software believes about the head: "rig" = calibrated before the walk by the
   // section II.B procedure (hard stops + three-crosses plate) on the synthetic rig, which
   // finds the joint zeros and absorbs the mount yaws; "truth" = a perfect calibration;
@@ -77,7 +79,7 @@ struct BenchOptions {
   bool refine_calibration = false;
   // Absolute gate of the false-accept test.
   double gate_translation_m = 0.05;
-  double gate_rotation_deg = 1.0;
+  double gate_rotation_rad = DegToRad(1.0);  // rad (1 deg)
   // Probability whose chi2_6 quantile is the Mahalanobis gate (3 sigma in 1-D).
   double false_accept_probability = 0.9973;
   // The K-th (0-based) of `shard_count` disjoint slices of the trials: trials
@@ -86,7 +88,7 @@ struct BenchOptions {
   int shard_index = 0;
   int shard_count = 1;
   FalseAcceptRule false_accept_rule() const {
-    return {gate_translation_m, gate_rotation_deg, false_accept_probability};
+    return {gate_translation_m, gate_rotation_rad, false_accept_probability};
   }
   ProgressCallback progress;  // (trials done, trials, "bench")
   Logger logger;
