@@ -93,21 +93,39 @@ FixationPoint HeadKinematics::Fixate(const JointVector& q) const {
   return out;
 }
 
-Vec4 HeadKinematics::Residual(const JointVector& q, const Vec3& p_in_head, Eigen::Matrix4d* d_dq,
-                              Eigen::Matrix<double, 4, 3>* d_dp) const {
-  using Jet = ceres::Jet<double, 7>;
+namespace {
+
+// FixationResidual with derivatives along the joints (kWithQ) and the point (kWithP) only.
+// The value and each derivative are the same doubles whichever are asked for: a Jet's
+// value never depends on its derivatives, and each derivative component is computed on
+// its own. (Plain doubles would not do: a Jet divides by multiplying with the inverse.)
+template <bool kWithQ, bool kWithP>
+Vec4 ResidualWith(const HeadGeometry& g, const JointVector& q, const Vec3& p_in_head,
+                  Eigen::Matrix4d* d_dq, Eigen::Matrix<double, 4, 3>* d_dp) {
+  constexpr int kQ = kWithQ ? 4 : 0, kP = kWithP ? 3 : 0;
+  using Jet = ceres::Jet<double, (kQ + kP > 0 ? kQ + kP : 1)>;
   Jet qj[4];
-  for (int i = 0; i < 4; ++i) qj[i] = Jet(q[i], i);
+  for (int i = 0; i < 4; ++i) qj[i] = kWithQ ? Jet(q[i], i) : Jet(q[i]);
   Eigen::Matrix<Jet, 3, 1> pj;
-  for (int i = 0; i < 3; ++i) pj[i] = Jet(p_in_head[i], 4 + i);
-  const Eigen::Matrix<Jet, 4, 1> r = FixationResidual<Jet>(g_, qj, Jet(g_.baseline_m), pj);
+  for (int i = 0; i < 3; ++i) pj[i] = kWithP ? Jet(p_in_head[i], kQ + i) : Jet(p_in_head[i]);
+  const Eigen::Matrix<Jet, 4, 1> r = FixationResidual<Jet>(g, qj, Jet(g.baseline_m), pj);
   Vec4 out;
   for (int i = 0; i < 4; ++i) {
     out[i] = r[i].a;
-    if (d_dq) d_dq->row(i) = r[i].v.head<4>().transpose();
-    if (d_dp) d_dp->row(i) = r[i].v.tail<3>().transpose();
+    if constexpr (kWithQ) d_dq->row(i) = r[i].v.template head<4>().transpose();
+    if constexpr (kWithP) d_dp->row(i) = r[i].v.template tail<3>().transpose();
   }
   return out;
+}
+
+}  // namespace
+
+Vec4 HeadKinematics::Residual(const JointVector& q, const Vec3& p_in_head, Eigen::Matrix4d* d_dq,
+                              Eigen::Matrix<double, 4, 3>* d_dp) const {
+  if (d_dq && d_dp) return ResidualWith<true, true>(g_, q, p_in_head, d_dq, d_dp);
+  if (d_dq) return ResidualWith<true, false>(g_, q, p_in_head, d_dq, d_dp);
+  if (d_dp) return ResidualWith<false, true>(g_, q, p_in_head, d_dq, d_dp);
+  return ResidualWith<false, false>(g_, q, p_in_head, d_dq, d_dp);
 }
 
 std::optional<JointVector> HeadKinematics::InverseFixate(const Vec3& p_in_head) const {
