@@ -84,12 +84,22 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
   const Pose3 head_T_world = world_T_head.inverse();
   const double centring_sigma = options.centring_sigma_px / calibration.left.fx;
   const Vec3 tilt_axis(0, 0, calibration.geometry.tilt_axis_height_m);
+  // The pan of a fixation is the point's azimuth about the pan axis (InverseFixate's start)
+  // up to what the cameras' mount yaws and offsets add, a few degrees at the most: a point
+  // whose azimuth is beyond the pan range by more than kPanReach cannot be fixated inside it,
+  // and the inverse kinematics (most of this loop's cost) is not run for it.
+  constexpr double kPanReach = 0.3;  // rad
+  const double pan_zero = calibration.geometry.joint_zero[measurement::kPan];
+  const double pan_lo = spec.min_rad[measurement::kPan] - pan_zero - kPanReach;
+  const double pan_hi = spec.max_rad[measurement::kPan] - pan_zero + kPanReach;
   std::vector<Candidate> out;
   for (const MapJunction& j : map.junctions()) {
     if (exclude.count(j.id)) continue;
     const Vec3 p_in_head = head_T_world * j.p_in_world;
     const double distance = (p_in_head - tilt_axis).norm();
     if (distance < options.min_distance_m || distance > options.max_distance_m) continue;
+    const double azimuth = std::atan2(p_in_head.y(), p_in_head.x());
+    if (azimuth < pan_lo || azimuth > pan_hi) continue;
     const auto q = kinematics.InverseFixate(p_in_head);
     if (!q) continue;
     const JointVector encoders = kinematics.EncoderFromTrue(*q);
