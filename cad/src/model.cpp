@@ -19,6 +19,7 @@
 #include <unordered_map>
 
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cad {
 
@@ -34,7 +35,6 @@ using SegmentPrimitive = CGAL::AABB_segment_primitive<K, Segments::const_iterato
 using SegmentTree = CGAL::AABB_tree<CGAL::AABB_traits<K, SegmentPrimitive>>;
 using KdTree = flann::Index<flann::L2_Simple<double>>;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kNearPlaneM = 0.02;  // clipping distance in front of the camera
 
 Point ToPoint(const Vec3& v) { return Point(v.x(), v.y(), v.z()); }

@@ -7,11 +7,10 @@
 #include <sstream>
 
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::measurement {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 struct Peak {
   int rho_bin = 0;

@@ -10,11 +10,11 @@
 
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::measurement {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 
 // Undirected angle (rad, [0, pi/2]) between two directions.

@@ -6,12 +6,12 @@
 
 #include "cli_util.hpp"
 #include "verge/cad/model.hpp"
+#include "verge/common/units.hpp"
 
 namespace verge::cli {
 
 Plot TopViewPlot(const cad::Model& model, const std::vector<TopViewTrack>& tracks,
                  const std::string& title) {
-  constexpr double kPi = 3.14159265358979323846;
   Plot p;
   p.width = 1000;
   p.height = 800;

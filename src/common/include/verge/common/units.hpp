@@ -2,9 +2,6 @@
 // (files, command line, printed reports).
 #pragma once
 
-#include <cstdio>
-#include <cstdlib>
-
 namespace verge {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -15,10 +12,6 @@ constexpr double RadToDeg(double rad) { return rad * 180.0 / kPi; }
 // digits. An angle set as DegToRad(x), x with at most 15 significant digits (a value from a
 // file or the command line), gives x back exactly, where RadToDeg can be off by one ulp.
 // For degree-valued reports and files, and for code that works in degrees.
-inline double RadToDecimalDeg(double rad) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.15g", RadToDeg(rad));
-  return std::strtod(text, nullptr);
-}
+double RadToDecimalDeg(double rad);
 
 }  // namespace verge
