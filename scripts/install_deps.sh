@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs, by Debian package name and only where missing, everything that verge's
-# build, tests and tools need on Debian 12 (bookworm). Idempotent; needs root or sudo.
+# build, tests and tools need on Debian 12 (bookworm), and selects the reference LAPACK
+# (below; VERGE_KEEP_LAPACK=1 leaves the system's choice). Idempotent; needs root or sudo.
 #   scripts/install_deps.sh      what the build, the tests and the quick start need
 #   scripts/install_deps.sh ci   also clang and its sanitizer/libFuzzer runtimes, for the
 #                                sanitizer build and the fuzzers (scripts/sanitize.sh --clang,
@@ -28,6 +29,7 @@ PACKAGES=(
   libeigen3-dev      # linear algebra
   libopencv-dev      # images, calibration, triangulation
   libceres-dev       # pose solver and covariance
+  liblapack3         # the reference LAPACK, for OpenCV's calibrations (see below)
   libflann-dev       # junction neighbourhood index
   # small helpers
   nlohmann-json3-dev # JSON I/O
@@ -53,6 +55,9 @@ if [ "$want_ros" = 1 ]; then
              python3-tf2-ros python3-geometry-msgs python3-std-srvs python3-yaml)
 fi
 
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
 missing=()
 for p in "${PACKAGES[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
@@ -62,12 +67,26 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install_deps: all ${#PACKAGES[@]} packages present" >&2
-  exit 0
+else
+  echo "install_deps: installing ${missing[*]}" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
 fi
 
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-echo "install_deps: installing ${missing[*]}" >&2
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
+# OpenCV's calibrations and triangulation call the system's liblapack.so.3. libceres3
+# pulls in ATLAS, whose LAPACK has the higher alternative priority and gives results whose
+# last bits follow what the calling thread ran before, so a bench's figures would depend on
+# its thread count and shard split. The reference LAPACK gives the same bits every time
+# (docs/reliability.md "Determinism"; `verge bench` warns while ATLAS's is selected).
+if [ "${VERGE_KEEP_LAPACK:-0}" != 1 ]; then
+  triplet=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || gcc -print-multiarch)
+  name="liblapack.so.3-$triplet"
+  reference="/usr/lib/$triplet/lapack/liblapack.so.3"
+  current=$(update-alternatives --query "$name" 2>/dev/null | awk '/^Value:/ {print $2}')
+  if [ -e "$reference" ] && [ -n "$current" ] && [ "$current" != "$reference" ]; then
+    echo "install_deps: selecting the reference LAPACK for $name ($current before;" \
+         "VERGE_KEEP_LAPACK=1 keeps it)" >&2
+    $SUDO update-alternatives --set "$name" "$reference" >&2
+  fi
+fi

@@ -18,6 +18,7 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/reproducibility.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
 #include "verge/localization/method.hpp"
@@ -276,6 +277,12 @@ CommandJob SetupBench(CLI::App& sub) {
     std::filesystem::create_directories(a->out, ec);
     VERGE_THROW_IF(ec, a->out << ": cannot create the output folder: " << ec.message());
     const Logger logger = StderrLogger(LogLevel::kWarning);
+    // Trials split over threads or shards give the figures of one thread only where the
+    // numerical libraries are bit-reproducible (verge/common/reproducibility.hpp).
+    if (a->merge.empty() && (a->threads != 1 || !a->shard.empty())) {
+      const std::string warning = ReproducibilityWarning();
+      if (!warning.empty()) logger.Warning(warning);
+    }
     if (a->paper) return RunPaperJob(*a, logger);
     if (!a->merge.empty()) return RunMergeJob(*a);
     return RunWalkJob(*a, logger);

@@ -11,6 +11,7 @@
 
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
+#include "verge/common/reproducibility.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/bench_shards.hpp"
 #include "verge/localization/localizer.hpp"
@@ -196,9 +197,8 @@ BenchOptions TinyOptions(int threads) {
   o.threads = threads;
   o.seed = test::TestSeed(5);
   o.engine = "geometric";
-  // The head as it is: the rig's camera calibration (cv::calibrateCamera) is not
-  // bit-reproducible on ATLAS's LAPACK (RigCalibratedFixCarriesTheCalibrationError below
-  // covers that path).
+  // The head as it is: no calibration, so that the test holds on any LAPACK
+  // (RigCalibratedTrialsAreIndependentOfTheThreadCount covers the calibrated path).
   o.head_calibration = "truth";
   // A good first guess (the bundled walk's): the fine stage alone, which keeps the test
   // within its time under the sanitizers (the poor-guess path is the localiser's tests').
@@ -297,8 +297,6 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
 // three trials of one verging fix: each is OK, within its own covariance (no false accept)
 // and within 2 mm. `verge bench --trials 20 --stops 1 --methods verging --guess-error 0.05
 // --guess-rotation 1.5 --seed 6` gives 20/20 OK, p95 0.79 mm, max 0.97 mm, mean NEES 5.98.
-// Not bit-reproducible across runs on ATLAS's LAPACK (cv::calibrateCamera's last bits
-// move); the assertions hold far from those bits.
 // `trials` trials of the first `stops` verging fixes of the mockup walk, each trial's head
 // calibrated by the rig (geometric engine).
 BenchOptions RigVergingOptions(int trials, int stops, int threads) {
@@ -328,6 +326,40 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
     EXPECT_FALSE(f.false_accept()) << "NEES " << f.nees;
     EXPECT_LT(f.translation_error_m, 0.002);
     EXPECT_GE(f.junctions_used, 8);
+  }
+}
+
+// Every trial's head calibrated by the rig (cv::calibrateCamera, cv::stereoCalibrate,
+// section II.B, the mounts; photogrammetry triangulates with cv::triangulatePoints): the
+// fixes are bit-identical on one thread and on two. ATLAS's LAPACK breaks this (its last
+// bits follow what the thread ran before, verge/common/reproducibility.hpp); the test is
+// skipped there, naming it.
+TEST(Bench, RigCalibratedTrialsAreIndependentOfTheThreadCount) {
+  const std::string warning = ReproducibilityWarning();
+  if (!warning.empty()) GTEST_SKIP() << warning;
+  BenchOptions o = RigVergingOptions(2, 1, 1);
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  o.methods = {Method::kVerging, Method::kPhotogrammetry};
+  o.guess_translation_m = 0.3;
+  o.guess_rotation_rad = DegToRad(0.45);
+  o.max_misalignment_rad = DegToRad(0.9);
+  const BenchResult a = RunBench(o);
+  o.threads = 2;
+  const BenchResult b = RunBench(o);
+  EXPECT_EQ(b.threads_used, 2);
+  ASSERT_EQ(a.fixes.size(), 4u);
+  ASSERT_EQ(b.fixes.size(), a.fixes.size());
+  for (size_t i = 0; i < a.fixes.size(); ++i) {
+    const FixRecord& x = a.fixes[i];
+    const FixRecord& y = b.fixes[i];
+    SCOPED_TRACE("fix " + std::to_string(i) + ": " + FixStatusName(x.status) + ", " + x.reason);
+    EXPECT_TRUE(x.ok());
+    EXPECT_EQ(x.status, y.status);
+    EXPECT_EQ(x.conditions.left_ypr_deg, y.conditions.left_ypr_deg);
+    EXPECT_EQ(x.estimate.matrix(), y.estimate.matrix());
+    EXPECT_EQ(x.covariance, y.covariance);
+    EXPECT_EQ(x.junctions_used, y.junctions_used);
+    EXPECT_EQ(x.head_time_s, y.head_time_s);
   }
 }
 
