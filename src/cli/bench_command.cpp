@@ -219,7 +219,10 @@ int ReportWalk(const BenchArgs& a, const evaluation::BenchResult& r) {
   const std::string json = a.out + "/bench.json";
   evaluation::WriteFixesCsv(fixes_csv, r.fixes);
   evaluation::WriteSummaryCsv(summary_csv, r.summaries);
-  WriteJsonFile(json, evaluation::ResultToJson(r));
+  Json record = evaluation::ResultToJson(r);
+  // Which LAPACK made the figures (docs/reliability.md "Determinism").
+  record["lapack"] = LoadedLibraryPath("liblapack.so");
+  WriteJsonFile(json, record);
   std::vector<std::string> files = {fixes_csv, summary_csv, json};
   if (!a.no_plots) {
     const std::string scene = r.options.scene_path.empty()
