@@ -22,6 +22,10 @@ void CoarseOptions::Validate() const {
                  "CoarseOptions.min_inliers must be in [3, junctions], got " << min_inliers);
   VERGE_THROW_IF(iterations < 1 || iterations > 1000000,
                  "CoarseOptions.iterations must be in [1, 1e6], got " << iterations);
+  VERGE_THROW_IF(scan_poses < 1 || scan_poses > 4096,
+                 "CoarseOptions.scan_poses must be in [1, 4096], got " << scan_poses);
+  VERGE_THROW_IF(scan_junctions < min_inliers,
+                 "CoarseOptions.scan_junctions must be >= min_inliers, got " << scan_junctions);
   VERGE_THROW_IF(!(inlier_base_m > 0) || !(inlier_per_m2 >= 0),
                  "CoarseOptions: inlier_base_m must be > 0 and inlier_per_m2 >= 0");
   VERGE_THROW_IF(!(sigma_translation_m > 0) || !(sigma_rotation_rad > 0),

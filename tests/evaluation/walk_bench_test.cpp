@@ -329,6 +329,47 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
   }
 }
 
+// Acquisition from a wide prior: a first guess 2 m and up to 89 deg off, with that
+// uncertainty, from which the guess itself often predicts no junction at all (inside a
+// wall, outside the structure, facing away). The coarse stage then scans where the prior's
+// poses put junctions. In the tank most such starts are found (200 starts at seed 1: see
+// docs/localization.md "Acquisition"), in both environments none is OK and wrong, and
+// every other start says why.
+TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
+  for (const char* env : {"tank", "mockup"}) {
+    SCOPED_TRACE(env);
+    const bool tank = std::string(env) == "tank";
+    BenchOptions o;
+    o.sequence_path = test::DatasetPath(std::string(env) + "/walk.json");
+    o.trials = tank ? 20 : 6;
+    o.max_stops = 1;
+    o.threads = 2;
+    o.methods = {Method::kVerging};
+    o.seed = test::TestSeed(1);
+    SCOPED_TRACE(test::SeedTrace(o.seed));
+    o.engine = "geometric";
+    o.head_calibration = "truth";
+    o.guess_translation_m = 2.0;
+    o.guess_rotation_rad = DegToRad(89.0);
+    const BenchResult r = RunBench(o);
+    ASSERT_EQ(r.fixes.size(), static_cast<size_t>(o.trials));
+    int ok = 0;
+    for (const FixRecord& f : r.fixes) {
+      SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + FixStatusName(f.status) + ", " +
+                   f.reason);
+      EXPECT_FALSE(f.false_accept()) << "error " << f.translation_error_m << " m, NEES " << f.nees;
+      if (f.ok()) {
+        ++ok;
+        EXPECT_LT(f.translation_error_m, 0.005);
+      } else {
+        EXPECT_FALSE(f.reason.empty());
+      }
+    }
+    // Without the scan the tank's starts were all LOST (0 of 20 at seed 1).
+    if (tank) EXPECT_GE(ok, 10);
+  }
+}
+
 // Every trial's head calibrated by the rig (cv::calibrateCamera, cv::stereoCalibrate,
 // section II.B, the mounts; photogrammetry triangulates with cv::triangulatePoints): the
 // fixes are bit-identical on one thread and on two. ATLAS's LAPACK breaks this (its last

@@ -5,6 +5,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <sstream>
 
 #include "coarse_stage.hpp"
 #include "disambiguation.hpp"
@@ -125,6 +126,49 @@ TEST(CoarseStage, PeriodicCorridorGivesSeveralHypotheses) {
   for (const CoarseHypothesis& h : r.coarse.hypotheses)
     nearest = std::min(nearest, PoseDifference(h.world_T_robot, kCorridorTruth).translation_m);
   EXPECT_LT(nearest, 0.05) << r.coarse.message;
+}
+
+// A guess that predicts nothing (1 m outside the room, facing away from it) with an
+// uncertainty of 1.5 m / 20 deg that covers the truth (2.2 m and 20 deg away): the coarse
+// stage is needed and scans the directions the prior's poses predict junctions in, pointed
+// at from those poses. What the head verges on there is a real junction (the truth places
+// every point on one), and there are enough of them to align.
+TEST(CoarseStage, AGuessThatPredictsNothingScansWhereThePriorPutsJunctions) {
+  const std::uint64_t seed = verge::test::TestSeed(44);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const Pose3 truth = test::RobotPose(0.3, -0.4, 20.0);
+  const Pose3 guess = test::RobotPose(2.5, 0.0, 0.0);
+  const Mat6 covariance = DiagonalCovariance(1.5, DegToRad(20.0));
+  const LocalizerContext c = MakeContext(test::MakeRoom(), truth, seed);
+  std::vector<PooledObservation> pooled;
+  const LocalizationSummary fine = RunFineStage(c, guess, covariance, {}, 0, &pooled);
+  EXPECT_FALSE(fine.usable());
+  std::vector<Candidate> candidates;
+  ASSERT_TRUE(CoarseStageNeeded(c, guess, covariance, fine, &candidates));
+  EXPECT_LT(static_cast<int>(candidates.size()), c.options.coarse.min_inliers);
+  const size_t before = pooled.size();
+  const CoarseStageResult r = RunCoarseStage(c, guess, covariance, candidates, &pooled);
+  std::ostringstream tried;
+  for (const JunctionReport& rep : r.reports)
+    tried << "\n  " << rep.junction_id << ": " << rep.message;
+  ASSERT_GE(pooled.size() - before, static_cast<size_t>(c.options.coarse.min_inliers))
+      << r.coarse.message << tried.str();
+  // At most twice the scan's points in directions (the guess's windows are none here).
+  EXPECT_LE(r.reports.size(), static_cast<size_t>(2 * c.options.coarse.scan_junctions));
+  for (size_t k = before; k < pooled.size(); ++k) {
+    const Vec3 p = truth * (c.calibration.robot_T_head * pooled[k].p_in_head);
+    double nearest = 1e9;
+    for (const MapJunction& j : c.map->junctions())
+      nearest = std::min(nearest, (j.p_in_world - p).norm());
+    EXPECT_LT(nearest, 0.01) << "pooled measurement " << k;
+  }
+  // The scan is deterministic: the same seed, the same directions and points.
+  const LocalizerContext c2 = MakeContext(test::MakeRoom(), truth, seed);
+  std::vector<PooledObservation> pooled2;
+  RunFineStage(c2, guess, covariance, {}, 0, &pooled2);
+  RunCoarseStage(c2, guess, covariance, candidates, &pooled2);
+  ASSERT_EQ(pooled2.size(), pooled.size());
+  for (size_t k = 0; k < pooled.size(); ++k) EXPECT_EQ(pooled2[k].p_in_head, pooled[k].p_in_head);
 }
 
 // Disambiguation in the corridor with its one asymmetric feature: a single winner (no

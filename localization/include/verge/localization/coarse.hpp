@@ -32,6 +32,18 @@ struct CoarseOptions {
   int min_inliers = 4;     // points on a CAD junction for a hypothesis to count
   int iterations = 20000;  // pose hypotheses scored at most
   std::uint64_t seed = 1;
+  // When the guess predicts fewer than min_inliers candidate junctions (a guess inside a
+  // wall, outside the structure or facing away from it), or its windows held fewer than
+  // min_inliers points, the stage looks where the prior says junctions are: the candidates
+  // of this many poses drawn from the guess's distribution (the guess first; seeded by
+  // `seed`), each pointed at from the pose that predicts it, one per head direction
+  // (directions less than a coarse window apart are one), the directions most poses
+  // predict first. What the head verges on there is a real junction whichever pose is
+  // right.
+  int scan_poses = 32;
+  // Points a scan measures (it tries twice as many directions): a wide prior holds more
+  // ways to place a few points on CAD junctions by chance than a guess's neighbourhood does.
+  int scan_junctions = 24;
   // A point is on a junction when within base + per_m2 * range^2 (m): the verging depth
   // sigma grows with the square of the range (docs/method.md).
   double inlier_base_m = 0.02;
