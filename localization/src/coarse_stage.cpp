@@ -94,6 +94,7 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
   auto measure = [&](const std::vector<Candidate>& aimed, const std::vector<Pose3>& from,
                      const std::vector<int>& order, double window_px, int wanted) {
     int measured = 0;
+    const size_t total = static_cast<size_t>(done) + order.size();  // for the progress
     for (int idx : order) {
       if (measured >= wanted) break;
       const Candidate& c = aimed[idx];
@@ -106,7 +107,7 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
       out.head_time_s += m.head_time_s;
       JunctionReport rep = ReportOf(c, m, JunctionStage::kCoarse);
       rep.motion_bound_s = m.head_time_s > 0 ? motion_bound_s : 0.0;
-      if (o.progress) o.progress(static_cast<size_t>(++done), order.size(), "localize (coarse)");
+      if (o.progress) o.progress(static_cast<size_t>(++done), total, "localize (coarse)");
       if (m.status == MeasureStatus::kOk) {
         Vec3 p_in_head = Vec3::Zero();
         if (s.HeadPoint(m, c.p_in_head, &p_in_head)) {
