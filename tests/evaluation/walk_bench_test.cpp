@@ -333,7 +333,7 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
 // uncertainty, from which the guess itself often predicts no junction at all (inside a
 // wall, outside the structure, facing away). The coarse stage then scans where the prior's
 // poses put junctions. In the tank most such starts are found (200 starts at seed 1: see
-// docs/localization.md "Acquisition"), in both environments none is OK and wrong, and
+// docs/localization.md "From a wide prior"), in both environments none is OK and wrong, and
 // every other start says why.
 TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
   for (const char* env : {"tank", "mockup"}) {
