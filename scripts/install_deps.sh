@@ -83,7 +83,7 @@ if [ "${VERGE_KEEP_LAPACK:-0}" != 1 ]; then
   triplet=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || gcc -print-multiarch)
   name="liblapack.so.3-$triplet"
   reference="/usr/lib/$triplet/lapack/liblapack.so.3"
-  current=$(update-alternatives --query "$name" 2>/dev/null | awk '/^Value:/ {print $2}')
+  current=$(update-alternatives --query "$name" 2>/dev/null | awk '/^Value:/ {print $2}' || true)
   if [ -e "$reference" ] && [ -n "$current" ] && [ "$current" != "$reference" ]; then
     echo "install_deps: selecting the reference LAPACK for $name ($current before;" \
          "VERGE_KEEP_LAPACK=1 keeps it)" >&2
