@@ -353,11 +353,14 @@ TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
     o.guess_rotation_rad = DegToRad(89.0);
     const BenchResult r = RunBench(o);
     ASSERT_EQ(r.fixes.size(), static_cast<size_t>(o.trials));
-    int ok = 0;
+    int ok = 0, mahalanobis_flags = 0;
     for (const FixRecord& f : r.fixes) {
       SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + FixStatusName(f.status) + ", " +
                    f.reason);
-      EXPECT_FALSE(f.false_accept()) << "error " << f.translation_error_m << " m, NEES " << f.nees;
+      // Wrong: beyond 5 cm / 1 deg. The NEES gate (chi2_6(0.9973)) also flags 0.27 % of
+      // honest fixes, so at most one such flag over these 26 starts (0.07 expected).
+      EXPECT_FALSE(f.false_accept_gate) << "error " << f.translation_error_m << " m";
+      mahalanobis_flags += f.false_accept_mahalanobis ? 1 : 0;
       if (f.ok()) {
         ++ok;
         EXPECT_LT(f.translation_error_m, 0.005);
@@ -365,8 +368,11 @@ TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
         EXPECT_FALSE(f.reason.empty());
       }
     }
-    // Without the scan the tank's starts were all LOST (0 of 20 at seed 1).
-    if (tank) EXPECT_GE(ok, 10);
+    EXPECT_LE(mahalanobis_flags, 1);
+    // Without the scan none of these 20 tank starts is OK (8 of 200 at seed 1).
+    if (tank) {
+      EXPECT_GE(ok, 10);
+    }
   }
 }
 
