@@ -221,6 +221,8 @@ struct Model::Impl {
   TriangleMesh mesh;
   std::vector<FeatureLine> lines;
   std::vector<Junction> junctions;
+  std::vector<ModelPart> parts;
+  std::vector<int> triangle_parts;
   std::string source;
   Vec3 bbox_min = Vec3::Zero(), bbox_max = Vec3::Zero();
   double tolerance_m = 0;  // merge tolerance actually used
@@ -234,6 +236,8 @@ struct Model::Impl {
 
   // Stage 6: the AABB tree over the triangles and the k-d tree over the junctions.
   void BuildSearchStructures();
+  // Stage 7: the parts (connected pieces of the mesh) and the parts of each junction.
+  void FindParts();
   // View: the visible runs of one line (appended to line_runs) and its image segments of
   // at least min_segment_px (appended to result; counted set when there is one).
   // ts_buffer and ok_buffer are scratch.
@@ -305,6 +309,8 @@ Model::Model(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
 const TriangleMesh& Model::mesh() const { return impl_->mesh; }
 const std::vector<FeatureLine>& Model::lines() const { return impl_->lines; }
 const std::vector<Junction>& Model::junctions() const { return impl_->junctions; }
+const std::vector<ModelPart>& Model::parts() const { return impl_->parts; }
+const std::vector<int>& Model::triangle_parts() const { return impl_->triangle_parts; }
 const std::string& Model::source() const { return impl_->source; }
 Vec3 Model::bbox_min() const { return impl_->bbox_min; }
 Vec3 Model::bbox_max() const { return impl_->bbox_max; }
@@ -663,6 +669,76 @@ void Model::Impl::BuildSearchStructures() {
   }
 }
 
+void Model::Impl::FindParts() {
+  const auto& V = mesh.vertices;
+  const auto& F = mesh.triangles;
+  // Union-find over vertices: triangles sharing a vertex are one part.
+  std::vector<int> parent(V.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  const auto root = [&](int a) {
+    while (parent[a] != a) a = parent[a] = parent[parent[a]];
+    return a;
+  };
+  for (const auto& f : F) {
+    parent[root(f[1])] = root(f[0]);
+    parent[root(f[2])] = root(f[0]);
+  }
+  std::unordered_map<int, int> part_of_root;
+  triangle_parts.resize(F.size());
+  std::vector<double> area;
+  for (size_t t = 0; t < F.size(); ++t) {
+    const int r = root(F[t][0]);
+    auto [it, inserted] = part_of_root.emplace(r, static_cast<int>(parts.size()));
+    if (inserted) {
+      ModelPart part;
+      part.id = it->second;
+      part.bbox_min = V[F[t][0]];
+      part.bbox_max = V[F[t][0]];
+      parts.push_back(part);
+      area.push_back(0.0);
+    }
+    ModelPart& part = parts[it->second];
+    triangle_parts[t] = part.id;
+    const Vec3& a = V[F[t][0]];
+    const Vec3& b = V[F[t][1]];
+    const Vec3& c = V[F[t][2]];
+    const double w = 0.5 * (b - a).cross(c - a).norm();
+    part.centroid += w * (a + b + c) / 3.0;
+    area[part.id] += w;
+    ++part.triangles;
+    for (const Vec3* p : {&a, &b, &c}) {
+      part.bbox_min = part.bbox_min.cwiseMin(*p);
+      part.bbox_max = part.bbox_max.cwiseMax(*p);
+    }
+  }
+  for (ModelPart& part : parts) {
+    part.centroid = area[part.id] > 0 ? Vec3(part.centroid / area[part.id])
+                                      : Vec3(0.5 * (part.bbox_min + part.bbox_max));
+  }
+  // A junction's parts: the triangles within the merge tolerance of it (AABB box query);
+  // those with a vertex at it, else all of them.
+  if (triangles.empty()) return;
+  for (Junction& j : junctions) {
+    const Vec3& p = j.position;
+    const CGAL::Bbox_3 box(p.x() - tolerance_m, p.y() - tolerance_m, p.z() - tolerance_m,
+                           p.x() + tolerance_m, p.y() + tolerance_m, p.z() + tolerance_m);
+    std::vector<TrianglePrimitive::Id> near;
+    tree.all_intersected_primitives(box, std::back_inserter(near));
+    std::vector<int> at_vertex, touching;
+    for (const auto& id : near) {
+      const size_t t = static_cast<size_t>(id - triangles.begin());
+      const int part = triangle_parts[t];
+      touching.push_back(part);
+      for (int k = 0; k < 3; ++k)
+        if ((V[F[t][k]] - p).norm() <= tolerance_m) at_vertex.push_back(part);
+    }
+    std::vector<int>& chosen = at_vertex.empty() ? touching : at_vertex;
+    std::sort(chosen.begin(), chosen.end());
+    chosen.erase(std::unique(chosen.begin(), chosen.end()), chosen.end());
+    j.parts = chosen;
+  }
+}
+
 Model Model::FromMesh(TriangleMesh input, const ModelOptions& options, const std::string& source) {
   options.Validate();
   input.Validate(source);
@@ -692,6 +768,7 @@ Model Model::FromMesh(TriangleMesh input, const ModelOptions& options, const std
   ClusterJunctions(LineMeetings(impl->lines, cos_collinear, tol), tol, &impl->lines,
                    &impl->junctions, &impl->line_junction_params);
   impl->BuildSearchStructures();
+  impl->FindParts();
   return Model(std::move(impl));
 }
 

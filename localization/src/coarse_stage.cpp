@@ -113,7 +113,7 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
         if (s.HeadPoint(m, c.p_in_head, &p_in_head)) {
           ++measured;
           add_point(p_in_head);
-          pooled->push_back({ToPoseMeasurement(c, m), p_in_head});
+          pooled->push_back({s.ToPose(c, m), p_in_head});
         }
       }
       out.reports.push_back(rep);

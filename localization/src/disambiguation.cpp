@@ -232,7 +232,7 @@ int Disambiguator::ProbeRound(std::vector<std::set<int>>* probed) {
       d_.probe_reports.back().motion_bound_s = m.head_time_s > 0 ? motion_bound_s : 0.0;
       Vec3 p_in_head = Vec3::Zero();
       if (m.status == MeasureStatus::kOk && s_.HeadPoint(m, c.p_in_head, &p_in_head)) {
-        pooled_.push_back({ToPoseMeasurement(c, m), p_in_head});
+        pooled_.push_back({s_.ToPose(c, m), p_in_head});
         ++measured_now;
       } else if (m.status == MeasureStatus::kNotFound) {
         ++a.missed;

@@ -11,6 +11,35 @@
 namespace verge::localization::internal {
 namespace {
 
+// The fix's parts in physical units: u scaled by the tolerance's sigmas.
+std::vector<PartReport> PartReports(const PoseSolution& solution,
+                                    const std::vector<PoseMeasurement>& kept,
+                                    const LocalizerOptions& o) {
+  std::vector<PartReport> out;
+  Vec6 sigma;
+  sigma << Vec3::Constant(o.model_tolerance.part_shift_sigma_m),
+      Vec3::Constant(o.model_tolerance.part_rotation_sigma_rad);
+  for (const PoseSolution::PartOffset& po : solution.part_offsets) {
+    PartReport r;
+    r.part = po.part;
+    for (const PoseMeasurement& m : kept)
+      for (const ModelErrorTerm& t : m.model_error) r.junctions += t.part == po.part ? 1 : 0;
+    const Vec6 x = sigma.cwiseProduct(po.u);
+    r.shift_m = x.head<3>();
+    r.rotation_rad = x.tail<3>();
+    r.covariance = sigma.asDiagonal() * po.covariance * sigma.asDiagonal();
+    r.chi2 = po.chi2;
+    r.dof = po.dof;
+    r.significant = po.dof > 0 && po.chi2 > ChiSquareQuantile(o.gate_probability, po.dof);
+    out.push_back(r);
+  }
+  return out;
+}
+
+}  // namespace
+
+namespace {
+
 // The state of one fine stage: the estimate, the measurements kept and gated, the summary
 // being filled.
 class FineStage {
@@ -152,7 +181,7 @@ void FineStage::Solve() {
           WhitenedResidual(kept_[i], s_.calibration, solution_.world_T_robot, &H);
       out_.junctions[kept_report_[i]].mahalanobis2 =
           Mahalanobis2(r, H, solution_.covariance, -1.0,
-                       CalibrationSensitivity(kept_[i], s_.calibration, solution_.world_T_robot));
+                       NuisanceSensitivity(kept_[i], s_.calibration, solution_.world_T_robot));
     }
     int dof = 0;
     const double chi2 = TotalChi2(solution_, &dof);
@@ -218,7 +247,7 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
       out_.junctions.push_back(rep);
       continue;
     }
-    const PoseMeasurement pm = ToPoseMeasurement(c, m);
+    const PoseMeasurement pm = s_.ToPose(c, m);
     if (observations_) {
       Vec3 p_in_head = Vec3::Zero();
       if (s_.HeadPoint(m, c.p_in_head, &p_in_head)) observations_->push_back({pm, p_in_head});
@@ -234,7 +263,7 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     ++measured_count_;
     ++*measured_in_batch;
     rep.mahalanobis2 =
-        Mahalanobis2(r, H, P_, +1.0, CalibrationSensitivity(pm, s_.calibration, estimate_));
+        Mahalanobis2(r, H, P_, +1.0, NuisanceSensitivity(pm, s_.calibration, estimate_));
     if (rep.mahalanobis2 > ChiSquareQuantile(o_.gate_probability, pm.dimension())) {
       rep.outcome = JunctionOutcome::kOutlier;
       rep.message = "innovation beyond the gate";
@@ -352,6 +381,7 @@ LocalizationSummary FineStage::Verdict() {
   out_.dof = dof;
   out_.calibration_error = solution_.calibration_error;
   out_.calibration_error_covariance = solution_.calibration_error_covariance;
+  out_.parts = PartReports(solution_, kept_, o_);
   const double fraction_rejected =
       measured > 0 ? static_cast<double>(out_.junctions_rejected.size()) / measured : 0.0;
   const Vec6 moved = TangentBetween(guess_, estimate_);

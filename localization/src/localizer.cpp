@@ -81,6 +81,7 @@ void SearchWindowOptions::Validate() const {
 }
 
 void LocalizerOptions::Validate() const {
+  model_tolerance.Validate();
   VERGE_THROW_IF(max_junctions < 1,
                  "LocalizerOptions.max_junctions must be >= 1, got " << max_junctions);
   VERGE_THROW_IF(max_attempts < max_junctions,

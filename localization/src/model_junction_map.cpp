@@ -28,6 +28,11 @@ std::vector<MapJunction> JunctionsOf(const cad::Model& model) {
       }
       m.branch_lengths_m.push_back(std::max(0.0, length));
     }
+    for (int part : j.parts) {
+      if (part < 0 || part >= static_cast<int>(model.parts().size())) continue;
+      m.parts.push_back(part);
+      m.part_centroids.push_back(model.parts()[part].centroid);
+    }
     out.push_back(std::move(m));
   }
   return out;

@@ -49,12 +49,28 @@ Pose3 PoseFromParameters(const double* x) {
 
 // p_in_head of a world point for world_T_robot given as parameters (templated).
 template <typename T>
-Eigen::Matrix<T, 3, 1> HeadPoint(const T* x, const Pose3& head_T_robot, const Vec3& p_in_world) {
+Eigen::Matrix<T, 3, 1> HeadPoint(const T* x, const Pose3& head_T_robot,
+                                 const Eigen::Matrix<T, 3, 1>& p_in_world) {
   const Eigen::Quaternion<T> q(x[3], x[0], x[1], x[2]);
   const Eigen::Matrix<T, 3, 1> t(x[4], x[5], x[6]);
   // robot_T_world * p = R^T (p - t); the quaternion is kept unit by the manifold.
-  const Eigen::Matrix<T, 3, 1> p_in_robot = q.conjugate() * (p_in_world.cast<T>() - t);
+  const Eigen::Matrix<T, 3, 1> p_in_robot = q.conjugate() * (p_in_world - t);
   return head_T_robot.linear().cast<T>() * p_in_robot + head_T_robot.translation().cast<T>();
+}
+
+// The CAD position moved by the parts' offsets: p + sum_k D_k u_k, the u_k being the
+// parameter blocks p[first + k].
+template <typename T>
+Eigen::Matrix<T, 3, 1> MovedPoint(const Vec3& p_in_world,
+                                  const std::vector<Eigen::Matrix<double, 3, 6>>& D,
+                                  T const* const* p, int first) {
+  Eigen::Matrix<T, 3, 1> out = p_in_world.cast<T>();
+  for (size_t k = 0; k < D.size(); ++k) {
+    const T* u = p[first + static_cast<int>(k)];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 6; ++j) out[i] += T(D[k](i, j)) * u[j];
+  }
+  return out;
 }
 
 struct BearingCost {
@@ -66,10 +82,10 @@ struct BearingCost {
   Eigen::Matrix4d sqrt_information;
 
   // Whitened residual at pose parameters x, with the vergence joints moved by the shared
-  // offset dv (rad) when dv is not null.
+  // offset dv (rad) when dv is not null, of the junction at p (world, metres).
   template <typename T>
-  Eigen::Matrix<T, 4, 1> Whitened(const T* x, const T* dv) const {
-    const Eigen::Matrix<T, 3, 1> p_in_head = HeadPoint<T>(x, head_T_robot, p_in_world);
+  Eigen::Matrix<T, 4, 1> Whitened(const T* x, const T* dv, const Eigen::Matrix<T, 3, 1>& p) const {
+    const Eigen::Matrix<T, 3, 1> p_in_head = HeadPoint<T>(x, head_T_robot, p);
     T q[4] = {T(q_true[0]), T(q_true[1]), T(q_true[2]), T(q_true[3])};
     if (dv != nullptr) {
       q[2] += dv[0];
@@ -78,6 +94,10 @@ struct BearingCost {
     const Eigen::Matrix<T, 4, 1> predicted =
         measurement::FixationResidual<T>(geometry, q, T(geometry.baseline_m), p_in_head);
     return sqrt_information.cast<T>() * (predicted - xn.cast<T>());
+  }
+  template <typename T>
+  Eigen::Matrix<T, 4, 1> Whitened(const T* x, const T* dv) const {
+    return Whitened<T>(x, dv, Eigen::Matrix<T, 3, 1>(p_in_world.cast<T>()));
   }
   template <typename T>
   bool operator()(const T* x, T* residual) const {
@@ -92,17 +112,22 @@ struct BearingCost {
 // numbers, whitened: delta = S z, see CalibrationErrorFactor). The calibration enters
 // linearised, r + A z, with A the whitened sensitivity at the start of the solve (the
 // errors are small against the scale over which A changes).
+// Block order: pose, dv (when has_dv), one u per model-error term (D), z (when A has
+// columns).
 struct NuisanceBearingCost {
   BearingCost bearing;
   bool has_dv = false;
-  Eigen::MatrixXd A;  // 4 x k; k = 0 without the calibration nuisance
+  Eigen::MatrixXd A;                           // 4 x k; k = 0 without the calibration nuisance
+  std::vector<Eigen::Matrix<double, 3, 6>> D;  // the model-error terms' d_p_d_u
 
   template <typename T>
   bool operator()(T const* const* p, T* residual) const {
     Eigen::Map<Eigen::Matrix<T, 4, 1>> r(residual);
-    r = bearing.Whitened<T>(p[0], has_dv ? p[1] : nullptr);
+    const int first_u = has_dv ? 2 : 1;
+    r = bearing.Whitened<T>(p[0], has_dv ? p[1] : nullptr,
+                            MovedPoint<T>(bearing.p_in_world, D, p, first_u));
     if (A.cols() > 0) {
-      const T* z = p[has_dv ? 2 : 1];
+      const T* z = p[first_u + static_cast<int>(D.size())];
       for (int i = 0; i < 4; ++i)
         for (int j = 0; j < A.cols(); ++j) r[i] += T(A(i, j)) * z[j];
     }
@@ -129,12 +154,31 @@ struct PointCost {
 
   template <typename T>
   bool operator()(const T* x, T* residual) const {
-    const Eigen::Matrix<T, 3, 1> predicted = HeadPoint<T>(x, head_T_robot, p_in_world);
+    const Eigen::Matrix<T, 3, 1> predicted =
+        HeadPoint<T>(x, head_T_robot, Eigen::Matrix<T, 3, 1>(p_in_world.cast<T>()));
     Eigen::Map<Eigen::Matrix<T, 3, 1>> r(residual);
     r = sqrt_information.cast<T>() * (predicted - p_in_head.cast<T>());
     return true;
   }
 };
+
+// A point measurement whose CAD position carries model-error terms (blocks: pose, then
+// one u per term).
+struct NuisancePointCost {
+  PointCost point;
+  std::vector<Eigen::Matrix<double, 3, 6>> D;
+  template <typename T>
+  bool operator()(T const* const* p, T* residual) const;
+};
+
+template <typename T>
+bool NuisancePointCost::operator()(T const* const* p, T* residual) const {
+  const Eigen::Matrix<T, 3, 1> predicted =
+      HeadPoint<T>(p[0], point.head_T_robot, MovedPoint<T>(point.p_in_world, D, p, 1));
+  Eigen::Map<Eigen::Matrix<T, 3, 1>> r(residual);
+  r = point.sqrt_information.cast<T>() * (predicted - point.p_in_head.cast<T>());
+  return true;
+}
 
 // Prior residual: sqrt_info * (t - t0, Log(R * R0^T)), the world-frame tangent difference.
 struct PriorCost {
@@ -332,6 +376,51 @@ Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m, const HeadCalib
   return WhitenedSensitivity(m, calibration, CalibrationErrorFactor(calibration), world_T_robot);
 }
 
+std::vector<ModelErrorTerm> ModelErrorTerms(const MapJunction& j, const ModelTolerance& tolerance) {
+  std::vector<ModelErrorTerm> terms;
+  if (tolerance.exact() || j.parts.empty() || j.parts.size() != j.part_centroids.size())
+    return terms;
+  const double w = 1.0 / static_cast<double>(j.parts.size());
+  for (size_t k = 0; k < j.parts.size(); ++k) {
+    ModelErrorTerm t;
+    t.part = j.parts[k];
+    // d(delta + omega x (p - c)) = [I, -[p - c]x] (delta, omega), scaled by the sigmas.
+    const Vec3 r = j.p_in_world - j.part_centroids[k];
+    Mat3 cross;
+    cross << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+    t.d_p_d_u.leftCols<3>() = w * tolerance.part_shift_sigma_m * Mat3::Identity();
+    t.d_p_d_u.rightCols<3>() = -w * tolerance.part_rotation_sigma_rad * cross;
+    terms.push_back(t);
+  }
+  return terms;
+}
+
+Eigen::MatrixXd ModelErrorSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
+                                      const Pose3& world_T_robot) {
+  if (m.model_error.empty()) return Eigen::MatrixXd(m.dimension(), 0);
+  // The residual depends on the CAD position through p - t (t the world translation of
+  // the pose, this module's tangent moves it by dt): d r / d p = -d r / d dt.
+  Eigen::Matrix<double, Eigen::Dynamic, 6> J;
+  const Eigen::VectorXd r = WhitenedResidual(m, calibration, world_T_robot, &J);
+  if (!AllFinite(r)) return Eigen::MatrixXd(m.dimension(), 0);
+  const Eigen::MatrixXd d_r_d_p = -J.leftCols<3>();
+  Eigen::MatrixXd B(m.dimension(), 6 * static_cast<int>(m.model_error.size()));
+  for (size_t k = 0; k < m.model_error.size(); ++k)
+    B.middleCols<6>(6 * static_cast<int>(k)) = d_r_d_p * m.model_error[k].d_p_d_u;
+  return B;
+}
+
+Eigen::MatrixXd NuisanceSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
+                                    const Pose3& world_T_robot) {
+  const Eigen::MatrixXd A = CalibrationSensitivity(m, calibration, world_T_robot);
+  const Eigen::MatrixXd B = ModelErrorSensitivity(m, calibration, world_T_robot);
+  if (B.cols() == 0) return A;
+  if (A.cols() == 0) return B;
+  Eigen::MatrixXd AB(A.rows(), A.cols() + B.cols());
+  AB << A, B;
+  return AB;
+}
+
 Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m, const HeadCalibration& calibration,
                                  const Pose3& world_T_robot,
                                  Eigen::Matrix<double, Eigen::Dynamic, 6>* jacobian) {
@@ -376,6 +465,11 @@ bool Grouped(const PoseMeasurement& m) {
 struct Nuisances {
   std::map<int, int> group_index;
   std::vector<Eigen::Vector2d> group_sigma;
+  // The model's parts: block index of each part named by a ModelErrorTerm, in order of
+  // first appearance (a 6-vector u each, unit normal prior).
+  std::map<int, int> part_index;
+  std::vector<int> part_ids;
+  int parts() const { return static_cast<int>(part_ids.size()); }
   Eigen::MatrixXd S;
   std::vector<Eigen::MatrixXd> sensitivity;
   int nz = 0;
@@ -389,6 +483,13 @@ Nuisances CollectNuisances(const std::vector<PoseMeasurement>& measurements,
     if (!Grouped(m) || n.group_index.count(m.bearing.vergence_group)) continue;
     n.group_index[m.bearing.vergence_group] = static_cast<int>(n.group_sigma.size());
     n.group_sigma.push_back(m.bearing.vergence_group_sigma_rad);
+  }
+  for (const PoseMeasurement& m : measurements) {
+    for (const ModelErrorTerm& t : m.model_error) {
+      if (n.part_index.count(t.part)) continue;
+      n.part_index[t.part] = n.parts();
+      n.part_ids.push_back(t.part);
+    }
   }
   n.S = CalibrationErrorFactor(calibration);
   n.sensitivity.resize(measurements.size());
@@ -414,7 +515,7 @@ ceres::LossFunction* MakeLoss(const PoseSolverOptions& options) {
 }
 
 // The least-squares problem of one solve. Every parameter lives in ONE buffer, in a fixed
-// layout (pose, group offsets, z): ceres::Covariance orders parameter blocks by their
+// layout (pose, group offsets, part offsets, z): ceres::Covariance orders parameter blocks by their
 // addresses, so blocks in separate allocations would make the rounding, and the last bits
 // of the covariance, depend on the heap's history.
 class PoseProblem {
@@ -424,7 +525,7 @@ class PoseProblem {
       : measurements_(measurements),
         calibration_(calibration),
         n_(CollectNuisances(measurements, calibration, initial)),
-        parameters_(static_cast<size_t>(kPoseSize + 2 * n_.groups() + n_.nz), 0.0),
+        parameters_(static_cast<size_t>(kPoseSize + 2 * n_.groups() + 6 * n_.parts() + n_.nz), 0.0),
         problem_(ProblemOptions()) {
     PoseToParameters(initial, pose());
     problem_.AddParameterBlock(pose(), kPoseSize, new PoseManifold);
@@ -434,6 +535,12 @@ class PoseProblem {
       problem_.AddResidualBlock(new ceres::AutoDiffCostFunction<VergenceOffsetPrior, 2, 2>(
                                     new VergenceOffsetPrior{n_.group_sigma[index]}),
                                 nullptr, dv);
+    }
+    for (int k = 0; k < n_.parts(); ++k) {
+      problem_.AddParameterBlock(part_offset(k), 6);
+      problem_.AddResidualBlock(
+          new ceres::NormalPrior(Eigen::MatrixXd::Identity(6, 6), Eigen::VectorXd::Zero(6)),
+          nullptr, part_offset(k));
     }
     if (n_.nz > 0) {
       problem_.AddParameterBlock(z(), n_.nz);
@@ -446,8 +553,11 @@ class PoseProblem {
   ceres::Problem& problem() { return problem_; }
   const Nuisances& nuisances() const { return n_; }
   double* pose() { return parameters_.data(); }
-  double* z() { return pose() + kPoseSize + 2 * n_.groups(); }
+  double* part_offset(int index) { return pose() + kPoseSize + 2 * n_.groups() + 6 * index; }
+  double* z() { return pose() + kPoseSize + 2 * n_.groups() + 6 * n_.parts(); }
   const double* group_offset(int index) { return pose() + kPoseSize + 2 * index; }
+  // Index of the first part-offset parameter in Ceres' tangent (the pose has 6).
+  int part_tangent_start() const { return 6 + 2 * n_.groups(); }
 
   // The cost of measurement i and its parameter blocks; nullptr for an invalid covariance.
   ceres::CostFunction* MakeCost(size_t i, std::vector<double*>* blocks) {
@@ -455,18 +565,43 @@ class PoseProblem {
     blocks->assign(1, pose());
     const bool in_group = Grouped(m);
     const Eigen::MatrixXd& sensitivity = n_.sensitivity[i];
-    if (!in_group && sensitivity.cols() == 0) return localization::MakeCost(m, calibration_);
+    std::vector<Eigen::Matrix<double, 3, 6>> D;
+    std::vector<double*> part_blocks;
+    for (const ModelErrorTerm& t : m.model_error) {
+      D.push_back(t.d_p_d_u);
+      part_blocks.push_back(part_offset(n_.part_index.at(t.part)));
+    }
+    if (!in_group && sensitivity.cols() == 0 && D.empty())
+      return localization::MakeCost(m, calibration_);
+    if (m.kind == PoseMeasurement::Kind::kPoint) {
+      Eigen::MatrixXd Lp;
+      if (!SqrtInformation(m.point.covariance, &Lp)) return nullptr;
+      auto* functor = new NuisancePointCost{
+          PointCost{calibration_.robot_T_head.inverse(), m.p_in_world, m.point.p_in_head, Lp}, D};
+      auto* cost = new ceres::DynamicAutoDiffCostFunction<NuisancePointCost, 4>(functor);
+      cost->AddParameterBlock(kPoseSize);
+      for (double* u : part_blocks) {
+        cost->AddParameterBlock(6);
+        blocks->push_back(u);
+      }
+      cost->SetNumResiduals(3);
+      return cost;
+    }
     Eigen::MatrixXd L;
     if (!SqrtInformation(m.bearing.covariance, &L)) return nullptr;
     auto* functor = new NuisanceBearingCost{
         BearingCost{calibration_.geometry, calibration_.robot_T_head.inverse(), m.p_in_world,
                     m.bearing.encoders - calibration_.geometry.joint_zero, m.bearing.xn, L},
-        in_group, sensitivity};
+        in_group, sensitivity, D};
     auto* cost = new ceres::DynamicAutoDiffCostFunction<NuisanceBearingCost, 4>(functor);
     cost->AddParameterBlock(kPoseSize);
     if (in_group) {
       cost->AddParameterBlock(2);
       blocks->push_back(pose() + kPoseSize + 2 * n_.group_index.at(m.bearing.vergence_group));
+    }
+    for (double* u : part_blocks) {
+      cost->AddParameterBlock(6);
+      blocks->push_back(u);
     }
     if (sensitivity.cols() > 0) {
       cost->AddParameterBlock(n_.nz);
@@ -527,6 +662,10 @@ class PoseProblem {
       const double* dv = group_offset(g);
       out->chi2 +=
           std::pow(dv[0] / n_.group_sigma[g][0], 2) + std::pow(dv[1] / n_.group_sigma[g][1], 2);
+    }
+    for (int k = 0; k < n_.parts(); ++k) {
+      const double* u = part_offset(k);
+      for (int i = 0; i < 6; ++i) out->chi2 += u[i] * u[i];
     }
     const double* zp = z();
     for (int i = 0; i < n_.nz; ++i) out->chi2 += zp[i] * zp[i];
@@ -678,6 +817,31 @@ void SetCalibrationPosterior(const Eigen::MatrixXd& JtJ, const Eigen::MatrixXd& 
   }
 }
 
+// Each part offset's posterior: its block of the inverse of the whole information
+// (everything else marginalised), and its departure test (PoseSolution::PartOffset).
+void SetPartPosteriors(const Eigen::MatrixXd& JtJ, PoseProblem* p, PoseSolution* out) {
+  const int parts = p->nuisances().parts();
+  if (parts == 0) return;
+  const Eigen::MatrixXd P = JtJ.ldlt().solve(Eigen::MatrixXd::Identity(JtJ.rows(), JtJ.cols()));
+  if (!P.allFinite()) return;
+  for (int k = 0; k < parts; ++k) {
+    PoseSolution::PartOffset po;
+    po.part = p->nuisances().part_ids[k];
+    po.u = Eigen::Map<const Vec6>(p->part_offset(k));
+    const int at = p->part_tangent_start() + 6 * k;
+    po.covariance = 0.5 * (P.block<6, 6>(at, at) + P.block<6, 6>(at, at).transpose());
+    // The estimate's own covariance under the tolerance: I - P (what the data explained).
+    const Eigen::SelfAdjointEigenSolver<Mat6> eig(Mat6::Identity() - po.covariance);
+    for (int i = 0; i < 6; ++i) {
+      if (eig.eigenvalues()[i] <= 1e-3) continue;
+      const double c = eig.eigenvectors().col(i).dot(po.u);
+      po.chi2 += c * c / eig.eigenvalues()[i];
+      ++po.dof;
+    }
+    out->part_offsets.push_back(po);
+  }
+}
+
 // Status and message from the rank and the largest standard deviations.
 void SetVerdict(const PoseSolverOptions& options, int skipped, PoseSolution* out) {
   const double sigma_t =
@@ -755,6 +919,7 @@ PoseSolution SolvePose(const std::vector<PoseMeasurement>& measurements,
   if (nz > 0 && out.covariance_full_rank) {
     SetCalibrationPosterior(JtJ, p.nuisances().S, p.z(), nz, &out);
   }
+  if (out.covariance_full_rank) SetPartPosteriors(JtJ, &p, &out);
   SetVerdict(options, skipped, &out);
   return finish(out);
 }

@@ -17,11 +17,15 @@ using measurement::JointVector;
 
 // The simulated world's fields of a scene file (docs/formats.md "Scene file"): a robot
 // reader skips them by name, so that a scene is also a robot file; any other key is unknown.
-const std::vector<std::string> kSceneRootKeys = {"render", "seed", "robot_pose"};
+const std::vector<std::string> kSceneRootKeys = {"render", "seed", "robot_pose", "as_built"};
 const std::vector<std::string> kSceneHeadKeys = {"joint_zero_deg"};
 const std::vector<std::string> kSceneSpecKeys = {"settle_time_s", "hard_stop_margin_deg",
                                                  "seek_velocity_fraction"};
 const std::vector<std::string> kSceneCameraKeys = {"left", "right"};
+
+// The bounds of a model tolerance's sigmas (beyond them the CAD is not the structure).
+constexpr double kMaxPartShiftSigmaM = 1.0;
+constexpr double kMaxPartRotationSigmaRad = 0.5;
 
 void RejectUnknown(const JsonReader& r, std::vector<std::string> known,
                    const std::vector<std::string>& scene_only) {
@@ -139,13 +143,40 @@ void ReadNominalCameras(const JsonReader& cams, measurement::HeadCalibration* no
   }
 }
 
+// How far the structure may stand from its CAD model (ModelTolerance; degrees in the file).
+ModelTolerance ReadModelTolerance(const JsonReader& r) {
+  r.RejectUnknownKeys({"part_shift_m", "part_rotation_deg"});
+  ModelTolerance t;
+  t.part_shift_sigma_m = r.Number("part_shift_m", 0.0);
+  if (!(t.part_shift_sigma_m >= 0 && t.part_shift_sigma_m <= kMaxPartShiftSigmaM)) {
+    r.Fail("part_shift_m", "must be in [0, 1] m");
+  }
+  t.part_rotation_sigma_rad = DegToRad(r.Number("part_rotation_deg", 0.0));
+  if (!(t.part_rotation_sigma_rad >= 0 && t.part_rotation_sigma_rad <= kMaxPartRotationSigmaRad)) {
+    r.Fail("part_rotation_deg", "must be in [0, 0.5] rad ([0, 28.6] deg)");
+  }
+  return t;
+}
+
 }  // namespace
+
+void ModelTolerance::Validate() const {
+  VERGE_THROW_IF(!(std::isfinite(part_shift_sigma_m) && part_shift_sigma_m >= 0 &&
+                   part_shift_sigma_m <= kMaxPartShiftSigmaM),
+                 "model_tolerance: part_shift_m " << part_shift_sigma_m << " must be in [0, 1] m");
+  VERGE_THROW_IF(!(std::isfinite(part_rotation_sigma_rad) && part_rotation_sigma_rad >= 0 &&
+                   part_rotation_sigma_rad <= kMaxPartRotationSigmaRad),
+                 "model_tolerance: part_rotation_deg "
+                     << RadToDeg(part_rotation_sigma_rad)
+                     << " must be in [0, 0.5] rad ([0, 28.6] deg)");
+}
 
 RobotConfig LoadRobotConfig(const std::string& path) {
   const Json json = ReadJsonFile(path);
   const JsonReader root(json, path);
-  RejectUnknown(root, {"model", "unit", "head", "cameras", "centring_noise_px", "comment"},
-                kSceneRootKeys);
+  RejectUnknown(
+      root, {"model", "unit", "head", "cameras", "centring_noise_px", "model_tolerance", "comment"},
+      kSceneRootKeys);
   RobotConfig robot;
   robot.source = path;
   robot.model_path = ResolveRelativePath(root.String("model"), path);
@@ -155,6 +186,9 @@ RobotConfig LoadRobotConfig(const std::string& path) {
   robot.centring_noise_px = root.Number("centring_noise_px", robot.centring_noise_px);
   if (!(robot.centring_noise_px >= 0 && robot.centring_noise_px < 100)) {
     root.Fail("centring_noise_px", "must be in [0, 100)");
+  }
+  if (root.Has("model_tolerance")) {
+    robot.model_tolerance = ReadModelTolerance(root.Object("model_tolerance"));
   }
   return robot;
 }

@@ -54,6 +54,13 @@ PoseMeasurement ToPoseMeasurement(const Candidate& c, const JunctionMeasurement&
              : PoseMeasurement::Point(c.p_in_world, m.point);
 }
 
+PoseMeasurement LocalizerContext::ToPose(const Candidate& c, const JunctionMeasurement& m) const {
+  PoseMeasurement pm = ToPoseMeasurement(c, m);
+  if (const MapJunction* j = map->Find(c.junction_id))
+    pm.model_error = ModelErrorTerms(*j, options.model_tolerance);
+  return pm;
+}
+
 JunctionMeasurement LocalizerContext::Read(JunctionMeasurement m) const {
   if (refined && m.status == MeasureStatus::kOk && m.kind == PoseMeasurement::Kind::kBearing)
     m.bearing = RereadBearing(m.bearing, measured_with, calibration);
@@ -98,10 +105,11 @@ bool LocalizerContext::Explained(const PooledObservation& ob, const Pose3& world
     if (!j) continue;
     PoseMeasurement m = ob.measurement;
     m.p_in_world = j->p_in_world;
+    m.model_error = ModelErrorTerms(*j, options.model_tolerance);
     Eigen::Matrix<double, Eigen::Dynamic, 6> H;
     const Eigen::VectorXd r = WhitenedResidual(m, calibration, world_T_robot, &H);
     if (AllFinite(r) &&
-        Mahalanobis2(r, H, P, +1.0, CalibrationSensitivity(m, calibration, world_T_robot)) <= gate)
+        Mahalanobis2(r, H, P, +1.0, NuisanceSensitivity(m, calibration, world_T_robot)) <= gate)
       return true;
   }
   return false;

@@ -55,6 +55,9 @@ struct LocalizerContext {
   measurement::HeadCalibration measured_with{};
   bool refined = false;
 
+  // The pose measurement of a successful JunctionMeasurement of candidate c, with the
+  // model-error terms of its junction (LocalizerOptions::model_tolerance).
+  PoseMeasurement ToPose(const Candidate& c, const JunctionMeasurement& m) const;
   // A measurement as this localiser's calibration reads it (its bearing's pixels read
   // again through the refined intrinsics once the calibration was refined).
   JunctionMeasurement Read(JunctionMeasurement m) const;

@@ -49,6 +49,8 @@ struct BenchArgs {
   std::string paper_misalignments;  // empty: the study's default
   std::string shard;                // "K/N"
   std::vector<std::string> merge;   // shard folders or files
+  std::string as_built;             // "3mm,0.2deg"
+  std::string model_tolerance;      // "3mm,0.2deg", "none"
 };
 
 // "K/N" with 1 <= K <= N: the 0-based index and the count.
@@ -98,6 +100,13 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "Refine the head calibration along each trial's walk (with --head-calibration "
                "rig): each OK fix's estimate of the calibration error becomes the next fix's "
                "prior");
+  sub.add_option("--as-built", a->as_built,
+                 "Draw every trial's structure as built: each CAD part shifted and turned about "
+                 "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg; "
+                 "default: the scene's \"as_built\")");
+  sub.add_option("--model-tolerance", a->model_tolerance,
+                 "What the localiser is told of the CAD's accuracy (part shift and rotation "
+                 "sigmas, e.g. 3mm,0.2deg, or none; default: the scene's \"model_tolerance\")");
   sub.add_option("--stops", a->stops, "Use only the first N stops of the walk (0 = all)")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
@@ -204,6 +213,20 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   o.guess_rotation_rad = DegToRad(a.guess_deg);
   o.max_misalignment_rad = DegToRad(a.misalignment_deg);
   if (!a.shard.empty()) ParseShard(a.shard, &o.shard_index, &o.shard_count);
+  if (!a.as_built.empty()) {
+    simulation::AsBuiltSpec spec;
+    ParseLengthAndAngle(a.as_built, "--as-built", &spec.part_shift_sigma_m,
+                        &spec.part_rotation_sigma_rad);
+    spec.Validate("--as-built");
+    o.as_built = spec;
+  }
+  if (!a.model_tolerance.empty()) {
+    localization::ModelTolerance t;
+    ParseLengthAndAngle(a.model_tolerance, "--model-tolerance", &t.part_shift_sigma_m,
+                        &t.part_rotation_sigma_rad);
+    t.Validate();
+    o.model_tolerance = t;
+  }
   o.logger = logger;
   return o;
 }

@@ -138,6 +138,28 @@ double ParseQuantity(const std::string& text, QuantityKind kind, const std::stri
   return value;
 }
 
+void ParseLengthAndAngle(const std::string& text, const std::string& what, double* length_m,
+                         double* angle_rad) {
+  *length_m = 0.0;
+  *angle_rad = 0.0;
+  if (text == "none") return;
+  std::stringstream in(text);
+  std::string token;
+  bool any = false;
+  while (std::getline(in, token, ',')) {
+    double value = 0.0;
+    QuantityKind kind = QuantityKind::kLength;
+    VERGE_THROW_IF(!ParseQuantity(token, what, &value, &kind),
+                   what << ": '" << token << "' needs its unit (e.g. 3mm or 0.2deg)");
+    VERGE_THROW_IF(!(value >= 0), what << ": '" << token << "' must not be negative");
+    VERGE_THROW_IF(kind == QuantityKind::kTime,
+                   what << ": '" << token << "' is a time; give a length, an angle or both");
+    *(kind == QuantityKind::kLength ? length_m : angle_rad) = value;
+    any = true;
+  }
+  VERGE_THROW_IF(!any, what << ": empty (e.g. 3mm,0.2deg or none)");
+}
+
 std::string Format(const char* fmt, ...) {
   va_list args;
   va_start(args, fmt);

@@ -58,6 +58,11 @@ bool ParseQuantity(const std::string& text, const std::string& what, double* val
                    QuantityKind* kind);
 // The same, of a required kind (a bare number taken in that kind's unit).
 double ParseQuantity(const std::string& text, QuantityKind kind, const std::string& what);
+// A length and an angle, comma-separated, each with its unit, in either order ("3mm,0.2deg";
+// one alone leaves the other 0); "none" gives both 0. Throws verge::Error naming `what` on
+// a negative value, a time, a missing unit or an empty text.
+void ParseLengthAndAngle(const std::string& text, const std::string& what, double* length_m,
+                         double* angle_rad);
 
 // How a subcommand that reads a CAD model imports it, as the user gives it: --unit (empty:
 // the unit the file declares) and --up-axis (cad::ParseUpAxis's names).

@@ -67,13 +67,25 @@ CommandJob SetupInspect(CLI::App& sub) {
       out["rotated_up_axis"] = *rotated ? nlohmann::json(rotated) : nlohmann::json(nullptr);
       nlohmann::json junctions = nlohmann::json::array();
       for (const cad::Junction& j : model.junctions()) {
-        junctions.push_back(
-            {{"id", j.id}, {"position", JsonVec(j.position)}, {"line_ids", j.line_ids}});
+        junctions.push_back({{"id", j.id},
+                             {"position", JsonVec(j.position)},
+                             {"line_ids", j.line_ids},
+                             {"parts", j.parts}});
       }
       nlohmann::json lines = nlohmann::json::array();
       for (const cad::FeatureLine& l : model.lines()) {
         lines.push_back({{"id", l.id}, {"a", JsonVec(l.a)}, {"b", JsonVec(l.b)}});
       }
+      nlohmann::json parts = nlohmann::json::array();
+      for (const cad::ModelPart& p : model.parts()) {
+        parts.push_back({{"id", p.id},
+                         {"centroid", JsonVec(p.centroid)},
+                         {"bbox_min", JsonVec(p.bbox_min)},
+                         {"bbox_max", JsonVec(p.bbox_max)},
+                         {"triangles", p.triangles}});
+      }
+      out["num_parts"] = model.parts().size();
+      out["parts"] = std::move(parts);
       out["junctions"] = std::move(junctions);
       out["lines"] = std::move(lines);
       std::printf("%s\n", out.dump(2).c_str());
@@ -92,6 +104,7 @@ CommandJob SetupInspect(CLI::App& sub) {
     std::printf("triangles:     %zu\n", model.mesh().num_triangles());
     std::printf("feature lines: %zu\n", model.lines().size());
     std::printf("junctions:     %zu\n", model.junctions().size());
+    std::printf("parts:         %zu (connected pieces of the mesh)\n", model.parts().size());
     std::printf("bbox min:      %.6g %.6g %.6g m\n", lo.x(), lo.y(), lo.z());
     std::printf("bbox max:      %.6g %.6g %.6g m\n", hi.x(), hi.y(), hi.z());
     std::printf("size:          %.6g x %.6g x %.6g m\n", hi.x() - lo.x(), hi.y() - lo.y(),

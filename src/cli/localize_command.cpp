@@ -53,8 +53,9 @@ struct LocalizeArgs {
   std::string plot;
   std::string head_calibration;  // empty: the sequence's
   bool refine_calibration = false;
-  std::string target_sigma;  // "1mm,0.02deg": either or both
-  std::string head_budget;   // "5s"
+  std::string target_sigma;     // "1mm,0.02deg": either or both
+  std::string head_budget;      // "5s"
+  std::string model_tolerance;  // "3mm,0.2deg", "none"; empty: the scene's
   std::string time_plot;
 };
 
@@ -193,6 +194,25 @@ Json StopJson(const StopResult& s) {
   j["solver_iterations"] = s.fix.solver_iterations;
   j["chi2"] = s.fix.chi2;
   j["dof"] = s.fix.dof;
+  // The CAD parts the fix measured (with a model tolerance): offset from the design.
+  if (!s.fix.parts.empty()) {
+    Json parts = Json::array();
+    for (const PartReport& p : s.fix.parts) {
+      Vec6 sigma = p.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+      parts.push_back(
+          {{"part", p.part},
+           {"junctions", p.junctions},
+           {"shift_mm", {p.shift_m.x() * 1e3, p.shift_m.y() * 1e3, p.shift_m.z() * 1e3}},
+           {"shift_sigma_mm", {sigma[0] * 1e3, sigma[1] * 1e3, sigma[2] * 1e3}},
+           {"rotation_deg",
+            {RadToDeg(p.rotation_rad.x()), RadToDeg(p.rotation_rad.y()),
+             RadToDeg(p.rotation_rad.z())}},
+           {"chi2", p.chi2},
+           {"dof", p.dof},
+           {"significant", p.significant}});
+    }
+    j["parts"] = parts;
+  }
   return j;
 }
 
@@ -252,6 +272,11 @@ std::unique_ptr<evaluation::TrialMeasurer> MakeWalkEngine(
     eo.engine = "geometric";
     eo.measurer_seed = DeriveSeed(seq.seed, 2002);
   }
+  // The scene's structure as built (its "as_built" block, its own seed).
+  if (!loaded.scene.as_built.exact()) {
+    eo.world = std::make_shared<const simulation::AsBuiltWorld>(
+        simulation::MakeAsBuiltWorld(*loaded.model, loaded.scene.as_built));
+  }
   return evaluation::MakeEngine(eo, loaded, loaded.scene);
 }
 
@@ -272,6 +297,12 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
                                        ? GeometricMeasurerOptions{}.detection_sigma_px
                                        : loaded.scene.centring_noise_px;
   lo.refine_calibration = args.refine_calibration;
+  lo.model_tolerance = loaded.scene.model_tolerance;
+  if (!args.model_tolerance.empty()) {
+    ParseLengthAndAngle(args.model_tolerance, "--model-tolerance",
+                        &lo.model_tolerance.part_shift_sigma_m,
+                        &lo.model_tolerance.part_rotation_sigma_rad);
+  }
   lo.logger = StderrLogger(LogLevel::kWarning);
   ProgressBar bar("localize", !args.quiet);
   const size_t stop_count = seq.stops.size();
@@ -437,6 +468,9 @@ CommandJob SetupLocalize(CLI::App& sub) {
   sub.add_option("--head-budget", args->head_budget,
                  "Head time a fix may spend, e.g. 5s: no junction is visited whose predicted "
                  "time would exceed it");
+  sub.add_option("--model-tolerance", args->model_tolerance,
+                 "What the localiser is told of the CAD's accuracy: part shift and rotation "
+                 "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");
   sub.add_option("--time-plot", args->time_plot,
                  "Write the anytime curve (PNG): each fix's error and predicted sigma after "
                  "every solve against its head time");

@@ -7,6 +7,8 @@
 verge_add_library(simulation
   SOURCES
     src/scene.cpp
+    src/as_built_spec.cpp
+    src/as_built.cpp
     src/renderer.cpp
     src/simulated_head.cpp
     src/geometric_head.cpp

@@ -108,6 +108,35 @@ TEST(Features, StiffenerFootIsATJunction) {
   EXPECT_EQ(c->line_ids.size(), 3u);
 }
 
+// Parts: the connected pieces of the mesh, with their area-weighted centroids; a junction
+// belongs to the parts with a vertex at it. The floor and the wall share the corners of
+// their common edge, so they are one piece (a weldment); the bar only touches them. Its
+// foot corner lies on the floor but is the bar's vertex: the bar's alone.
+TEST(Features, PartsAreTheMeshPiecesAndJunctionsKnowTheirs) {
+  TriangleMesh m = MakeBox(Vec3(0, 0, -0.01), Vec3(1, 1, 0));   // floor
+  Append(&m, MakeBox(Vec3(0, 1, -0.01), Vec3(1, 1.01, 1)));     // wall y = 1, on its edge
+  Append(&m, MakeBox(Vec3(0.495, 0.9, 0), Vec3(0.505, 1, 1)));  // flat bar
+  Append(&m, MakeBox(Vec3(2, 0, 0), Vec3(2.2, 0.1, 0.3)));      // a box apart
+  const Model model = Model::FromMesh(m);
+  ASSERT_EQ(model.parts().size(), 3u);
+  ASSERT_EQ(model.triangle_parts().size(), model.mesh().num_triangles());
+  // A box's surface centroid is its centre.
+  EXPECT_LT((model.parts()[1].centroid - Vec3(0.5, 0.95, 0.5)).norm(), 1e-12);
+  EXPECT_LT((model.parts()[2].centroid - Vec3(2.1, 0.05, 0.15)).norm(), 1e-12);
+  EXPECT_EQ(model.parts()[0].triangles, 24);
+  EXPECT_EQ(model.parts()[1].triangles, 12);
+  const Junction* foot = JunctionNear(model, Vec3(0.495, 0.9, 0), 1e-6);
+  ASSERT_NE(foot, nullptr);
+  EXPECT_EQ(foot->parts, std::vector<int>({1}));
+  const Junction* corner = JunctionNear(model, Vec3(0, 1, 0), 1e-6);
+  ASSERT_NE(corner, nullptr);
+  EXPECT_EQ(corner->parts, std::vector<int>({0}));
+  const Junction* apart = JunctionNear(model, Vec3(2.2, 0.1, 0.3), 1e-6);
+  ASSERT_NE(apart, nullptr);
+  EXPECT_EQ(apart->parts, std::vector<int>({2}));
+  for (const Junction& j : model.junctions()) EXPECT_FALSE(j.parts.empty()) << j.id;
+}
+
 // Two bars crossing in their interiors (an X): bar A along x on top of the plate, bar B
 // along y on top of bar A. The crossing of bar A's top edges with bar B's bottom edges are
 // interior-interior junctions.

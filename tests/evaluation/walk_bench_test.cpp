@@ -376,6 +376,64 @@ TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
   }
 }
 
+// The structure as built: every part of the CAD shifted and turned about its centroid by
+// 3 mm / 0.2 deg (1 sigma per axis), a new world per trial. Told the tolerance, the
+// localiser estimates one offset per part measured and stays honest (mean NEES inside the
+// 95 % band of 20 fixes, every fix OK, its error within the 3-sigma gate); taken as exact,
+// the junctions fail their gates and nothing is accepted wrongly. The pose error itself
+// is as large as the parts' offsets it cannot tell from the pose (the room's shell is one
+// part): the test asserts what the covariance claims, not a millimetre.
+TEST(Bench, AsBuiltPartsAreCarriedByTheModelTolerance) {
+  for (const char* env : {"mockup", "tank"}) {
+    SCOPED_TRACE(env);
+    BenchOptions o;
+    o.sequence_path = test::DatasetPath(std::string(env) + "/walk.json");
+    o.trials = 20;
+    o.max_stops = 1;
+    o.threads = 2;
+    o.methods = {Method::kVerging};
+    o.seed = test::TestSeed(1);
+    SCOPED_TRACE(test::SeedTrace(o.seed));
+    o.engine = "geometric";
+    o.head_calibration = "truth";
+    o.guess_translation_m = 0.05;
+    o.guess_rotation_rad = DegToRad(1.5);
+    simulation::AsBuiltSpec as_built;
+    as_built.part_shift_sigma_m = 0.003;
+    as_built.part_rotation_sigma_rad = DegToRad(0.2);
+    o.as_built = as_built;
+    localization::ModelTolerance tolerance;
+    tolerance.part_shift_sigma_m = 0.003;
+    tolerance.part_rotation_sigma_rad = DegToRad(0.2);
+    o.model_tolerance = tolerance;
+    const BenchResult carried = RunBench(o);
+    ASSERT_EQ(carried.fixes.size(), 20u);
+    int ok = 0, flags = 0;
+    double nees = 0.0;
+    for (const FixRecord& f : carried.fixes) {
+      SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + f.reason);
+      EXPECT_FALSE(f.false_accept_gate) << "error " << f.translation_error_m << " m";
+      flags += f.false_accept_mahalanobis ? 1 : 0;
+      if (!f.ok()) continue;
+      ++ok;
+      nees += f.nees;
+    }
+    EXPECT_GE(ok, 19);
+    EXPECT_LE(flags, 1);  // 0.27 % of honest fixes pass the 3-sigma gate
+    ASSERT_GT(ok, 0);
+    EXPECT_GT(nees / ok, ChiSquareQuantile(0.025, 6 * ok) / ok);
+    EXPECT_LT(nees / ok, ChiSquareQuantile(0.975, 6 * ok) / ok);
+
+    o.model_tolerance = localization::ModelTolerance{};  // the CAD taken as exact
+    o.trials = 8;
+    const BenchResult exact = RunBench(o);
+    for (const FixRecord& f : exact.fixes) {
+      SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + f.reason);
+      EXPECT_FALSE(f.false_accept_gate || f.false_accept_mahalanobis);
+    }
+  }
+}
+
 // Every trial's head calibrated by the rig (cv::calibrateCamera, cv::stereoCalibrate,
 // section II.B, the mounts; photogrammetry triangulates with cv::triangulatePoints): the
 // fixes are bit-identical on one thread and on two. ATLAS's LAPACK breaks this (its last

@@ -264,6 +264,131 @@ TEST(PoseSolver, CalibrationErrorCarriedAsANuisanceKeepsPhotogrammetryNeesConsis
 
 // The solver's linearised calibration sensitivity matches the residual of a truly
 // perturbed calibration (central differences at half a sigma are exact to second order).
+// The structure as built: the synthetic room's six walls are its parts, each shifted and
+// turned about its centre by Gaussian amounts (3 mm, 0.2 deg per axis), the junctions
+// measured where they really are. With the model-error term (one offset per wall,
+// estimated and marginalised) the NEES is consistent; with the CAD taken as exact the
+// fix is overconfident. Returns the mean NEES over the fixes made (*fixes).
+double MeanNeesWithPartDeviations(bool carried, std::uint64_t seed, int* fixes) {
+  const int trials = 120;
+  ModelTolerance tolerance;
+  tolerance.part_shift_sigma_m = 0.003;
+  tolerance.part_rotation_sigma_rad = DegToRad(0.2);
+  // The CAD room with each junction's wall (the wall's centre as the part's centroid).
+  std::vector<MapJunction> cad = MakeRoom()->junctions();
+  const Vec3 lo(-1.5, -2.0, 0.0), hi(1.5, 2.0, 2.5);
+  std::vector<Vec3> centre(6);
+  for (int part = 0; part < 6; ++part) {
+    centre[part] = 0.5 * (lo + hi);
+    centre[part][part / 2] = part % 2 == 0 ? lo[part / 2] : hi[part / 2];
+  }
+  for (MapJunction& j : cad) {
+    for (int part = 0; part < 6; ++part) {
+      const double wall = part % 2 == 0 ? lo[part / 2] : hi[part / 2];
+      if (std::abs(j.p_in_world[part / 2] - wall) < 1e-9) {
+        j.parts = {part};
+        j.part_centroids = {centre[part]};
+      }
+    }
+    EXPECT_EQ(j.parts.size(), 1u);
+  }
+  const auto cad_map = std::make_shared<FreeSpaceJunctionMap>(cad);
+  const auto cal = NominalHead();
+  const auto spec = measurement::HeadSpec::EuroHead();
+  Rng rng(seed);
+  PoseSolverOptions options;
+  options.loss = RobustLoss::kNone;
+  double nees_sum = 0.0;
+  int k = 0;
+  for (int t = 0; t < trials; ++t) {
+    const Pose3 truth = RandomRobotPose(rng);
+    std::vector<Vec3> shift(6), rotation(6);
+    for (int part = 0; part < 6; ++part)
+      for (int i = 0; i < 3; ++i) {
+        shift[part][i] = tolerance.part_shift_sigma_m * StandardNormal(rng);
+        rotation[part][i] = tolerance.part_rotation_sigma_rad * StandardNormal(rng);
+      }
+    std::vector<MapJunction> built = cad;
+    for (MapJunction& j : built) {
+      const int part = j.parts[0];
+      j.p_in_world =
+          centre[part] + ExpSO3(rotation[part]) * (j.p_in_world - centre[part]) + shift[part];
+    }
+    GeometricMeasurerOptions mo;
+    mo.seed = DeriveSeed(seed, t);
+    GeometricMeasurer measurer(std::make_shared<FreeSpaceJunctionMap>(built), cal, cal, spec, mo);
+    measurer.SetRobotPose(truth);
+    const auto cands = PredictCandidates(*cad_map, cal, spec, truth, SelectionOptions{});
+    std::vector<PoseMeasurement> ms;
+    for (int i : SelectDOptimal(cands, Mat6::Zero(), 12)) {
+      const auto m = measurer.Measure(cands[i].junction_id, cands[i].p_in_world,
+                                      truth * cal.robot_T_head, 0.0);
+      if (m.status != MeasureStatus::kOk || m.bearing.junction_id != cands[i].junction_id) continue;
+      PoseMeasurement pm = PoseMeasurement::Bearing(cands[i].p_in_world, m.bearing);
+      if (carried)
+        pm.model_error = ModelErrorTerms(*cad_map->Find(cands[i].junction_id), tolerance);
+      ms.push_back(pm);
+    }
+    if (ms.size() < 8) continue;
+    const PoseSolution s = SolvePose(ms, cal, MonteCarloStart(truth), nullptr, options);
+    EXPECT_EQ(s.status, SolveStatus::kOk) << s.message;
+    if (s.status != SolveStatus::kOk) continue;
+    if (carried) {
+      // A posterior per wall measured, none looser than its prior.
+      EXPECT_GE(s.part_offsets.size(), 1u);
+      for (const PoseSolution::PartOffset& po : s.part_offsets)
+        EXPECT_LE(po.covariance.trace(), 6.0 + 1e-9);
+    }
+    const Vec6 e = TangentBetween(truth, s.world_T_robot);
+    nees_sum += e.dot(s.covariance.ldlt().solve(e));
+    ++k;
+  }
+  *fixes = k;
+  return k > 0 ? nees_sum / k : 0.0;
+}
+
+TEST(PoseSolver, PartDeviationsCarriedAsNuisancesKeepTheNeesConsistent) {
+  const std::uint64_t seed = verge::test::TestSeed(16);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  int n = 0;
+  const double carried = MeanNeesWithPartDeviations(true, seed, &n);
+  ASSERT_GE(n, 100);
+  EXPECT_GT(carried, ChiSquareQuantile(0.025, 6 * n) / n);
+  EXPECT_LT(carried, ChiSquareQuantile(0.975, 6 * n) / n);
+  const double exact = MeanNeesWithPartDeviations(false, seed, &n);
+  EXPECT_GT(exact, ChiSquareQuantile(0.975, 6 * n) / n) << "carried " << carried;
+  ::testing::Test::RecordProperty("mean_nees_carried", std::to_string(carried));
+  ::testing::Test::RecordProperty("mean_nees_exact", std::to_string(exact));
+}
+
+// The model-error sensitivity is the residual's derivative along d_p_d_u: moving the CAD
+// position by d_p_d_u * u changes the whitened residual by B u (to first order).
+TEST(PoseSolver, ModelErrorSensitivityMatchesAMovedJunction) {
+  const Pose3 truth = RobotPose(0.2, -0.3, 40.0);
+  const auto ms = Measure(truth, 3, 5);
+  ASSERT_FALSE(ms.empty());
+  MapJunction j;
+  j.p_in_world = ms[0].p_in_world;
+  j.parts = {4};
+  j.part_centroids = {ms[0].p_in_world + Vec3(0.5, -0.3, 0.2)};
+  ModelTolerance tolerance;
+  tolerance.part_shift_sigma_m = 0.003;
+  tolerance.part_rotation_sigma_rad = DegToRad(0.2);
+  PoseMeasurement m = ms[0];
+  m.model_error = ModelErrorTerms(j, tolerance);
+  ASSERT_EQ(m.model_error.size(), 1u);
+  const Eigen::MatrixXd B = ModelErrorSensitivity(m, NominalHead(), truth);
+  ASSERT_EQ(B.cols(), 6);
+  const Eigen::VectorXd r0 = WhitenedResidual(m, NominalHead(), truth);
+  for (int i = 0; i < 6; ++i) {
+    const double h = 0.1;
+    PoseMeasurement moved = m;
+    moved.p_in_world += h * m.model_error[0].d_p_d_u.col(i);
+    const Eigen::VectorXd dr = (WhitenedResidual(moved, NominalHead(), truth) - r0) / h;
+    EXPECT_LT((dr - B.col(i)).norm(), 1e-3 * (1.0 + B.col(i).norm())) << "column " << i;
+  }
+}
+
 TEST(PoseSolver, CalibrationSensitivityMatchesAPerturbedCalibration) {
   const Pose3 truth = RobotPose(0.2, -0.3, 30.0);
   measurement::HeadCalibration believed = NominalHead();

@@ -1,5 +1,7 @@
 #include "verge/localization/robot_config.hpp"
 
+#include <cmath>
+
 #include "support/test_support.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
@@ -38,6 +40,8 @@ void ExpectSameRobot(const RobotConfig& a, const Robot& b) {
     EXPECT_EQ(ca.distortion, cb.distortion);
   }
   EXPECT_EQ(a.centring_noise_px, b.centring_noise_px);
+  EXPECT_EQ(a.model_tolerance.part_shift_sigma_m, b.model_tolerance.part_shift_sigma_m);
+  EXPECT_EQ(a.model_tolerance.part_rotation_sigma_rad, b.model_tolerance.part_rotation_sigma_rad);
 }
 
 TEST(RobotConfig, BundledMockupRobotLoads) {
@@ -135,11 +139,97 @@ TEST(RobotConfig, ErrorsNameTheFileAndTheField) {
   const RobotConfig r = LoadRobotConfig(WriteRobot(
       "robot_min", "{" + model + R"("head": {"baseline_m": 0.2, "joint_zero_deg": [1, 2, 3, 4],
       "spec": {"settle_time_s": 5}}, "cameras": {"nominal": "cam.yaml", "left": {"x": 1}},
-      "render": 7, "seed": -1, "robot_pose": "nonsense"})"));
+      "render": 7, "seed": -1, "robot_pose": "nonsense", "as_built": "anything"})"));
   EXPECT_EQ(r.nominal.geometry.baseline_m, 0.2);
   EXPECT_EQ(r.nominal.geometry.joint_zero, measurement::JointVector::Zero());
   EXPECT_EQ(r.spec.max_rad, measurement::HeadSpec::EuroHead().max_rad);
   EXPECT_EQ(r.centring_noise_px, 0.1);
+  EXPECT_TRUE(r.model_tolerance.exact());
+}
+
+TEST(RobotConfig, ModelToleranceIsReadInRadians) {
+  const std::string path = WriteRobot("robot_tolerance", R"({"model": "m.obj",
+      "head": {"baseline_m": 0.18}, "cameras": {"nominal": "cam.yaml"},
+      "model_tolerance": {"part_shift_m": 0.004, "part_rotation_deg": 0.3}})");
+  const RobotConfig r = LoadRobotConfig(path);
+  EXPECT_EQ(r.model_tolerance.part_shift_sigma_m, 0.004);
+  EXPECT_NEAR(r.model_tolerance.part_rotation_sigma_rad, DegToRad(0.3), 1e-16);
+  EXPECT_FALSE(r.model_tolerance.exact());
+  // Either sigma may be given alone; the other is zero.
+  const RobotConfig s = LoadRobotConfig(WriteRobot("robot_tolerance_shift", R"({"model": "m.obj",
+      "head": {"baseline_m": 0.18}, "cameras": {"nominal": "cam.yaml"},
+      "model_tolerance": {"part_shift_m": 0.002}})"));
+  EXPECT_EQ(s.model_tolerance.part_shift_sigma_m, 0.002);
+  EXPECT_EQ(s.model_tolerance.part_rotation_sigma_rad, 0.0);
+  // An empty block is the exact model.
+  const RobotConfig e = LoadRobotConfig(WriteRobot("robot_tolerance_empty", R"({"model": "m.obj",
+      "head": {"baseline_m": 0.18}, "cameras": {"nominal": "cam.yaml"}, "model_tolerance": {}})"));
+  EXPECT_TRUE(e.model_tolerance.exact());
+}
+
+// A scene's model tolerance is the robot half's: LoadScene copies it, and its "as_built"
+// block (the simulated world) is skipped by the robot reader.
+TEST(RobotConfig, SceneModelToleranceIsTheRobotHalfs) {
+  const std::string path = WriteRobot("robot_tolerance_scene", R"({"model": "m.obj",
+      "head": {"baseline_m": 0.18}, "cameras": {"nominal": "cam.yaml"},
+      "model_tolerance": {"part_shift_m": 0.003, "part_rotation_deg": 0.2},
+      "as_built": {"part_shift_sigma_m": 0.003, "parts": [{"part": 2, "missing": true}]}})");
+  const RobotConfig robot = LoadRobotConfig(path);
+  const simulation::Scene scene = simulation::LoadScene(path);
+  ExpectSameRobot(robot, scene);
+  EXPECT_EQ(scene.model_tolerance.part_shift_sigma_m, 0.003);
+  EXPECT_EQ(scene.as_built.part_shift_sigma_m, 0.003);
+}
+
+TEST(RobotConfig, ModelToleranceErrorsNameTheFileAndTheField) {
+  const std::string base =
+      R"({"model": "m.obj", "head": {"baseline_m": 0.18}, "cameras": {"nominal": "cam.yaml"}, )";
+  struct Case {
+    std::string tag, block, expected;
+  };
+  const std::vector<Case> cases = {
+      {"unknown", R"({"part_shfit_m": 0.01})", "/model_tolerance/part_shfit_m: unknown field"},
+      {"not_object", "0.01", "/model_tolerance: must be an object"},
+      {"bad_type", R"({"part_shift_m": "1 mm"})",
+       "/model_tolerance/part_shift_m: must be a number"},
+      {"negative_shift", R"({"part_shift_m": -0.001})",
+       "/model_tolerance/part_shift_m: must be in [0, 1] m"},
+      {"large_shift", R"({"part_shift_m": 1.5})",
+       "/model_tolerance/part_shift_m: must be in [0, 1] m"},
+      {"negative_rotation", R"({"part_rotation_deg": -0.1})",
+       "/model_tolerance/part_rotation_deg: must be in [0, 0.5] rad"},
+      {"large_rotation", R"({"part_rotation_deg": 30})",
+       "/model_tolerance/part_rotation_deg: must be in [0, 0.5] rad"},
+  };
+  for (const Case& c : cases) {
+    const std::string path =
+        WriteRobot("robot_tolerance_err_" + c.tag, base + R"("model_tolerance": )" + c.block + "}");
+    const std::string message = ErrorOf(path);
+    EXPECT_THAT(message, testing::HasSubstr(path)) << c.tag;
+    EXPECT_THAT(message, testing::HasSubstr(c.expected)) << c.tag << ": " << message;
+  }
+}
+
+TEST(ModelTolerance, ValidateRejectsBadSigmas) {
+  const auto message = [](double shift_m, double rotation_rad) -> std::string {
+    ModelTolerance t;
+    t.part_shift_sigma_m = shift_m;
+    t.part_rotation_sigma_rad = rotation_rad;
+    try {
+      t.Validate();
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_EQ(message(0.0, 0.0), "");
+  EXPECT_EQ(message(1.0, 0.5), "");
+  EXPECT_THAT(message(-0.001, 0.0), testing::HasSubstr("part_shift_m -0.001 must be in"));
+  EXPECT_THAT(message(1.01, 0.0), testing::HasSubstr("part_shift_m 1.01 must be in"));
+  EXPECT_THAT(message(std::nan(""), 0.0), testing::HasSubstr("part_shift_m nan must be in"));
+  EXPECT_THAT(message(0.0, -0.01), testing::HasSubstr("part_rotation_deg"));
+  EXPECT_THAT(message(0.0, 0.51), testing::HasSubstr("part_rotation_deg"));
+  EXPECT_THAT(message(0.0, INFINITY), testing::HasSubstr("part_rotation_deg inf must be in"));
 }
 
 }  // namespace

@@ -8,3 +8,6 @@ verge_add_test(simulation_simulated_head_tests
 verge_add_test(simulation_scene_tests
   SOURCES scene_test.cpp
   LINK verge::simulation)
+verge_add_test(simulation_as_built_tests
+  SOURCES as_built_test.cpp
+  LINK verge::simulation)

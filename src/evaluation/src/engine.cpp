@@ -50,7 +50,7 @@ class GeometricTrial : public TrialMeasurer {
   GeometricTrial(const EngineOptions& o, const BenchEnvironment& env,
                  const simulation::Scene& scene) {
     if (o.head_calibration == "rig") {
-      SimulationRig rig(env.model, scene, Observer::kSynthetic, RigSeed(o), o.rig);
+      SimulationRig rig(env.model, scene, Observer::kSynthetic, RigSeed(o), o.rig, o.world);
       belief_ = Believe(&rig, scene, o, &calibration_failure_);
     } else {
       belief_ = Believe(nullptr, scene, o, &calibration_failure_);
@@ -59,8 +59,8 @@ class GeometricTrial : public TrialMeasurer {
     mo.method = o.method;
     mo.centring_sigma_px = scene.centring_noise_px;
     mo.seed = o.measurer_seed != 0 ? o.measurer_seed : DeriveSeed(o.seed, 3);
-    measurer_ = std::make_shared<simulation::GeometricMeasurer>(env.map, scene.truth, belief_,
-                                                                scene.spec, mo);
+    measurer_ = std::make_shared<simulation::GeometricMeasurer>(
+        o.world ? o.world->map : env.map, scene.truth, belief_, scene.spec, mo);
   }
   std::shared_ptr<localization::JunctionMeasurer> measurer() override { return measurer_; }
   void SetRobotPose(const Pose3& world_T_robot) override { measurer_->SetRobotPose(world_T_robot); }
@@ -95,7 +95,7 @@ class LoopTrial : public TrialMeasurer {
  public:
   LoopTrial(Observer observer, const EngineOptions& o, const BenchEnvironment& env,
             const simulation::Scene& scene)
-      : rig_(env.model, scene, observer, RigSeed(o), o.rig) {
+      : rig_(env.model, scene, observer, RigSeed(o), o.rig, o.world) {
     const std::uint64_t seed = o.seed;
     belief_ = Believe(&rig_, scene, o, &calibration_failure_);
     // The library's head measurers (the closed loop, or one photogrammetry shot) on the

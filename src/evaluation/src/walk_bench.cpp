@@ -97,6 +97,7 @@ enum Stream : std::uint64_t {
   kImperfections = 1,
   kGuess = 2,
   kOdometry = 3,
+  kAsBuilt = 4,
   kMeasurerBase = 10,  // + method index
 };
 
@@ -180,6 +181,15 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
   seq.initial_sigma_translation_m = o.guess_translation_m;
   seq.initial_sigma_rotation_rad = o.guess_rotation_rad;
 
+  // The trial's world as built (every method measures the same structure).
+  simulation::AsBuiltSpec as_built = o.as_built ? *o.as_built : env.scene.as_built;
+  std::shared_ptr<const simulation::AsBuiltWorld> world;
+  if (!as_built.exact()) {
+    as_built.seed = DeriveSeed(trial_seed, kAsBuilt);
+    world = std::make_shared<const simulation::AsBuiltWorld>(
+        simulation::MakeAsBuiltWorld(*env.model, as_built));
+  }
+
   std::vector<FixRecord> out;
   for (size_t mi = 0; mi < o.methods.size(); ++mi) {
     const localization::Method method = o.methods[mi];
@@ -191,6 +201,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
     eo.given_belief = o.given_belief;
     eo.seed = DeriveSeed(trial_seed, kMeasurerBase + mi);
     eo.rig = o.rig;
+    eo.world = world;
     eo.logger = o.logger;
     std::unique_ptr<TrialMeasurer> measurer = MakeEngine(eo, env, scene);
     if (!measurer->calibration_failure().empty()) {
@@ -216,6 +227,7 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
     lo.max_junctions = seq.max_junctions;
     lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
     lo.refine_calibration = o.refine_calibration;
+    lo.model_tolerance = o.model_tolerance ? *o.model_tolerance : env.scene.model_tolerance;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
     seq.method = method;
     const localization::WalkSummary walk_summary = localization::RunWalk(

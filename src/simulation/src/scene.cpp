@@ -102,6 +102,12 @@ void Scene::Validate() const {
                  what << ": centring_noise_px must be in [0, 100)");
   VERGE_THROW_IF(!AllFinite(world_T_robot.matrix()) || !AllFinite(nominal.robot_T_head.matrix()),
                  what << ": poses must be finite");
+  try {
+    model_tolerance.Validate();
+  } catch (const Error& e) {
+    throw Error(what, e.what());
+  }
+  as_built.Validate(what);
 }
 
 namespace {
@@ -187,8 +193,66 @@ void ReadMechanics(const JsonReader& r, HeadMechanics* mech) {
   }
 }
 
-// The simulated world's fields: imperfections, joint zeros, mechanics, rendering, seed and
-// the default robot pose. The robot reader has checked every key and the robot half.
+// The simulated world's departure from the CAD model (AsBuiltSpec; degrees in the file).
+AsBuiltSpec ReadAsBuilt(const JsonReader& r) {
+  r.RejectUnknownKeys({"part_shift_sigma_m", "part_rotation_sigma_deg", "seed", "parts", "extra"});
+  AsBuiltSpec a;
+  a.part_shift_sigma_m = r.Number("part_shift_sigma_m", 0.0);
+  if (!(a.part_shift_sigma_m >= 0 && a.part_shift_sigma_m <= 0.5)) {
+    r.Fail("part_shift_sigma_m", "must be in [0, 0.5] m");
+  }
+  a.part_rotation_sigma_rad = DegToRad(r.Number("part_rotation_sigma_deg", 0.0));
+  if (!(a.part_rotation_sigma_rad >= 0 && a.part_rotation_sigma_rad <= 0.5)) {
+    r.Fail("part_rotation_sigma_deg", "must be in [0, 0.5] rad ([0, 28.6] deg)");
+  }
+  if (r.Has("seed")) {
+    const Json& s = r.json().at("seed");
+    if (!s.is_number_unsigned()) r.Fail("seed", "must be a non-negative integer");
+    a.seed = s.get<std::uint64_t>();
+  }
+  const auto element = [&](const std::string& key, size_t i) {
+    return JsonReader(r.Array(key)[i], r.source(), r.PathOf(key) + "/" + std::to_string(i));
+  };
+  if (r.Has("parts")) {
+    const size_t n = r.Array("parts").size();
+    for (size_t i = 0; i < n; ++i) {
+      const JsonReader p = element("parts", i);
+      p.RejectUnknownKeys({"part", "shift_m", "rotation_deg", "missing"});
+      PartDeviation d;
+      d.part = p.Integer("part");
+      if (d.part < 0) p.Fail("part", "must be a part id >= 0, not " + std::to_string(d.part));
+      for (size_t k = 0; k < a.parts.size(); ++k) {
+        if (a.parts[k].part == d.part) {
+          p.Fail("part", "part " + std::to_string(d.part) + " is listed twice (also " +
+                             r.PathOf("parts") + "/" + std::to_string(k) + ")");
+        }
+      }
+      d.shift_m = p.Vector3("shift_m", Vec3::Zero());
+      d.rotation_rad = p.Vector3("rotation_deg", Vec3::Zero()) * DegToRad(1.0);
+      d.missing = p.Bool("missing", false);
+      a.parts.push_back(d);
+    }
+  }
+  if (r.Has("extra")) {
+    const size_t n = r.Array("extra").size();
+    for (size_t i = 0; i < n; ++i) {
+      const JsonReader b = element("extra", i);
+      b.RejectUnknownKeys({"min_m", "max_m"});
+      ExtraBox box;
+      box.min_m = b.Vector3("min_m");
+      box.max_m = b.Vector3("max_m");
+      if (!(box.min_m.array() < box.max_m.array()).all()) {
+        b.Fail("max_m", "must exceed min_m on every axis");
+      }
+      a.extra.push_back(box);
+    }
+  }
+  return a;
+}
+
+// The simulated world's fields: imperfections, joint zeros, mechanics, rendering, seed, the
+// default robot pose and the as-built structure. The robot reader has checked every key and
+// the robot half.
 void ReadSimulatedWorld(const JsonReader& root, Scene* scene) {
   const JsonReader head = root.Object("head");
   if (head.Has("joint_zero_deg")) {
@@ -208,6 +272,7 @@ void ReadSimulatedWorld(const JsonReader& root, Scene* scene) {
     scene->seed = s.get<std::uint64_t>();
   }
   scene->world_T_robot = root.Pose("robot_pose", Pose3::Identity());
+  if (root.Has("as_built")) scene->as_built = ReadAsBuilt(root.Object("as_built"));
 }
 
 }  // namespace
@@ -222,6 +287,7 @@ Scene LoadScene(const std::string& path) {
   scene.spec = robot.spec;
   scene.nominal = robot.nominal;
   scene.centring_noise_px = robot.centring_noise_px;
+  scene.model_tolerance = robot.model_tolerance;
   const Json json = ReadJsonFile(path);
   ReadSimulatedWorld(JsonReader(json, path), &scene);
   scene.UpdateTruth();
@@ -252,6 +318,30 @@ Json ImperfectionToJson(const CameraImperfection& i) {
 
 std::vector<double> Degrees(const JointVector& v) {
   return {RadToDeg(v[0]), RadToDeg(v[1]), RadToDeg(v[2]), RadToDeg(v[3])};
+}
+
+Json Metres(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+Json DecimalDegrees(const Vec3& v) {
+  return {RadToDecimalDeg(v.x()), RadToDecimalDeg(v.y()), RadToDecimalDeg(v.z())};
+}
+
+Json AsBuiltToJson(const AsBuiltSpec& a) {
+  Json parts = Json::array();
+  for (const PartDeviation& d : a.parts) {
+    parts.push_back(Json{{"part", d.part},
+                         {"shift_m", Metres(d.shift_m)},
+                         {"rotation_deg", DecimalDegrees(d.rotation_rad)},
+                         {"missing", d.missing}});
+  }
+  Json extra = Json::array();
+  for (const ExtraBox& b : a.extra) {
+    extra.push_back(Json{{"min_m", Metres(b.min_m)}, {"max_m", Metres(b.max_m)}});
+  }
+  return Json{{"part_shift_sigma_m", a.part_shift_sigma_m},
+              {"part_rotation_sigma_deg", RadToDecimalDeg(a.part_rotation_sigma_rad)},
+              {"seed", a.seed},
+              {"parts", parts},
+              {"extra", extra}};
 }
 
 }  // namespace
@@ -312,8 +402,16 @@ void SaveScene(const std::string& path, const Scene& scene) {
            {"target_white", o.target_white},
            {"target_black", o.target_black}};
   j["centring_noise_px"] = scene.centring_noise_px;
+  if (!scene.model_tolerance.exact()) {
+    j["model_tolerance"] =
+        Json{{"part_shift_m", scene.model_tolerance.part_shift_sigma_m},
+             {"part_rotation_deg", RadToDecimalDeg(scene.model_tolerance.part_rotation_sigma_rad)}};
+  }
   j["seed"] = scene.seed;
   j["robot_pose"] = PoseToJson(scene.world_T_robot);
+  if (!scene.as_built.exact() || scene.as_built.seed != 1) {
+    j["as_built"] = AsBuiltToJson(scene.as_built);
+  }
   WriteJsonFile(path, j);
 }
 

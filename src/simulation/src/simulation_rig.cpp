@@ -69,8 +69,10 @@ void RigOptions::Validate() const {
 }
 
 SimulationRig::SimulationRig(std::shared_ptr<const cad::Model> model, const Scene& scene,
-                             Observer observer, std::uint64_t seed, RigOptions options)
+                             Observer observer, std::uint64_t seed, RigOptions options,
+                             std::shared_ptr<const AsBuiltWorld> world)
     : model_(std::move(model)),
+      world_(std::move(world)),
       scene_(scene),
       observer_(observer),
       options_(options),
@@ -81,7 +83,8 @@ SimulationRig::SimulationRig(std::shared_ptr<const cad::Model> model, const Scen
   if (observer_ == Observer::kRendered) {
     Scene s = scene_;
     s.seed = seed;
-    sim_ = std::make_unique<SimulatedHead>(model_, s);
+    sim_ = world_ ? std::make_unique<SimulatedHead>(world_->mesh, s)
+                  : std::make_unique<SimulatedHead>(model_, s);
     sim_->SetRobotPose(world_T_robot_);
   } else {
     geo_ = std::make_unique<GeometricHead>(scene_.truth, scene_.spec, DeriveSeed(seed, 1),
@@ -289,9 +292,14 @@ std::unique_ptr<JunctionDetector> SimulationRig::MakeJunctionDetector(
                                                  believed);
   }
   const CameraIntrinsics& cam = scene_.truth.left;
+  // As built: the junction where it really is; a missing one projects nowhere.
+  Vec3 p_true = p_in_world;
+  bool present = true;
+  if (world_) present = world_->TruePosition(junction_id, &p_true);
   return std::make_unique<SyntheticDetector>(
-      [this, p_in_world](Side side) {
-        return geo_->TruePixel(WorldTHeadTrue().inverse() * p_in_world, side);
+      [this, p_true, present](Side side) -> std::optional<Vec2> {
+        if (!present) return std::nullopt;
+        return geo_->TruePixel(WorldTHeadTrue().inverse() * p_true, side);
       },
       scene_.centring_noise_px, seed, cam.width, cam.height);
 }

@@ -36,6 +36,21 @@ struct Junction {
   // through gives two opposite branches, a line that ends here one).
   std::vector<Vec3> branch_directions;
   std::vector<int> branch_line_ids;  // line id of each branch
+  // The parts (ModelPart::id) the junction belongs to: those with a vertex at it (a corner
+  // of a plate, the end of a stiffener), else those whose surface passes through it (two
+  // lines crossing on a face). Sorted; several where parts meet at one corner.
+  std::vector<int> parts;
+};
+
+// A part of the model: a connected piece of the mesh (triangles sharing vertices after
+// welding), as a plate, a stiffener or a bracket is modelled. Parts that share vertices
+// exactly are one part.
+struct ModelPart {
+  int id = -1;
+  Vec3 centroid = Vec3::Zero();  // area-weighted centroid of its surface, world, metres
+  Vec3 bbox_min = Vec3::Zero();  // world, metres
+  Vec3 bbox_max = Vec3::Zero();
+  int triangles = 0;
 };
 
 struct ModelOptions {
@@ -115,6 +130,9 @@ class Model {
   const TriangleMesh& mesh() const;
   const std::vector<FeatureLine>& lines() const;
   const std::vector<Junction>& junctions() const;
+  const std::vector<ModelPart>& parts() const;
+  // The part of every triangle of mesh(), in mesh().triangles order.
+  const std::vector<int>& triangle_parts() const;
   const std::string& source() const;
   Vec3 bbox_min() const;
   Vec3 bbox_max() const;

@@ -24,6 +24,10 @@ struct MapJunction {
   // Length (m) of each branch, from the junction to the end of its line; empty or a
   // missing entry means "long" (at least as long as any search window).
   std::vector<double> branch_lengths_m;
+  // The CAD parts it belongs to (cad::Junction::parts) and their centroids (world, metres),
+  // for the model-error term (ModelErrorTerms); empty when unknown.
+  std::vector<int> parts;
+  std::vector<Vec3> part_centroids;
 };
 
 class JunctionMap {

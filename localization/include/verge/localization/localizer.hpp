@@ -114,6 +114,11 @@ struct LocalizerOptions {
   // through the refined intrinsics (RereadBearing). The measurer keeps driving the head
   // with the calibration it was given. Off: every fix starts from the given calibration.
   bool refine_calibration = false;
+  // How far the structure may stand from the CAD (model_tolerance.hpp): when not exact,
+  // every junction's CAD position carries its parts' offsets, estimated with the pose and
+  // marginalised (PoseMeasurement::model_error), and the fix reports each part's offset
+  // (LocalizationSummary::parts).
+  ModelTolerance model_tolerance;
   Logger logger;              // default: silent
   ProgressCallback progress;  // (tried, max_attempts, "localize"); may be empty
   void Validate() const;      // throws verge::Error naming the field
@@ -171,6 +176,22 @@ struct FixProgress {
   Mat6 covariance = Mat6::Identity();  // tangent (dt, dtheta), world frame
 };
 
+// A CAD part as the fix measured it (LocalizerOptions::model_tolerance not exact): its
+// estimated offset from the design position and whether it departs from its tolerance.
+struct PartReport {
+  int part = -1;                     // cad::ModelPart::id
+  int junctions = 0;                 // junctions of the fix on this part
+  Vec3 shift_m = Vec3::Zero();       // estimated shift, world frame, metres
+  Vec3 rotation_rad = Vec3::Zero();  // estimated rotation vector about its centroid, world
+  // Posterior covariance of (shift, rotation), metres and radians.
+  Mat6 covariance = Mat6::Identity();
+  // The departure test (PoseSolution::PartOffset): chi2 over dof, and significant when
+  // chi2 exceeds its LocalizerOptions::gate_probability quantile.
+  double chi2 = 0.0;
+  int dof = 0;
+  bool significant = false;
+};
+
 struct LocalizationSummary {
   LocalizationStatus status = LocalizationStatus::kLost;
   std::string reason;
@@ -197,6 +218,8 @@ struct LocalizationSummary {
   // (PoseSolution::calibration_error); empty when the calibration has no error covariance.
   Eigen::VectorXd calibration_error;
   Eigen::MatrixXd calibration_error_covariance;
+  // The parts the final solve measured, when the model carries a tolerance.
+  std::vector<PartReport> parts;
   bool usable() const {
     return status == LocalizationStatus::kOk || status == LocalizationStatus::kDegraded;
   }

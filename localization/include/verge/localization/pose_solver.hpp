@@ -19,6 +19,12 @@
 //    with a unit normal prior. A calibration error is the same at every fixation, so it
 //    does not average out over junctions; this is what keeps the covariance honest with a
 //    calibrated (not true) head. Point measurements do not carry it.
+//  * the model's error, when measurements carry ModelErrorTerms: one whitened 6-vector u
+//    per CAD part (its shift and rotation about its centroid over their tolerances), with a
+//    unit normal prior, moving the CAD position of every junction of that part (exactly,
+//    inside the residual). Junctions of one displaced plate then move together instead of
+//    each being an independent error; PoseSolution::part_offsets gives each part's
+//    posterior and a test of whether it departs from its tolerance.
 // Pose parameterisation: world_T_robot on SE(3) as the product manifold of a unit
 // quaternion (Ceres' EigenQuaternionManifold: the update is R <- Exp(dtheta) * R, a rotation
 // vector in the WORLD frame) and R^3 (t <- t + dt).
@@ -33,10 +39,26 @@
 #include "verge/common/geometry.hpp"
 #include "verge/common/statistics.hpp"
 #include "verge/common/tangent.hpp"
+#include "verge/localization/junction_map.hpp"
+#include "verge/localization/model_tolerance.hpp"
 #include "verge/measurement/kinematics.hpp"
 #include "verge/measurement/observation.hpp"
 
 namespace verge::localization {
+
+// The error of a CAD position as built: the junction really is at
+// p_in_world + d_p_d_u * u, u ~ N(0, I_6) the whitened offset of `part`, shared by every
+// measurement of the solve that names the same part.
+struct ModelErrorTerm {
+  int part = -1;                                                              // cad::ModelPart::id
+  Eigen::Matrix<double, 3, 6> d_p_d_u = Eigen::Matrix<double, 3, 6>::Zero();  // metres per unit
+};
+
+// The model-error terms of junction j under `tolerance`: one per part of the junction, each
+// weighted 1/(number of parts) (a corner where parts meet moves with their mean),
+// u = (shift / part_shift_sigma_m, rotation / part_rotation_sigma_rad), the rotation about
+// the part's centroid. Empty when the tolerance is exact or the junction names no part.
+std::vector<ModelErrorTerm> ModelErrorTerms(const MapJunction& j, const ModelTolerance& tolerance);
 
 // A junction measurement paired with the CAD position it is supposed to be.
 struct PoseMeasurement {
@@ -45,6 +67,8 @@ struct PoseMeasurement {
   Vec3 p_in_world = Vec3::Zero();           // CAD junction position (world = CAD frame), metres
   measurement::BearingObservation bearing;  // when kind == kBearing
   measurement::PointObservation point;      // when kind == kPoint
+  // How the CAD position may be wrong (empty: taken as exact).
+  std::vector<ModelErrorTerm> model_error;
   int junction_id() const {
     return kind == Kind::kBearing ? bearing.junction_id : point.junction_id;
   }
@@ -116,6 +140,20 @@ struct PoseSolution {
   // pose marginalised out). Empty otherwise, or when the pose is not fully determined.
   Eigen::VectorXd calibration_error;
   Eigen::MatrixXd calibration_error_covariance;
+  // One per part named by the measurements' ModelErrorTerms (in order of first
+  // appearance), when the pose is fully determined: the whitened offset u it estimates,
+  // its posterior covariance (everything else marginalised), and the part's departure
+  // test: chi2 = u^T (I - P)^+ u over the `dof` directions the measurements inform
+  // (I - P eigenvalues above 1e-3), chi-square with dof degrees of freedom while the part
+  // is within its tolerance.
+  struct PartOffset {
+    int part = -1;
+    Vec6 u = Vec6::Zero();
+    Mat6 covariance = Mat6::Identity();
+    double chi2 = 0.0;
+    int dof = 0;
+  };
+  std::vector<PartOffset> part_offsets;
   double compute_time_s = 0.0;
 };
 
@@ -141,6 +179,19 @@ Eigen::VectorXd WhitenedResidual(const PoseMeasurement& m,
 Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m,
                                        const measurement::HeadCalibration& calibration,
                                        const Pose3& world_T_robot);
+
+// Whitened sensitivity B (dimension x 6 per term) of a measurement's residual to its
+// ModelErrorTerms' u at world_T_robot: the model alone gives the whitened residual a
+// covariance B B^T (within one measurement; measurements of one part also correlate).
+// 0 columns when the measurement has no term.
+Eigen::MatrixXd ModelErrorSensitivity(const PoseMeasurement& m,
+                                      const measurement::HeadCalibration& calibration,
+                                      const Pose3& world_T_robot);
+// [CalibrationSensitivity | ModelErrorSensitivity]: what the innovation gates add to a
+// measurement's whitened covariance besides the pose.
+Eigen::MatrixXd NuisanceSensitivity(const PoseMeasurement& m,
+                                    const measurement::HeadCalibration& calibration,
+                                    const Pose3& world_T_robot);
 
 // A bearing's normalised image coordinates, read through `read_with`'s intrinsics, read
 // again from the same pixels through `now`'s (the rest unchanged): a measurement made with

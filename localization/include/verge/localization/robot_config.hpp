@@ -12,6 +12,7 @@
 #include <string>
 
 #include "verge/cad/import.hpp"
+#include "verge/localization/model_tolerance.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/kinematics.hpp"
 
@@ -25,6 +26,8 @@ struct RobotConfig {
   // The nominal head: ideal geometry (joint zeros 0), robot_T_head and the nominal cameras.
   measurement::HeadCalibration nominal;
   double centring_noise_px = 0.1;  // expected centring noise of a junction tracker (px)
+  // How far the structure may deviate from the CAD ("model_tolerance"; exact when absent).
+  ModelTolerance model_tolerance;
 };
 
 // Reads a robot file (or a scene file as one). Throws verge::Error naming the file and the

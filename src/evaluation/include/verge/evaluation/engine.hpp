@@ -67,6 +67,9 @@ struct EngineOptions {
   std::optional<std::uint64_t> rig_seed;
   // Where the calibration rig puts its targets ("rig" belief).
   simulation::RigOptions rig;
+  // The structure as built (simulation/as_built.hpp): rendered and measured instead of the
+  // CAD model when given (the software still reads the CAD model of the environment).
+  std::shared_ptr<const simulation::AsBuiltWorld> world;
   Logger logger;
 };
 

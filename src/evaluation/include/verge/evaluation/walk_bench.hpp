@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,11 @@ struct BenchOptions {
   // refine_calibration); needs head_calibration "rig", the only belief with an error
   // covariance.
   bool refine_calibration = false;
+  // The structure as built (simulation/as_built.hpp); unset: the scene's "as_built". Each
+  // trial draws its own world from it (the spec's seed replaced by the trial's stream).
+  std::optional<simulation::AsBuiltSpec> as_built;
+  // What the localiser is told of the CAD's accuracy; unset: the scene's "model_tolerance".
+  std::optional<localization::ModelTolerance> model_tolerance;
   // Absolute gate of the false-accept test.
   double gate_translation_m = 0.05;
   double gate_rotation_rad = DegToRad(1.0);  // rad (1 deg)

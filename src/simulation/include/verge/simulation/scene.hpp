@@ -11,8 +11,10 @@
 #include "verge/cad/import.hpp"
 #include "verge/common/camera.hpp"
 #include "verge/common/geometry.hpp"
+#include "verge/localization/model_tolerance.hpp"
 #include "verge/measurement/head_driver.hpp"
 #include "verge/measurement/kinematics.hpp"
+#include "verge/simulation/as_built.hpp"
 #include "verge/simulation/renderer.hpp"
 
 namespace verge::simulation {
@@ -63,6 +65,10 @@ struct Scene {
   double centring_noise_px = 0.1;  // expected centring noise of a junction tracker (px)
   std::uint64_t seed = 1;
   Pose3 world_T_robot = Pose3::Identity();  // default robot pose (for `verge simulate`)
+  // What the software is told of the CAD's accuracy (the robot half, "model_tolerance").
+  localization::ModelTolerance model_tolerance;
+  // How the simulated world departs from the CAD model ("as_built"; exact when absent).
+  AsBuiltSpec as_built;
 
   // A copy with different imperfections (for benchmarks); recomputes truth.
   Scene WithImperfections(const CameraImperfection& left, const CameraImperfection& right,

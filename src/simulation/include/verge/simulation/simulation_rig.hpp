@@ -15,6 +15,7 @@
 #include "verge/measurement/calibration.hpp"
 #include "verge/measurement/photogrammetry.hpp"
 #include "verge/measurement/verging.hpp"
+#include "verge/simulation/as_built.hpp"
 #include "verge/simulation/geometric_head.hpp"
 #include "verge/simulation/scene.hpp"
 #include "verge/simulation/simulated_head.hpp"
@@ -45,8 +46,11 @@ struct RigOptions {
 
 class SimulationRig {
  public:
+  // `world`: the structure as built (as_built.hpp), rendered and measured instead of the
+  // CAD model when given; the CAD tracker still predicts from `model`.
   SimulationRig(std::shared_ptr<const cad::Model> model, const Scene& scene, Observer observer,
-                std::uint64_t seed, RigOptions options = {});
+                std::uint64_t seed, RigOptions options = {},
+                std::shared_ptr<const AsBuiltWorld> world = nullptr);
 
   measurement::HeadDriver& head();
   Observer observer() const { return observer_; }
@@ -94,6 +98,7 @@ class SimulationRig {
  private:
   void PlaceTargets(const std::vector<PlanarTarget>& targets_in_head);
   std::shared_ptr<const cad::Model> model_;
+  std::shared_ptr<const AsBuiltWorld> world_;
   Scene scene_;
   Observer observer_;
   RigOptions options_;
