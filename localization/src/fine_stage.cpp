@@ -181,7 +181,7 @@ void FineStage::Solve() {
           WhitenedResidual(kept_[i], s_.calibration, solution_.world_T_robot, &H);
       out_.junctions[kept_report_[i]].mahalanobis2 =
           Mahalanobis2(r, H, solution_.covariance, -1.0,
-                       NuisanceSensitivity(kept_[i], s_.calibration, solution_.world_T_robot));
+                       NuisanceSensitivity(kept_[i], s_.calibration, solution_.world_T_robot, H));
     }
     int dof = 0;
     const double chi2 = TotalChi2(solution_, &dof);
@@ -263,7 +263,7 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     ++measured_count_;
     ++*measured_in_batch;
     rep.mahalanobis2 =
-        Mahalanobis2(r, H, P_, +1.0, NuisanceSensitivity(pm, s_.calibration, estimate_));
+        Mahalanobis2(r, H, P_, +1.0, NuisanceSensitivity(pm, s_.calibration, estimate_, H));
     if (rep.mahalanobis2 > ChiSquareQuantile(o_.gate_probability, pm.dimension())) {
       rep.outcome = JunctionOutcome::kOutlier;
       rep.message = "innovation beyond the gate";

@@ -398,12 +398,18 @@ std::vector<ModelErrorTerm> ModelErrorTerms(const MapJunction& j, const ModelTol
 Eigen::MatrixXd ModelErrorSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
                                       const Pose3& world_T_robot) {
   if (m.model_error.empty()) return Eigen::MatrixXd(m.dimension(), 0);
-  // The residual depends on the CAD position through p - t (t the world translation of
-  // the pose, this module's tangent moves it by dt): d r / d p = -d r / d dt.
   Eigen::Matrix<double, Eigen::Dynamic, 6> J;
   const Eigen::VectorXd r = WhitenedResidual(m, calibration, world_T_robot, &J);
   if (!AllFinite(r)) return Eigen::MatrixXd(m.dimension(), 0);
-  const Eigen::MatrixXd d_r_d_p = -J.leftCols<3>();
+  return ModelErrorSensitivity(m, J);
+}
+
+Eigen::MatrixXd ModelErrorSensitivity(
+    const PoseMeasurement& m, const Eigen::Matrix<double, Eigen::Dynamic, 6>& pose_jacobian) {
+  if (m.model_error.empty() || pose_jacobian.rows() != m.dimension() || !AllFinite(pose_jacobian))
+    return Eigen::MatrixXd(m.dimension(), 0);
+  // t is the world translation of the pose, which this module's tangent moves by dt.
+  const Eigen::MatrixXd d_r_d_p = -pose_jacobian.leftCols<3>();
   Eigen::MatrixXd B(m.dimension(), 6 * static_cast<int>(m.model_error.size()));
   for (size_t k = 0; k < m.model_error.size(); ++k)
     B.middleCols<6>(6 * static_cast<int>(k)) = d_r_d_p * m.model_error[k].d_p_d_u;
@@ -411,9 +417,10 @@ Eigen::MatrixXd ModelErrorSensitivity(const PoseMeasurement& m, const HeadCalibr
 }
 
 Eigen::MatrixXd NuisanceSensitivity(const PoseMeasurement& m, const HeadCalibration& calibration,
-                                    const Pose3& world_T_robot) {
+                                    const Pose3& world_T_robot,
+                                    const Eigen::Matrix<double, Eigen::Dynamic, 6>& pose_jacobian) {
   const Eigen::MatrixXd A = CalibrationSensitivity(m, calibration, world_T_robot);
-  const Eigen::MatrixXd B = ModelErrorSensitivity(m, calibration, world_T_robot);
+  const Eigen::MatrixXd B = ModelErrorSensitivity(m, pose_jacobian);
   if (B.cols() == 0) return A;
   if (A.cols() == 0) return B;
   Eigen::MatrixXd AB(A.rows(), A.cols() + B.cols());

@@ -23,10 +23,6 @@ const std::vector<std::string> kSceneSpecKeys = {"settle_time_s", "hard_stop_mar
                                                  "seek_velocity_fraction"};
 const std::vector<std::string> kSceneCameraKeys = {"left", "right"};
 
-// The bounds of a model tolerance's sigmas (beyond them the CAD is not the structure).
-constexpr double kMaxPartShiftSigmaM = 1.0;
-constexpr double kMaxPartRotationSigmaRad = 0.5;
-
 void RejectUnknown(const JsonReader& r, std::vector<std::string> known,
                    const std::vector<std::string>& scene_only) {
   known.insert(known.end(), scene_only.begin(), scene_only.end());
@@ -148,11 +144,12 @@ ModelTolerance ReadModelTolerance(const JsonReader& r) {
   r.RejectUnknownKeys({"part_shift_m", "part_rotation_deg"});
   ModelTolerance t;
   t.part_shift_sigma_m = r.Number("part_shift_m", 0.0);
-  if (!(t.part_shift_sigma_m >= 0 && t.part_shift_sigma_m <= kMaxPartShiftSigmaM)) {
+  if (!(t.part_shift_sigma_m >= 0 && t.part_shift_sigma_m <= ModelTolerance::kMaxShiftSigmaM)) {
     r.Fail("part_shift_m", "must be in [0, 1] m");
   }
   t.part_rotation_sigma_rad = DegToRad(r.Number("part_rotation_deg", 0.0));
-  if (!(t.part_rotation_sigma_rad >= 0 && t.part_rotation_sigma_rad <= kMaxPartRotationSigmaRad)) {
+  if (!(t.part_rotation_sigma_rad >= 0 &&
+        t.part_rotation_sigma_rad <= ModelTolerance::kMaxRotationSigmaRad)) {
     r.Fail("part_rotation_deg", "must be in [0, 0.5] rad ([0, 28.6] deg)");
   }
   return t;
@@ -162,10 +159,10 @@ ModelTolerance ReadModelTolerance(const JsonReader& r) {
 
 void ModelTolerance::Validate() const {
   VERGE_THROW_IF(!(std::isfinite(part_shift_sigma_m) && part_shift_sigma_m >= 0 &&
-                   part_shift_sigma_m <= kMaxPartShiftSigmaM),
+                   part_shift_sigma_m <= ModelTolerance::kMaxShiftSigmaM),
                  "model_tolerance: part_shift_m " << part_shift_sigma_m << " must be in [0, 1] m");
   VERGE_THROW_IF(!(std::isfinite(part_rotation_sigma_rad) && part_rotation_sigma_rad >= 0 &&
-                   part_rotation_sigma_rad <= kMaxPartRotationSigmaRad),
+                   part_rotation_sigma_rad <= ModelTolerance::kMaxRotationSigmaRad),
                  "model_tolerance: part_rotation_deg "
                      << RadToDeg(part_rotation_sigma_rad)
                      << " must be in [0, 0.5] rad ([0, 28.6] deg)");

@@ -109,7 +109,7 @@ bool LocalizerContext::Explained(const PooledObservation& ob, const Pose3& world
     Eigen::Matrix<double, Eigen::Dynamic, 6> H;
     const Eigen::VectorXd r = WhitenedResidual(m, calibration, world_T_robot, &H);
     if (AllFinite(r) &&
-        Mahalanobis2(r, H, P, +1.0, NuisanceSensitivity(m, calibration, world_T_robot)) <= gate)
+        Mahalanobis2(r, H, P, +1.0, NuisanceSensitivity(m, calibration, world_T_robot, H)) <= gate)
       return true;
   }
   return false;

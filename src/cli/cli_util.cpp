@@ -138,11 +138,9 @@ double ParseQuantity(const std::string& text, QuantityKind kind, const std::stri
   return value;
 }
 
-void ParseLengthAndAngle(const std::string& text, const std::string& what, double* length_m,
-                         double* angle_rad) {
-  *length_m = 0.0;
-  *angle_rad = 0.0;
-  if (text == "none") return;
+void ForEachQuantity(const std::string& text, const std::string& what,
+                     const std::string& unit_example, const std::string& empty_example,
+                     const std::function<void(const std::string&, double, QuantityKind)>& use) {
   std::stringstream in(text);
   std::string token;
   bool any = false;
@@ -150,14 +148,26 @@ void ParseLengthAndAngle(const std::string& text, const std::string& what, doubl
     double value = 0.0;
     QuantityKind kind = QuantityKind::kLength;
     VERGE_THROW_IF(!ParseQuantity(token, what, &value, &kind),
-                   what << ": '" << token << "' needs its unit (e.g. 3mm or 0.2deg)");
-    VERGE_THROW_IF(!(value >= 0), what << ": '" << token << "' must not be negative");
-    VERGE_THROW_IF(kind == QuantityKind::kTime,
-                   what << ": '" << token << "' is a time; give a length, an angle or both");
-    *(kind == QuantityKind::kLength ? length_m : angle_rad) = value;
+                   what << ": '" << token << "' needs its unit (e.g. " << unit_example << ")");
+    use(token, value, kind);
     any = true;
   }
-  VERGE_THROW_IF(!any, what << ": empty (e.g. 3mm,0.2deg or none)");
+  VERGE_THROW_IF(!any, what << ": empty (e.g. " << empty_example << ")");
+}
+
+void ParseLengthAndAngle(const std::string& text, const std::string& what, double* length_m,
+                         double* angle_rad) {
+  *length_m = 0.0;
+  *angle_rad = 0.0;
+  if (text == "none") return;
+  ForEachQuantity(
+      text, what, "3mm or 0.2deg", "3mm,0.2deg or none",
+      [&](const std::string& token, double value, QuantityKind kind) {
+        VERGE_THROW_IF(!(value >= 0), what << ": '" << token << "' must not be negative");
+        VERGE_THROW_IF(kind == QuantityKind::kTime,
+                       what << ": '" << token << "' is a time; give a length, an angle or both");
+        *(kind == QuantityKind::kLength ? length_m : angle_rad) = value;
+      });
 }
 
 std::string Format(const char* fmt, ...) {

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <mutex>
 #include <string>
 
@@ -58,6 +59,12 @@ bool ParseQuantity(const std::string& text, const std::string& what, double* val
                    QuantityKind* kind);
 // The same, of a required kind (a bare number taken in that kind's unit).
 double ParseQuantity(const std::string& text, QuantityKind kind, const std::string& what);
+// Each comma-separated quantity of `text`, in order, to `use` (token, value, kind). Throws
+// verge::Error naming `what` when a token has no unit ("needs its unit (e.g.
+// UNIT_EXAMPLE)") or there is none ("empty (e.g. EMPTY_EXAMPLE)").
+void ForEachQuantity(const std::string& text, const std::string& what,
+                     const std::string& unit_example, const std::string& empty_example,
+                     const std::function<void(const std::string&, double, QuantityKind)>& use);
 // A length and an angle, comma-separated, each with its unit, in either order ("3mm,0.2deg";
 // one alone leaves the other 0); "none" gives both 0. Throws verge::Error naming `what` on
 // a negative value, a time, a missing unit or an empty text.

@@ -61,25 +61,18 @@ struct LocalizeArgs {
 
 // --target-sigma: a length, an angle, or both, comma-separated, each with its unit.
 void ParseTargetSigma(const std::string& text, LocalizerOptions* lo) {
-  std::stringstream in(text);
-  std::string token;
-  bool any = false;
-  while (std::getline(in, token, ',')) {
-    double value = 0.0;
-    QuantityKind kind = QuantityKind::kLength;
-    VERGE_THROW_IF(!ParseQuantity(token, "--target-sigma", &value, &kind),
-                   "--target-sigma: '" << token << "' needs its unit (e.g. 1mm or 0.02deg)");
-    VERGE_THROW_IF(!(value > 0), "--target-sigma: '" << token << "' must be positive");
-    if (kind == QuantityKind::kLength) {
-      lo->target_sigma_translation_m = value;
-    } else if (kind == QuantityKind::kAngle) {
-      lo->target_sigma_rotation_rad = value;
-    } else {
-      throw Error("--target-sigma: '" + token + "' is a time; give a length, an angle or both");
-    }
-    any = true;
-  }
-  VERGE_THROW_IF(!any, "--target-sigma: empty (e.g. 1mm,0.02deg)");
+  ForEachQuantity(
+      text, "--target-sigma", "1mm or 0.02deg", "1mm,0.02deg",
+      [lo](const std::string& token, double value, QuantityKind kind) {
+        VERGE_THROW_IF(!(value > 0), "--target-sigma: '" << token << "' must be positive");
+        if (kind == QuantityKind::kLength) {
+          lo->target_sigma_translation_m = value;
+        } else if (kind == QuantityKind::kAngle) {
+          lo->target_sigma_rotation_rad = value;
+        } else {
+          throw Error("--target-sigma: '" + token + "' is a time; give a length, an angle or both");
+        }
+      });
 }
 
 // One point of a fix's progress: its translation error against the truth and its predicted

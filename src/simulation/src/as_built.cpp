@@ -95,32 +95,32 @@ AsBuiltWorld MakeAsBuiltWorld(const cad::Model& model, const AsBuiltSpec& spec) 
     world.deviations[listed.part] = listed;
   }
 
-  // The mesh: every vertex moved with its part (a part is a connected piece, so a vertex
-  // has one part); triangles of missing parts dropped; extra boxes appended.
+  // What stands: the CAD without its missing parts, with the extra boxes (their vertices
+  // after the CAD's). The world's mesh is that with every CAD vertex moved with its part (a
+  // part is a connected piece, so a vertex has one part); unmoved, it decides visibility.
   const cad::TriangleMesh& cad_mesh = model.mesh();
   const std::vector<int>& triangle_parts = model.triangle_parts();
-  auto mesh = std::make_shared<cad::TriangleMesh>();
-  mesh->vertices = cad_mesh.vertices;
+  cad::TriangleMesh standing;
+  standing.vertices = cad_mesh.vertices;
+  for (size_t t = 0; t < cad_mesh.triangles.size(); ++t) {
+    if (!world.deviations[triangle_parts[t]].missing)
+      standing.triangles.push_back(cad_mesh.triangles[t]);
+  }
+  for (const ExtraBox& box : spec.extra) cad::Append(&standing, cad::MakeBox(box.min_m, box.max_m));
+  VERGE_THROW_IF(standing.empty(), "as_built: every part of " << model.source() << " is missing");
+  auto mesh = std::make_shared<cad::TriangleMesh>(standing);
   std::vector<int> vertex_part(cad_mesh.vertices.size(), -1);
   for (size_t t = 0; t < cad_mesh.triangles.size(); ++t)
     for (int v : cad_mesh.triangles[t]) vertex_part[v] = triangle_parts[t];
-  for (size_t v = 0; v < mesh->vertices.size(); ++v) {
+  for (size_t v = 0; v < cad_mesh.vertices.size(); ++v) {
     const int part = vertex_part[v];
     if (part >= 0) {
       mesh->vertices[v] = Moved(cad_mesh.vertices[v], world.deviations[part], parts[part].centroid);
     }
   }
-  for (size_t t = 0; t < cad_mesh.triangles.size(); ++t) {
-    if (!world.deviations[triangle_parts[t]].missing)
-      mesh->triangles.push_back(cad_mesh.triangles[t]);
-  }
-  for (const ExtraBox& box : spec.extra)
-    cad::Append(mesh.get(), cad::MakeBox(box.min_m, box.max_m));
-  VERGE_THROW_IF(mesh->empty(), "as_built: every part of " << model.source() << " is missing");
   world.mesh = mesh;
 
-  // The junctions where they are; visibility from the CAD model without the missing parts
-  // and with the extra boxes.
+  // The junctions where they are; visibility from what stands, unmoved.
   std::vector<localization::MapJunction> junctions;
   std::vector<Vec3> cad_positions;
   for (const cad::Junction& j : model.junctions()) {
@@ -134,18 +134,10 @@ AsBuiltWorld MakeAsBuiltWorld(const cad::Model& model, const AsBuiltSpec& spec) 
     junctions.push_back(std::move(m));
     cad_positions.push_back(j.position);
   }
-  cad::TriangleMesh occluders;
-  occluders.vertices = cad_mesh.vertices;
-  for (size_t t = 0; t < cad_mesh.triangles.size(); ++t) {
-    if (!world.deviations[triangle_parts[t]].missing)
-      occluders.triangles.push_back(cad_mesh.triangles[t]);
-  }
-  for (const ExtraBox& box : spec.extra)
-    cad::Append(&occluders, cad::MakeBox(box.min_m, box.max_m));
   cad::ModelOptions world_options;
   world_options.merge_tolerance_m = model.tolerance_m();
   auto occluder_model = std::make_shared<const cad::Model>(
-      cad::Model::FromMesh(std::move(occluders), world_options, model.source() + " (as built)"));
+      cad::Model::FromMesh(std::move(standing), world_options, model.source() + " (as built)"));
   world.map = std::make_shared<AsBuiltJunctionMap>(std::move(junctions), std::move(cad_positions),
                                                    occluder_model);
   return world;

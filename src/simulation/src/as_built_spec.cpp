@@ -11,10 +11,6 @@ namespace verge::simulation {
 
 namespace {
 
-// Beyond these a part is not "as built" from its drawing but somewhere else.
-constexpr double kMaxShiftSigmaM = 0.5;
-constexpr double kMaxRotationSigmaRad = 0.5;
-
 // "(x, y, z)".
 const Eigen::IOFormat kTriple(Eigen::StreamPrecision, Eigen::DontAlignCols, ", ", ", ", "", "", "(",
                               ")");
@@ -24,10 +20,10 @@ const Eigen::IOFormat kTriple(Eigen::StreamPrecision, Eigen::DontAlignCols, ", "
 void AsBuiltSpec::Validate(const std::string& what) const {
   VERGE_THROW_IF(
       !(std::isfinite(part_shift_sigma_m) && part_shift_sigma_m >= 0 &&
-        part_shift_sigma_m <= kMaxShiftSigmaM),
+        part_shift_sigma_m <= AsBuiltSpec::kMaxShiftSigmaM),
       what << ": as_built part_shift_sigma_m " << part_shift_sigma_m << " must be in [0, 0.5] m");
   VERGE_THROW_IF(!(std::isfinite(part_rotation_sigma_rad) && part_rotation_sigma_rad >= 0 &&
-                   part_rotation_sigma_rad <= kMaxRotationSigmaRad),
+                   part_rotation_sigma_rad <= AsBuiltSpec::kMaxRotationSigmaRad),
                  what << ": as_built part_rotation_sigma_deg " << RadToDeg(part_rotation_sigma_rad)
                       << " must be in [0, 0.5] rad ([0, 28.6] deg)");
   std::set<int> listed;

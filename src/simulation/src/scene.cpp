@@ -198,11 +198,12 @@ AsBuiltSpec ReadAsBuilt(const JsonReader& r) {
   r.RejectUnknownKeys({"part_shift_sigma_m", "part_rotation_sigma_deg", "seed", "parts", "extra"});
   AsBuiltSpec a;
   a.part_shift_sigma_m = r.Number("part_shift_sigma_m", 0.0);
-  if (!(a.part_shift_sigma_m >= 0 && a.part_shift_sigma_m <= 0.5)) {
+  if (!(a.part_shift_sigma_m >= 0 && a.part_shift_sigma_m <= AsBuiltSpec::kMaxShiftSigmaM)) {
     r.Fail("part_shift_sigma_m", "must be in [0, 0.5] m");
   }
   a.part_rotation_sigma_rad = DegToRad(r.Number("part_rotation_sigma_deg", 0.0));
-  if (!(a.part_rotation_sigma_rad >= 0 && a.part_rotation_sigma_rad <= 0.5)) {
+  if (!(a.part_rotation_sigma_rad >= 0 &&
+        a.part_rotation_sigma_rad <= AsBuiltSpec::kMaxRotationSigmaRad)) {
     r.Fail("part_rotation_sigma_deg", "must be in [0, 0.5] rad ([0, 28.6] deg)");
   }
   if (r.Has("seed")) {

@@ -11,6 +11,9 @@ namespace verge::localization {
 struct ModelTolerance {
   double part_shift_sigma_m = 0.0;       // 1 sigma per axis of a part's shift, metres
   double part_rotation_sigma_rad = 0.0;  // 1 sigma per axis of its rotation, radians
+  // The largest sigmas (beyond them the CAD does not describe the structure).
+  static constexpr double kMaxShiftSigmaM = 1.0;
+  static constexpr double kMaxRotationSigmaRad = 0.5;
   // True when the model is taken as exact (no model-error term).
   bool exact() const { return part_shift_sigma_m == 0.0 && part_rotation_sigma_rad == 0.0; }
   // Throws verge::Error when a sigma is negative, not finite, or absurd (beyond 1 m / 0.5 rad).

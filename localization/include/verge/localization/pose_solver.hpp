@@ -187,11 +187,17 @@ Eigen::MatrixXd CalibrationSensitivity(const PoseMeasurement& m,
 Eigen::MatrixXd ModelErrorSensitivity(const PoseMeasurement& m,
                                       const measurement::HeadCalibration& calibration,
                                       const Pose3& world_T_robot);
+// The same from the residual's pose Jacobian at world_T_robot (WhitenedResidual's): the
+// residual depends on the CAD position through p - t, so d r / d p = -d r / d dt.
+Eigen::MatrixXd ModelErrorSensitivity(
+    const PoseMeasurement& m, const Eigen::Matrix<double, Eigen::Dynamic, 6>& pose_jacobian);
 // [CalibrationSensitivity | ModelErrorSensitivity]: what the innovation gates add to a
-// measurement's whitened covariance besides the pose.
+// measurement's whitened covariance besides the pose; `pose_jacobian` is the residual's
+// (WhitenedResidual at world_T_robot), which the gates have already evaluated.
 Eigen::MatrixXd NuisanceSensitivity(const PoseMeasurement& m,
                                     const measurement::HeadCalibration& calibration,
-                                    const Pose3& world_T_robot);
+                                    const Pose3& world_T_robot,
+                                    const Eigen::Matrix<double, Eigen::Dynamic, 6>& pose_jacobian);
 
 // A bearing's normalised image coordinates, read through `read_with`'s intrinsics, read
 // again from the same pixels through `now`'s (the rest unchanged): a measurement made with

@@ -42,6 +42,9 @@ struct AsBuiltSpec {
   // Listed deviations: replace the drawn deviation of their part.
   std::vector<PartDeviation> parts;
   std::vector<ExtraBox> extra;
+  // The largest sigmas (beyond them a part is not "as built" from its drawing but elsewhere).
+  static constexpr double kMaxShiftSigmaM = 0.5;
+  static constexpr double kMaxRotationSigmaRad = 0.5;
   // True when the world is the CAD model (nothing drawn, listed or added).
   bool exact() const {
     return part_shift_sigma_m == 0.0 && part_rotation_sigma_rad == 0.0 && parts.empty() &&
