@@ -20,5 +20,6 @@ verge_add_library(localization
     src/robot_config.cpp
     src/disambiguation.cpp
     src/verdict.cpp
+    src/survey.cpp
   PUBLIC_LINK verge::measurement verge::cad verge::common
   PRIVATE_LINK Ceres::ceres)

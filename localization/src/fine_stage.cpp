@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <sstream>
 #include <string>
 
@@ -11,17 +12,21 @@
 namespace verge::localization::internal {
 namespace {
 
-// The fix's parts in physical units: u scaled by the tolerance's sigmas.
+// The fix's parts in physical units: u scaled by the tolerance's sigmas (widened for the
+// displaced parts).
 std::vector<PartReport> PartReports(const PoseSolution& solution,
                                     const std::vector<PoseMeasurement>& kept,
-                                    const LocalizerOptions& o) {
+                                    const LocalizerOptions& o, const std::set<int>& displaced) {
   std::vector<PartReport> out;
-  Vec6 sigma;
-  sigma << Vec3::Constant(o.model_tolerance.part_shift_sigma_m),
-      Vec3::Constant(o.model_tolerance.part_rotation_sigma_rad);
   for (const PoseSolution::PartOffset& po : solution.part_offsets) {
     PartReport r;
     r.part = po.part;
+    r.displaced = displaced.count(po.part) > 0;
+    const double scale = r.displaced ? ModelTolerance::kDisplacedShiftScale : 1.0;
+    Vec6 sigma;
+    sigma << Vec3::Constant(scale * o.model_tolerance.part_shift_sigma_m),
+        Vec3::Constant(o.model_tolerance.part_rotation_sigma_rad);
+    r.prior_sigma = sigma;
     for (const PoseMeasurement& m : kept)
       for (const ModelErrorTerm& t : m.model_error) r.junctions += t.part == po.part ? 1 : 0;
     const Vec6 x = sigma.cwiseProduct(po.u);
@@ -30,10 +35,17 @@ std::vector<PartReport> PartReports(const PoseSolution& solution,
     r.covariance = sigma.asDiagonal() * po.covariance * sigma.asDiagonal();
     r.chi2 = po.chi2;
     r.dof = po.dof;
-    r.significant = po.dof > 0 && po.chi2 > ChiSquareQuantile(o.gate_probability, po.dof);
+    r.significant =
+        r.displaced || (po.dof > 0 && po.chi2 > ChiSquareQuantile(o.part_test_probability, po.dof));
     out.push_back(r);
   }
   return out;
+}
+
+// Widens the model-error terms of `part` in m to the displaced part's prior (its shift).
+void WidenPart(int part, PoseMeasurement* m) {
+  for (ModelErrorTerm& t : m->model_error)
+    if (t.part == part) t.d_p_d_u.leftCols<3>() *= ModelTolerance::kDisplacedShiftScale;
 }
 
 }  // namespace
@@ -67,6 +79,23 @@ class FineStage {
   // Leave-one-out: the kept measurement whose removal drops the chi2 most, significantly;
   // -1 when none does.
   int WorstByLeaveOneOut(double chi2, double* best_drop);
+  // The part test: among the parts of the last solve measured at two junctions or more and
+  // not yet displaced, the one whose departure test exceeds its quantile by the largest
+  // ratio (chi2 over its part_test_probability quantile, stored in *excess); -1 when none.
+  // One junction is not enough: a part would then absorb a mis-association.
+  int MostDepartingPart(double* excess) const;
+  // Marks `part` displaced: its offset gets the wide prior in every measurement kept or
+  // rejected, and its junctions rejected (at the gate or by leave-one-out) are re-admitted.
+  void Displace(int part);
+  // Junctions rejected (at the gate or by leave-one-out) that share a part may all be right
+  // about a part displaced beyond its tolerance. On a fix that is usable as it is (its
+  // outlier fraction within LocalizerOptions::max_outlier_fraction), for each part with two
+  // rejected junctions or more, most first, the fix is solved again with the part displaced
+  // and its junctions re-admitted; that is kept when at least two of them stay in, no
+  // junction kept before is dropped, and what they add to the chi2 is within the gate of
+  // their dimensions less the shift's three. A fix rejected for its outliers stays so: a
+  // wrong pose also leaves outliers, some of which share a part by chance.
+  void ExplainOutliersByParts();
   void MeasureBatch(const std::vector<Candidate>& candidates, const std::vector<int>& order,
                     int* gated_in_batch, int* measured_in_batch);
   void Readmit();
@@ -93,6 +122,11 @@ class FineStage {
   std::vector<size_t> gated_report_;
   bool solved_ = false;
   PoseSolution solution_;
+  std::set<int> displaced_;  // parts found beyond their tolerance (MostDepartingPart)
+  bool part_test_ = false;   // whether Solve runs the part test
+  // Measurements dropped by the leave-one-out, re-admitted when their part is displaced.
+  std::vector<PoseMeasurement> rejected_;
+  std::vector<size_t> rejected_report_;
   int measured_count_ = 0;  // kept or rejected as outliers
   // The head's time at the junctions of this fix (head time minus the minimal motion), for
   // the budget's prediction of the next visit.
@@ -145,6 +179,8 @@ void FineStage::Reject(size_t i, const std::string& why) {
   rep.outcome = JunctionOutcome::kOutlier;
   rep.message = why;
   o_.logger.Debug("junction " + std::to_string(rep.junction_id) + " rejected: " + why);
+  rejected_.push_back(kept_[i]);
+  rejected_report_.push_back(kept_report_[i]);
   kept_.erase(kept_.begin() + static_cast<long>(i));
   kept_report_.erase(kept_report_.begin() + static_cast<long>(i));
 }
@@ -171,6 +207,134 @@ int FineStage::WorstByLeaveOneOut(double chi2, double* best_drop) {
   return worst;
 }
 
+int FineStage::MostDepartingPart(double* excess) const {
+  int best = -1;
+  *excess = 0.0;
+  for (const PoseSolution::PartOffset& po : solution_.part_offsets) {
+    if (po.dof < 1 || displaced_.count(po.part) > 0) continue;
+    int junctions = 0;
+    for (const PoseMeasurement& m : kept_)
+      for (const ModelErrorTerm& t : m.model_error) junctions += t.part == po.part ? 1 : 0;
+    if (junctions < 2) continue;
+    const double ratio = po.chi2 / ChiSquareQuantile(o_.part_test_probability, po.dof);
+    if (ratio > 1.0 && ratio > *excess) {
+      best = po.part;
+      *excess = ratio;
+    }
+  }
+  return best;
+}
+
+void FineStage::Displace(int part) {
+  o_.logger.Debug("part " + std::to_string(part) +
+                  " departs from its tolerance: its offset is estimated with a wide prior");
+  displaced_.insert(part);
+  for (PoseMeasurement& m : kept_) WidenPart(part, &m);
+  const auto readmit = [&](std::vector<PoseMeasurement>* pool, std::vector<size_t>* reports) {
+    for (size_t i = 0; i < pool->size();) {
+      bool on_part = false;
+      for (const ModelErrorTerm& t : (*pool)[i].model_error) on_part |= t.part == part;
+      if (!on_part) {
+        ++i;
+        continue;
+      }
+      WidenPart(part, &(*pool)[i]);
+      JunctionReport& rep = out_.junctions[(*reports)[i]];
+      rep.outcome = JunctionOutcome::kUsed;
+      rep.message = "re-admitted: its part " + std::to_string(part) + " is displaced";
+      kept_.push_back((*pool)[i]);
+      kept_report_.push_back((*reports)[i]);
+      pool->erase(pool->begin() + static_cast<long>(i));
+      reports->erase(reports->begin() + static_cast<long>(i));
+    }
+  };
+  readmit(&gated_, &gated_report_);
+  readmit(&rejected_, &rejected_report_);
+}
+
+void FineStage::ExplainOutliersByParts() {
+  const auto rejected_count = [this] {
+    size_t n = 0;
+    for (const JunctionReport& rep : out_.junctions) n += rep.outlier() ? 1 : 0;
+    return n;
+  };
+  if (measured_count_ <= 0 ||
+      static_cast<double>(rejected_count()) / measured_count_ > o_.max_outlier_fraction)
+    return;
+  std::map<int, int> rejected_on;  // part -> rejected measurements on it
+  for (const std::vector<PoseMeasurement>* pool : {&gated_, &rejected_})
+    for (const PoseMeasurement& m : *pool)
+      for (const ModelErrorTerm& t : m.model_error)
+        if (displaced_.count(t.part) == 0) ++rejected_on[t.part];
+  std::vector<std::pair<int, int>> order;  // (count, part), most first
+  for (const auto& [part, count] : rejected_on)
+    if (count >= 2) order.emplace_back(count, part);
+  std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first > b.first : a.second < b.second;
+  });
+  for (const auto& entry : order) {
+    const int part = entry.second;
+    if (displaced_.count(part) > 0) continue;
+    // The state to return to when the part does not explain its junctions.
+    const auto kept = kept_;
+    const auto kept_report = kept_report_;
+    const auto gated = gated_;
+    const auto gated_report = gated_report_;
+    const auto rejected = rejected_;
+    const auto rejected_report = rejected_report_;
+    const auto displaced = displaced_;
+    const auto junctions = out_.junctions;
+    const auto progress = out_.progress;
+    const PoseSolution solution = solution_;
+    const Pose3 estimate = estimate_;
+    const Mat6 P = P_;
+    std::set<size_t> readmitted;
+    const auto on_part = [part](const PoseMeasurement& m) {
+      for (const ModelErrorTerm& t : m.model_error)
+        if (t.part == part) return true;
+      return false;
+    };
+    for (size_t i = 0; i < gated_.size(); ++i)
+      if (on_part(gated_[i])) readmitted.insert(gated_report_[i]);
+    for (size_t i = 0; i < rejected_.size(); ++i)
+      if (on_part(rejected_[i])) readmitted.insert(rejected_report_[i]);
+    int dof_before = 0;
+    const double chi2_before = TotalChi2(solution_, &dof_before);
+    Displace(part);
+    Solve();
+    int still_in = 0, dims_in = 0;
+    for (size_t i = 0; i < kept_report_.size(); ++i)
+      if (readmitted.count(kept_report_[i]) > 0) {
+        ++still_in;
+        dims_in += kept_[i].dimension();
+      }
+    const std::set<size_t> kept_now(kept_report_.begin(), kept_report_.end());
+    bool none_dropped = true;
+    for (size_t r : kept_report) none_dropped &= kept_now.count(r) > 0;
+    int dof = 0;
+    const double chi2 = TotalChi2(solution_, &dof);
+    const bool fits = solution_.status != SolveStatus::kNoSolution && dims_in > 3 &&
+                      chi2 - chi2_before <= ChiSquareQuantile(o_.gate_probability, dims_in - 3);
+    if (still_in >= 2 && none_dropped && fits) {
+      o_.logger.Debug("part " + std::to_string(part) + " displaced explains " +
+                      std::to_string(still_in) + " rejected junctions");
+      continue;
+    }
+    kept_ = kept;
+    kept_report_ = kept_report;
+    gated_ = gated;
+    gated_report_ = gated_report;
+    rejected_ = rejected;
+    rejected_report_ = rejected_report;
+    displaced_ = displaced;
+    out_.junctions = junctions;
+    out_.progress = progress;
+    solution_ = solution;
+    estimate_ = estimate;
+    P_ = P;
+  }
+}
+
 void FineStage::Solve() {
   for (;;) {
     solution_ = SolveWith(kept_);
@@ -185,12 +349,26 @@ void FineStage::Solve() {
     }
     int dof = 0;
     const double chi2 = TotalChi2(solution_, &dof);
-    if (kept_.size() <= 2 || dof < 1 || chi2 <= ChiSquareQuantile(o_.gate_probability, dof)) break;
+    const bool inconsistent =
+        kept_.size() > 2 && dof >= 1 && chi2 > ChiSquareQuantile(o_.gate_probability, dof);
+    double part_excess = 0.0;
+    const int part = part_test_ ? MostDepartingPart(&part_excess) : -1;
+    if (!inconsistent && part < 0) break;
     // Inconsistent: leave each measurement out in turn (robust to the masking a single
     // gross error causes in a small batch) and drop the one whose removal explains most
-    // of the excess, if that drop is itself significant.
+    // of the excess, if that drop is itself significant. A part departing from its
+    // tolerance competes with it: the more significant explanation is taken (a displaced
+    // plate moves several junctions a little each; a mis-association moves one a lot).
     double best_drop = 0.0;
-    const int worst = WorstByLeaveOneOut(chi2, &best_drop);
+    const int worst = inconsistent ? WorstByLeaveOneOut(chi2, &best_drop) : -1;
+    const double junction_excess =
+        worst >= 0 ? best_drop / ChiSquareQuantile(o_.gate_probability,
+                                                   kept_[static_cast<size_t>(worst)].dimension())
+                   : 0.0;
+    if (part >= 0 && part_excess >= junction_excess) {
+      Displace(part);
+      continue;
+    }
     if (worst < 0) break;
     Reject(static_cast<size_t>(worst),
            "leaving it out removes a chi2 of " + std::to_string(best_drop) + " from the fix");
@@ -351,6 +529,13 @@ LocalizationSummary FineStage::Run() {
       break;
     }
   }
+  // The part test runs on the finished fix, with all its measurements: a part found
+  // departing early, from a few junctions and a poor estimate, would stay displaced.
+  if (solved_ && !o_.model_tolerance.exact()) {
+    part_test_ = true;
+    Solve();
+    ExplainOutliersByParts();
+  }
   return Verdict();
 }
 
@@ -381,7 +566,7 @@ LocalizationSummary FineStage::Verdict() {
   out_.dof = dof;
   out_.calibration_error = solution_.calibration_error;
   out_.calibration_error_covariance = solution_.calibration_error_covariance;
-  out_.parts = PartReports(solution_, kept_, o_);
+  out_.parts = PartReports(solution_, kept_, o_, displaced_);
   const double fraction_rejected =
       measured > 0 ? static_cast<double>(out_.junctions_rejected.size()) / measured : 0.0;
   const Vec6 moved = TangentBetween(guess_, estimate_);

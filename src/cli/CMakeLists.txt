@@ -16,7 +16,8 @@ add_library(verge_cli STATIC
   bench_plots.cpp
   calibrate_command.cpp
   plot.cpp
-  top_view.cpp)
+  top_view.cpp
+  survey_report.cpp)
 target_include_directories(verge_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(verge_cli PRIVATE ${VERGE_WARNINGS})
 target_compile_definitions(verge_cli PUBLIC VERGE_DATASETS_DIR="${VERGE_DATASETS_DIR}")

@@ -51,6 +51,7 @@ struct BenchArgs {
   std::vector<std::string> merge;   // shard folders or files
   std::string as_built;             // "3mm,0.2deg"
   std::string model_tolerance;      // "3mm,0.2deg", "none"
+  std::string survey_displaced = "5mm";
 };
 
 // "K/N" with 1 <= K <= N: the 0-based index and the count.
@@ -107,6 +108,10 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
   sub.add_option("--model-tolerance", a->model_tolerance,
                  "What the localiser is told of the CAD's accuracy (part shift and rotation "
                  "sigmas, e.g. 3mm,0.2deg, or none; default: the scene's \"model_tolerance\")");
+  sub.add_option("--survey-displaced", a->survey_displaced,
+                 "With an as-built world and a model tolerance, each trial's walk is surveyed "
+                 "(survey.csv): a part truly shifted by this much or more should be flagged")
+      ->capture_default_str();
   sub.add_option("--stops", a->stops, "Use only the first N stops of the walk (0 = all)")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
@@ -220,6 +225,8 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
     spec.Validate("--as-built");
     o.as_built = spec;
   }
+  o.survey_displaced_m =
+      ParseQuantity(a.survey_displaced, QuantityKind::kLength, "--survey-displaced");
   if (!a.model_tolerance.empty()) {
     localization::ModelTolerance t;
     ParseLengthAndAngle(a.model_tolerance, "--model-tolerance", &t.part_shift_sigma_m,
@@ -247,6 +254,11 @@ int ReportWalk(const BenchArgs& a, const evaluation::BenchResult& r) {
   record["lapack"] = LoadedLibraryPath("liblapack.so");
   WriteJsonFile(json, record);
   std::vector<std::string> files = {fixes_csv, summary_csv, json};
+  if (!r.survey.empty()) {
+    const std::string survey_csv = a.out + "/survey.csv";
+    evaluation::WriteSurveyCsv(survey_csv, r.survey);
+    files.push_back(survey_csv);
+  }
   if (!a.no_plots) {
     const std::string scene = r.options.scene_path.empty()
                                   ? localization::LoadSequence(r.options.sequence_path).scene_path

@@ -52,6 +52,15 @@ std::string SummaryTable(const BenchResult& r) {
     os << Format(" %s [%.2f, %.2f]", localization::MethodName(s.method), s.nees_mean_lo,
                  s.nees_mean_hi);
   os << "\n";
+  // The as-built survey against the trials' worlds (evaluation/survey_score.hpp).
+  for (const evaluation::SurveyScore& v : r.survey_scores) {
+    os << Format(
+        "survey %s: parts shifted >= %.3g mm flagged %d/%d (%.1f %%); within tolerance flagged "
+        "%d/%d (%.1f %%); missing unseen %d/%d; shift error RMS %.2f mm over %d part surveys\n",
+        localization::MethodName(v.method), 1e3 * o.survey_displaced_m, v.detected, v.displaced,
+        100 * v.detection_rate(), v.false_alarms, v.within, 100 * v.false_alarm_rate(),
+        v.missing_unseen, v.missing, 1e3 * v.shift_error_rms_m, v.measured);
+  }
   int total_false = 0;
   for (const MethodSummary& s : r.summaries) total_false += s.false_accepts;
   if (total_false > 0) {

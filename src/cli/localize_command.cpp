@@ -1,6 +1,7 @@
 // verge localize [SEQUENCE] [--method verging|photogrammetry] [--out FILE] [--truth-out FILE]
 //                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 //                [--target-sigma 1mm,0.02deg] [--head-budget 5s] [--time-plot FILE.png]
+//                [--model-tolerance 3mm,0.2deg] [--survey DIR]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
@@ -13,17 +14,22 @@
 // reports its head time beside the motion bound of the junctions it visited (the joints'
 // minimal trapezoidal times plus one frame a junction); --time-plot draws the anytime curve
 // (error and predicted sigma of each fix after every solve, against its head time).
+// --survey DIR: the as-built survey of the walk (localization/survey.hpp, survey_report.hpp):
+// each part's offset from the CAD pooled over the fixes, flagged where it departs from the
+// model tolerance.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <sstream>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "plot.hpp"
+#include "survey_report.hpp"
 #include "top_view.hpp"
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
@@ -32,6 +38,7 @@
 #include "verge/evaluation/engine.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/sequence.hpp"
+#include "verge/localization/survey.hpp"
 #include "verge/measurement/calibration.hpp"
 #include "verge/simulation/geometric_measurer.hpp"
 #include "verge/simulation/scene.hpp"
@@ -57,6 +64,7 @@ struct LocalizeArgs {
   std::string head_budget;      // "5s"
   std::string model_tolerance;  // "3mm,0.2deg", "none"; empty: the scene's
   std::string time_plot;
+  std::string survey;  // folder for the as-built survey
 };
 
 // --target-sigma: a length, an angle, or both, comma-separated, each with its unit.
@@ -202,11 +210,41 @@ Json StopJson(const StopResult& s) {
              RadToDeg(p.rotation_rad.z())}},
            {"chi2", p.chi2},
            {"dof", p.dof},
-           {"significant", p.significant}});
+           {"significant", p.significant},
+           {"displaced", p.displaced}});
     }
     j["parts"] = parts;
   }
   return j;
+}
+
+// What the localiser is told of the CAD's accuracy: --model-tolerance, else the scene's.
+ModelTolerance ToleranceOf(const LocalizeArgs& args, const simulation::Scene& scene) {
+  ModelTolerance t = scene.model_tolerance;
+  if (!args.model_tolerance.empty()) {
+    ParseLengthAndAngle(args.model_tolerance, "--model-tolerance", &t.part_shift_sigma_m,
+                        &t.part_rotation_sigma_rad);
+  }
+  return t;
+}
+
+// The survey on stdout, after the walk's table: the parts flagged or unseen.
+void PrintSurveyTable(const SurveySummary& survey, const std::string& dir) {
+  std::printf("survey: %zu parts measured or unseen over %d fixes, %d flagged, %d unseen (%s)\n",
+              survey.parts.size(), survey.fixes, survey.flagged(), survey.unseen(), dir.c_str());
+  for (const SurveyPart& p : survey.parts) {
+    if (p.unseen) {
+      std::printf("  part %4d unseen: %d visits to its junctions found nothing\n", p.part,
+                  p.not_found);
+    } else if (p.flagged) {
+      const Vec3 sd = p.covariance.diagonal().head<3>().cwiseMax(0.0).cwiseSqrt();
+      std::printf(
+          "  part %4d flagged: shift (%.1f, %.1f, %.1f) +- (%.1f, %.1f, %.1f) mm, chi2 %.1f / "
+          "%d dof, %d junctions over %d fixes\n",
+          p.part, p.shift_m.x() * 1e3, p.shift_m.y() * 1e3, p.shift_m.z() * 1e3, sd.x() * 1e3,
+          sd.y() * 1e3, sd.z() * 1e3, p.chi2, p.dof, p.junctions, p.fixes);
+    }
+  }
 }
 
 // The anytime options of the fix: --target-sigma and --head-budget.
@@ -253,7 +291,8 @@ measurement::HeadCalibration BelieveHead(const LocalizeArgs& args, const Sequenc
 // rendered images (the head's streams from the scene's seed), or the geometric noise model.
 std::unique_ptr<evaluation::TrialMeasurer> MakeWalkEngine(
     const LocalizeArgs& args, const Sequence& seq, const evaluation::SceneAndModel& loaded,
-    const measurement::HeadCalibration& believed) {
+    const measurement::HeadCalibration& believed,
+    std::shared_ptr<const simulation::AsBuiltWorld> world) {
   evaluation::EngineOptions eo;
   eo.method = seq.method;
   eo.head_calibration = "given";
@@ -265,11 +304,7 @@ std::unique_ptr<evaluation::TrialMeasurer> MakeWalkEngine(
     eo.engine = "geometric";
     eo.measurer_seed = DeriveSeed(seq.seed, 2002);
   }
-  // The scene's structure as built (its "as_built" block, its own seed).
-  if (!loaded.scene.as_built.exact()) {
-    eo.world = std::make_shared<const simulation::AsBuiltWorld>(
-        simulation::MakeAsBuiltWorld(*loaded.model, loaded.scene.as_built));
-  }
+  eo.world = std::move(world);
   return evaluation::MakeEngine(eo, loaded, loaded.scene);
 }
 
@@ -280,9 +315,10 @@ std::unique_ptr<evaluation::TrialMeasurer> MakeWalkEngine(
 WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
                               const evaluation::SceneAndModel& loaded,
                               const measurement::HeadCalibration& believed,
+                              std::shared_ptr<const simulation::AsBuiltWorld> world,
                               measurement::HeadCalibration* calibration) {
   const std::unique_ptr<evaluation::TrialMeasurer> engine =
-      MakeWalkEngine(args, seq, loaded, believed);
+      MakeWalkEngine(args, seq, loaded, believed, std::move(world));
   LocalizerOptions lo = AnytimeOptions(args);
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
@@ -290,12 +326,7 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
                                        ? GeometricMeasurerOptions{}.detection_sigma_px
                                        : loaded.scene.centring_noise_px;
   lo.refine_calibration = args.refine_calibration;
-  lo.model_tolerance = loaded.scene.model_tolerance;
-  if (!args.model_tolerance.empty()) {
-    ParseLengthAndAngle(args.model_tolerance, "--model-tolerance",
-                        &lo.model_tolerance.part_shift_sigma_m,
-                        &lo.model_tolerance.part_rotation_sigma_rad);
-  }
+  lo.model_tolerance = ToleranceOf(args, loaded.scene);
   lo.logger = StderrLogger(LogLevel::kWarning);
   ProgressBar bar("localize", !args.quiet);
   const size_t stop_count = seq.stops.size();
@@ -342,7 +373,8 @@ void ReportRefinement(const Logger& logger, const measurement::HeadCalibration& 
 
 // The walk as one JSON document on stdout: every stop and the summary.
 void PrintWalkJson(const std::string& path, const Sequence& seq,
-                   const std::string& measurement_kind, const WalkSummary& walk) {
+                   const std::string& measurement_kind, const WalkSummary& walk,
+                   const Json* survey) {
   Json j;
   j["sequence"] = path;
   j["method"] = MethodName(seq.method);
@@ -364,6 +396,7 @@ void PrintWalkJson(const std::string& path, const Sequence& seq,
                   {"head_time_s", walk.head_time_s},
                   {"motion_bound_s", walk.motion_bound_s},
                   {"compute_time_s", walk.compute_time_s}};
+  if (survey) j["survey"] = *survey;
   std::printf("%s\n", j.dump(2).c_str());
 }
 
@@ -401,8 +434,37 @@ int Run(const LocalizeArgs& args) {
   const cad::Model& model = *loaded.model;
   logger.Info(Format("%zu junctions, %zu lines", model.junctions().size(), model.lines().size()));
   const measurement::HeadCalibration believed = BelieveHead(args, seq, loaded.scene, logger);
+  SurveyOptions survey_options;
+  if (!args.survey.empty()) {
+    survey_options.tolerance = ToleranceOf(args, loaded.scene);
+    VERGE_THROW_IF(survey_options.tolerance.exact(),
+                   "--survey: the localiser takes the CAD as exact, so it measures no part; give "
+                   "the scene a \"model_tolerance\" or pass --model-tolerance (e.g. 3mm,0.2deg)");
+    survey_options.Validate();
+  }
+  // The scene's structure as built (its "as_built" block, its own seed): what the simulated
+  // head measures, and the survey's truth.
+  std::shared_ptr<const simulation::AsBuiltWorld> world;
+  if (!loaded.scene.as_built.exact()) {
+    world = std::make_shared<const simulation::AsBuiltWorld>(
+        simulation::MakeAsBuiltWorld(model, loaded.scene.as_built));
+  }
   measurement::HeadCalibration refined;
-  const WalkSummary walk = LocalizeAlongWalk(args, seq, loaded, believed, &refined);
+  const WalkSummary walk = LocalizeAlongWalk(args, seq, loaded, believed, world, &refined);
+  std::optional<Json> survey_json;
+  SurveySummary survey;
+  if (!args.survey.empty()) {
+    std::vector<LocalizationSummary> fixes;
+    for (const StopResult& s : walk.stops) fixes.push_back(s.fix);
+    survey = PoolSurvey(fixes, *loaded.map, survey_options);
+    const std::vector<simulation::PartDeviation> none;
+    const std::vector<simulation::PartDeviation>& truth = world ? world->deviations : none;
+    WriteSurveyReport(args.survey, model, survey, survey_options.tolerance, truth);
+    survey_json = SurveyToJson(survey, truth);
+    logger.Info("survey written to " + args.survey +
+                " (survey.csv, survey.json, "
+                "survey_top.png, survey_side.png)");
+  }
 
   if (!args.out.empty()) WriteTum(args.out, walk, false);
   if (!args.truth_out.empty()) WriteTum(args.truth_out, walk, true);
@@ -419,9 +481,10 @@ int Run(const LocalizeArgs& args) {
       args.simulation == "rendered" ? "rendered images, CAD junction tracker"
                                     : "geometric simulation of the fixation noise model, no images";
   if (args.json) {
-    PrintWalkJson(path, seq, measurement_kind, walk);
+    PrintWalkJson(path, seq, measurement_kind, walk, survey_json ? &*survey_json : nullptr);
   } else {
     PrintWalkTable(path, seq, measurement_kind, walk);
+    if (survey_json) PrintSurveyTable(survey, args.survey);
   }
   return walk.failed() ? 1 : 0;
 }
@@ -464,6 +527,11 @@ CommandJob SetupLocalize(CLI::App& sub) {
   sub.add_option("--model-tolerance", args->model_tolerance,
                  "What the localiser is told of the CAD's accuracy: part shift and rotation "
                  "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");
+  sub.add_option("--survey", args->survey,
+                 "Write the as-built survey into this folder: every CAD part the walk measured, "
+                 "its offset from the CAD pooled over the fixes with a covariance and a flag "
+                 "where it departs from the model tolerance (survey.csv, survey.json, "
+                 "survey_top.png, survey_side.png); needs a model tolerance");
   sub.add_option("--time-plot", args->time_plot,
                  "Write the anytime curve (PNG): each fix's error and predicted sigma after "
                  "every solve against its head time");

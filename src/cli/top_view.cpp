@@ -69,21 +69,23 @@ Plot TopViewPlot(const cad::Model& model, const std::vector<TopViewTrack>& track
     p.series.push_back(s);
   }
   p.title = Format("%s, 2-sigma x-y ellipses x%g", title.c_str(), magnify);
+  SetEqualAxes(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), 1.05 * (hi.x() - lo.x()),
+               1.05 * (hi.y() - lo.y()), &p);
+  return p;
+}
+
+void SetEqualAxes(double center_x, double center_y, double width_x, double width_y, Plot* plot) {
   // Equal scales on both axes: widen the shorter range to the plot's aspect ratio.
-  const double cx = 0.5 * (lo.x() + hi.x()), cy = 0.5 * (lo.y() + hi.y());
-  double wx = 1.05 * (hi.x() - lo.x()), wy = 1.05 * (hi.y() - lo.y());
-  wx = std::max(wx, 1e-3);
-  wy = std::max(wy, 1e-3);
-  const double aspect = static_cast<double>(p.width) / p.height;
+  double wx = std::max(width_x, 1e-3), wy = std::max(width_y, 1e-3);
+  const double aspect = static_cast<double>(plot->width) / plot->height;
   if (wx / wy > aspect)
     wy = wx / aspect;
   else
     wx = wy * aspect;
-  p.x_min = cx - 0.5 * wx;
-  p.x_max = cx + 0.5 * wx;
-  p.y_min = cy - 0.5 * wy;
-  p.y_max = cy + 0.5 * wy;
-  return p;
+  plot->x_min = center_x - 0.5 * wx;
+  plot->x_max = center_x + 0.5 * wx;
+  plot->y_min = center_y - 0.5 * wy;
+  plot->y_max = center_y + 0.5 * wy;
 }
 
 }  // namespace verge::cli

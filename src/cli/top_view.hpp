@@ -29,4 +29,8 @@ struct TopViewTrack {
 Plot TopViewPlot(const cad::Model& model, const std::vector<TopViewTrack>& tracks,
                  const std::string& title);
 
+// Axis ranges of equal scale (metres per pixel the same on both axes) around the centre,
+// at least the widths given (the shorter one widened to the plot's aspect ratio).
+void SetEqualAxes(double center_x, double center_y, double width_x, double width_y, Plot* plot);
+
 }  // namespace verge::cli

@@ -15,5 +15,6 @@ verge_add_library(evaluation
     src/junction_paper.cpp
     src/junction_sweep.cpp
     src/bench_shards.cpp
+    src/survey_score.cpp
   PUBLIC_LINK verge::simulation verge::localization verge::measurement verge::cad verge::common
   PRIVATE_LINK Threads::Threads)

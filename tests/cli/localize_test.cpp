@@ -1,10 +1,12 @@
 // `verge localize` as a user runs it (src/cli/localize_command.cpp) on the bundled walk with
 // the geometric measurer: --target-sigma and --head-budget end each fix early and say so,
 // every fix reports its head time beside its motion bound, --time-plot writes the anytime
-// curve; quantities with units are parsed or refused by name.
+// curve; --survey writes the as-built survey of a walk; quantities with units are parsed or
+// refused by name.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <string>
@@ -174,6 +176,94 @@ std::string WalkName(const ::testing::TestParamInfo<const char*>& info) {
 }
 INSTANTIATE_TEST_SUITE_P(Bundled, LocalizeWalk,
                          ::testing::Values("mockup/walk.json", "tank/walk.json"), WalkName);
+
+// The as-built survey of the bundled survey walks (scene_as_built.json: parts within 1 mm /
+// 0.05 deg except one 2 cm off, three 5-6 mm off and one missing): each environment's
+// 2 cm part is displaced by the part test in a fix and flagged by the survey with its
+// shift within 6 mm (4 sigma of the ~1.5 mm the survey reports) of the truth, the missing
+// part is unseen, and at most two parts within tolerance are flagged (the flag's 1 % false
+// alarm over ~25 parts is 0.25 expected; the pooled fixes are not independent, so two).
+struct SurveyCase {
+  const char* walk;
+  int displaced_part;  // shifted 2 cm along y
+  double shift_y_mm;
+  int missing_part;
+  std::vector<int> listed;  // every listed part
+};
+
+class LocalizeSurvey : public ::testing::TestWithParam<SurveyCase> {};
+
+TEST_P(LocalizeSurvey, FlagsTheDisplacedPartAndFindsTheMissingOne) {
+  const SurveyCase& c = GetParam();
+  const std::string dir = test::MakeTempDir("localize_survey");
+  int code = 0;
+  const Json j =
+      Json::parse(RunLocalize({std::string(VERGE_DATASETS_DIR) + "/" + c.walk, "--simulation",
+                               "geometric", "--json", "-q", "--survey", dir},
+                              &code));
+  EXPECT_EQ(code, 0);
+  bool displaced_in_a_fix = false;
+  for (const Json& stop : j["stops"])
+    if (stop.contains("parts"))
+      for (const Json& p : stop["parts"])
+        displaced_in_a_fix |= p["part"] == c.displaced_part && p["displaced"].get<bool>();
+  EXPECT_TRUE(displaced_in_a_fix);
+  const Json& survey = j["survey"];
+  bool flagged = false, unseen = false;
+  int other_flags = 0;
+  for (const Json& p : survey["parts"]) {
+    const int id = p["part"].get<int>();
+    if (id == c.displaced_part) {
+      flagged = p["flagged"].get<bool>();
+      EXPECT_NEAR(p["shift_mm"][1].get<double>(), c.shift_y_mm, 6.0);
+      EXPECT_NEAR(p["truth"]["shift_mm"][1].get<double>(), c.shift_y_mm, 1e-9);
+    }
+    if (id == c.missing_part) {
+      unseen = p["unseen"].get<bool>();
+      EXPECT_TRUE(p["truth"]["missing"].get<bool>());
+    }
+    if (std::find(c.listed.begin(), c.listed.end(), id) == c.listed.end())
+      other_flags += p["flagged"].get<bool>() ? 1 : 0;
+  }
+  EXPECT_TRUE(flagged);
+  EXPECT_TRUE(unseen);
+  EXPECT_LE(other_flags, 2);
+  // The files of the inspection record.
+  std::ifstream csv(dir + "/survey.csv");
+  ASSERT_TRUE(csv);
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_THAT(header, HasSubstr("shift_x_mm"));
+  EXPECT_THAT(header, HasSubstr("truth_missing"));
+  for (const char* png : {"/survey_top.png", "/survey_side.png"}) {
+    std::ifstream f(dir + png, std::ios::binary);
+    ASSERT_TRUE(f) << png;
+    char magic[4] = {};
+    f.read(magic, 4);
+    EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+  }
+}
+
+std::string SurveyName(const ::testing::TestParamInfo<SurveyCase>& info) {
+  const std::string path = info.param.walk;
+  return path.substr(0, path.find('/'));
+}
+INSTANTIATE_TEST_SUITE_P(
+    Bundled, LocalizeSurvey,
+    ::testing::Values(SurveyCase{"mockup/survey.json", 7, 20.0, 75, {7, 75, 3, 5, 81}},
+                      SurveyCase{"tank/survey.json", 35, -20.0, 24, {35, 24, 36, 26, 22}}),
+    SurveyName);
+
+TEST(LocalizeCommand, ASurveyNeedsAModelTolerance) {
+  int code = 0;
+  EXPECT_THAT(
+      [&] {
+        RunLocalize({"--simulation", "geometric", "-q", "--survey",
+                     test::MakeTempDir("localize_survey_exact")},
+                    &code);
+      },
+      ThrowsMessage<Error>(HasSubstr("--survey: the localiser takes the CAD as exact")));
+}
 
 }  // namespace
 }  // namespace verge::cli

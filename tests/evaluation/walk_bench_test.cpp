@@ -434,6 +434,58 @@ TEST(Bench, AsBuiltPartsAreCarriedByTheModelTolerance) {
   }
 }
 
+// The survey of every trial's walk against its world (the bundled survey scenes: parts
+// drawn within 1 mm / 0.05 deg, one 2 cm off, three 5-6 mm off, one missing; the localiser
+// told the tolerance): the missing part is unseen in every trial, the 2 cm part flagged in
+// most trials that measured it in a usable fix, parts within tolerance flagged at 5 % or
+// less (the flag's own rate is 1 %), and the records survive a shard round trip.
+TEST(Bench, SurveysEachTrialAgainstItsWorld) {
+  struct Case {
+    const char* env;
+    int displaced_part;
+  };
+  for (const Case c : {Case{"mockup", 7}, Case{"tank", 35}}) {
+    SCOPED_TRACE(c.env);
+    BenchOptions o;
+    o.sequence_path = test::DatasetPath(std::string(c.env) + "/survey.json");
+    o.trials = 6;
+    o.threads = 2;
+    o.methods = {Method::kVerging};
+    o.seed = test::TestSeed(1);
+    SCOPED_TRACE(test::SeedTrace(o.seed));
+    o.engine = "geometric";
+    o.head_calibration = "truth";
+    o.guess_translation_m = 0.05;
+    o.guess_rotation_rad = DegToRad(1.5);
+    const BenchResult r = RunBench(o);
+    ASSERT_FALSE(r.survey.empty());
+    ASSERT_EQ(r.survey_scores.size(), 1u);
+    const SurveyScore& s = r.survey_scores[0];
+    EXPECT_EQ(s.missing, o.trials);
+    EXPECT_EQ(s.missing_unseen, o.trials);
+    ASSERT_GT(s.within, 50);
+    EXPECT_LE(s.false_alarm_rate(), 0.05);
+    int measured = 0, flagged = 0;
+    for (const SurveyRecord& rec : r.survey) {
+      if (rec.part != c.displaced_part || !rec.measured) continue;
+      ++measured;
+      flagged += rec.flagged ? 1 : 0;
+      EXPECT_NEAR(rec.truth_shift_m, 0.02, 1e-9);
+    }
+    // In the tank the 2 cm stiffener and the missing one share the view of three stops,
+    // whose fixes are often REJECTED for their outliers (those junctions are then not
+    // surveyed): over 100 trials 73 measured the stiffener in a usable fix and 71 of those
+    // flagged it; the mockup's frame, 99 and 99 (docs/localization.md).
+    EXPECT_GE(measured, o.trials / 2);
+    EXPECT_GE(flagged, measured - 1);
+    const BenchResult back = ShardFromJson(ShardToJson(r), "round trip");
+    ASSERT_EQ(back.survey.size(), r.survey.size());
+    ASSERT_EQ(back.survey_scores.size(), 1u);
+    EXPECT_EQ(back.survey_scores[0].detected, s.detected);
+    EXPECT_EQ(back.survey_scores[0].false_alarms, s.false_alarms);
+  }
+}
+
 // Every trial's head calibrated by the rig (cv::calibrateCamera, cv::stereoCalibrate,
 // section II.B, the mounts; photogrammetry triangulates with cv::triangulatePoints): the
 // fixes are bit-identical on one thread and on two. ATLAS's LAPACK breaks this (its last

@@ -12,3 +12,6 @@ target_include_directories(localization_stages_test PRIVATE ${PROJECT_SOURCE_DIR
 # The robot file (and a scene read as one).
 verge_add_test(localization_robot_config_test SOURCES robot_config_test.cpp
   LINK verge::simulation verge::localization LABELS localization)
+# The as-built survey's pooling of the fixes' part offsets.
+verge_add_test(localization_survey_test SOURCES survey_test.cpp
+  LINK verge::localization LABELS localization)

@@ -103,6 +103,7 @@ Json OptionsJson(const BenchOptions& o) {
               {"gate_translation_m", Num(o.gate_translation_m)},
               {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
               {"false_accept_probability", Num(o.false_accept_probability)},
+              {"survey_displaced_m", Num(o.survey_displaced_m)},
               {"shard_index", o.shard_index},
               {"shard_count", o.shard_count}};
 }
@@ -137,6 +138,7 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   o.gate_translation_m = D(j, src, "gate_translation_m");
   o.gate_rotation_rad = DegToRad(D(j, src, "gate_rotation_deg"));
   o.false_accept_probability = D(j, src, "false_accept_probability");
+  if (j.contains("survey_displaced_m")) o.survey_displaced_m = D(j, src, "survey_displaced_m");
   o.shard_index = I(j, src, "shard_index");
   o.shard_count = I(j, src, "shard_count");
   return o;
@@ -253,6 +255,8 @@ Json ShardToJson(const BenchResult& shard) {
   j["wall_time_s"] = Num(shard.wall_time_s);
   j["fixes"] = Json::array();
   for (const FixRecord& f : shard.fixes) j["fixes"].push_back(FixJson(f));
+  j["survey"] = Json::array();
+  for (const SurveyRecord& r : shard.survey) j["survey"].push_back(SurveyRecordJson(r));
   return j;
 }
 
@@ -287,6 +291,13 @@ BenchResult ShardFromJson(const Json& j, const std::string& src) {
     r.fixes.push_back(std::move(f));
   }
   r.summaries = Summarize(r.fixes, r.options.methods);
+  if (j.contains("survey")) {
+    const Json& survey = j["survey"];
+    VERGE_THROW_IF(!survey.is_array(), src << ": 'survey' must be an array");
+    for (size_t i = 0; i < survey.size(); ++i)
+      r.survey.push_back(SurveyRecordFrom(survey[i], src + ": survey[" + std::to_string(i) + "]"));
+  }
+  r.survey_scores = ScoreSurveys(r);
   return r;
 }
 
@@ -346,6 +357,7 @@ BenchResult MergeShards(const std::vector<BenchResult>& shards,
                                          << o.shard_count << " is also in " << sources[slot]);
     slot = static_cast<int>(s);
     out.fixes.insert(out.fixes.end(), shards[s].fixes.begin(), shards[s].fixes.end());
+    out.survey.insert(out.survey.end(), shards[s].survey.begin(), shards[s].survey.end());
     out.wall_time_s += shards[s].wall_time_s;
     out.threads_used = std::max(out.threads_used, shards[s].threads_used);
   }
@@ -354,6 +366,10 @@ BenchResult MergeShards(const std::vector<BenchResult>& shards,
                    "--merge: shard " << k + 1 << " of " << first.shard_count << " is missing");
   SortFixes(first.methods, &out.fixes);
   out.summaries = Summarize(out.fixes, out.options.methods);
+  // Trial order, as an unsharded run has it (a trial's records stay in their order).
+  std::stable_sort(out.survey.begin(), out.survey.end(),
+                   [](const SurveyRecord& a, const SurveyRecord& b) { return a.trial < b.trial; });
+  out.survey_scores = ScoreSurveys(out);
   return out;
 }
 

@@ -18,6 +18,7 @@
 #include "verge/evaluation/engine.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/pose_solver.hpp"
+#include "verge/localization/survey.hpp"
 #include "verge/simulation/scene.hpp"
 
 namespace verge::evaluation {
@@ -30,6 +31,9 @@ using localization::TangentBetween;
 
 void BenchOptions::Validate() const {
   VERGE_THROW_IF(methods.empty(), "--methods: at least one method is needed");
+  VERGE_THROW_IF(
+      !(survey_displaced_m > 0 && std::isfinite(survey_displaced_m)),
+      "--survey-displaced: must be a positive length, got " << survey_displaced_m << " m");
   for (const localization::Method m : methods)
     VERGE_THROW_IF(
         m != localization::Method::kVerging && m != localization::Method::kPhotogrammetry,
@@ -132,7 +136,14 @@ struct TrialContext {
   const localization::Sequence* walk;
 };
 
-std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
+// What one trial gives: its fixes, and its survey's records when the world is as built and
+// the localiser carries a model tolerance.
+struct TrialOutput {
+  std::vector<FixRecord> fixes;
+  std::vector<SurveyRecord> survey;
+};
+
+TrialOutput RunTrial(const TrialContext& ctx, int trial) {
   const BenchOptions& o = *ctx.options;
   const BenchEnvironment& env = *ctx.env;
   const localization::Sequence& walk = *ctx.walk;
@@ -190,7 +201,8 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
         simulation::MakeAsBuiltWorld(*env.model, as_built));
   }
 
-  std::vector<FixRecord> out;
+  TrialOutput trial_out;
+  std::vector<FixRecord>& out = trial_out.fixes;
   for (size_t mi = 0; mi < o.methods.size(); ++mi) {
     const localization::Method method = o.methods[mi];
     // Each method calibrates its own head (same truth) as a user of that method would.
@@ -269,11 +281,29 @@ std::vector<FixRecord> RunTrial(const TrialContext& ctx, int trial) {
       ScoreFix(o, &f);
       out.push_back(f);
     }
+    if (world && !lo.model_tolerance.exact()) {
+      localization::SurveyOptions so;
+      so.tolerance = lo.model_tolerance;
+      std::vector<LocalizationSummary> fixes;
+      for (const localization::StopResult& r : walk_summary.stops) fixes.push_back(r.fix);
+      const std::vector<SurveyRecord> records =
+          SurveyRecords(trial, method, localization::PoolSurvey(fixes, *env.map, so),
+                        world->deviations, lo.model_tolerance);
+      trial_out.survey.insert(trial_out.survey.end(), records.begin(), records.end());
+    }
   }
-  return out;
+  return trial_out;
 }
 
 }  // namespace
+
+std::vector<SurveyScore> ScoreSurveys(const BenchResult& result) {
+  std::vector<SurveyScore> scores;
+  if (result.survey.empty()) return scores;
+  for (localization::Method m : result.options.methods)
+    scores.push_back(ScoreSurvey(result.survey, m, result.options.survey_displaced_m));
+  return scores;
+}
 
 BenchResult RunBench(const BenchOptions& options) {
   options.Validate();
@@ -295,7 +325,7 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
   const int count = range.last - range.first;
 
   TrialContext ctx{&options, &env, &walk};
-  std::vector<std::vector<FixRecord>> per_trial(count);
+  std::vector<TrialOutput> per_trial(count);
   ParallelProgress progress;
   if (options.progress)
     progress = [&options](int done, int total, const std::string& label) {
@@ -307,12 +337,15 @@ BenchResult RunBenchOnWalk(const BenchOptions& options, const localization::Sequ
   result.threads_used = std::max(1, used);
 
   // Ordered by (trial, method, stop) whatever the thread count.
-  for (auto& v : per_trial)
-    for (auto& f : v) result.fixes.push_back(std::move(f));
+  for (TrialOutput& v : per_trial) {
+    for (FixRecord& f : v.fixes) result.fixes.push_back(std::move(f));
+    result.survey.insert(result.survey.end(), v.survey.begin(), v.survey.end());
+  }
   SortFixes(options.methods, &result.fixes);
   // Summaries per method: walks must be contiguous per trial within a method, which the
   // order above gives when fixes are filtered by method.
   result.summaries = Summarize(result.fixes, options.methods);
+  result.survey_scores = ScoreSurveys(result);
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - t0).count();
   return result;
 }
@@ -592,6 +625,13 @@ Json ResultToJson(const BenchResult& r) {
              {"k1", {c.left_k1, c.right_k1}},
              {"false_accept_mahalanobis", f.false_accept_mahalanobis},
              {"false_accept_gate", f.false_accept_gate}});
+  }
+  if (!r.survey.empty()) {
+    j["options"]["survey_displaced_m"] = o.survey_displaced_m;
+    j["survey_scores"] = Json::array();
+    for (const SurveyScore& s : r.survey_scores) j["survey_scores"].push_back(SurveyScoreJson(s));
+    j["survey"] = Json::array();
+    for (const SurveyRecord& rec : r.survey) j["survey"].push_back(SurveyRecordJson(rec));
   }
   return j;
 }

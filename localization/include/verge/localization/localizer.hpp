@@ -119,6 +119,13 @@ struct LocalizerOptions {
   // marginalised (PoseMeasurement::model_error), and the fix reports each part's offset
   // (LocalizationSummary::parts).
   ModelTolerance model_tolerance;
+  // The part test, on the finished fix when the model carries a tolerance: a part measured
+  // at two junctions or more whose departure test (PoseSolution::PartOffset) exceeds its
+  // quantile at this probability is displaced (PartReport::displaced) and the fix solved
+  // again. Looser than the junction gate: a displaced part that holds most of a fix's
+  // junctions drags the pose with it, which leaves its departure barely above its gate,
+  // while a part wrongly displaced only loses its junctions' weight on the pose.
+  double part_test_probability = 0.95;
   Logger logger;              // default: silent
   ProgressCallback progress;  // (tried, max_attempts, "localize"); may be empty
   void Validate() const;      // throws verge::Error naming the field
@@ -185,11 +192,20 @@ struct PartReport {
   Vec3 rotation_rad = Vec3::Zero();  // estimated rotation vector about its centroid, world
   // Posterior covariance of (shift, rotation), metres and radians.
   Mat6 covariance = Mat6::Identity();
+  // The 1-sigma of the prior the fix put on (shift, rotation): the model tolerance's, the
+  // shift widened by ModelTolerance::kDisplacedShiftScale when displaced.
+  Vec6 prior_sigma = Vec6::Zero();
   // The departure test (PoseSolution::PartOffset): chi2 over dof, and significant when
-  // chi2 exceeds its LocalizerOptions::gate_probability quantile.
+  // chi2 exceeds its LocalizerOptions::part_test_probability quantile or the part is
+  // displaced.
   double chi2 = 0.0;
   int dof = 0;
   bool significant = false;
+  // The part test found it beyond its tolerance (LocalizerOptions::part_test_probability;
+  // its departure more significant than any single junction's error): its offset was then
+  // estimated with the wide shift prior (prior_sigma), so that its junctions follow the
+  // part and do not drag the pose; chi2 and dof are then against that wide prior.
+  bool displaced = false;
 };
 
 struct LocalizationSummary {

@@ -27,6 +27,7 @@
 #include "verge/common/log.hpp"
 #include "verge/common/units.hpp"
 #include "verge/evaluation/metrics.hpp"
+#include "verge/evaluation/survey_score.hpp"
 #include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/simulation/simulation_rig.hpp"
@@ -83,6 +84,9 @@ struct BenchOptions {
   std::optional<simulation::AsBuiltSpec> as_built;
   // What the localiser is told of the CAD's accuracy; unset: the scene's "model_tolerance".
   std::optional<localization::ModelTolerance> model_tolerance;
+  // The survey's score (survey_score.hpp), when the world is as built and the localiser
+  // carries a tolerance: a part truly shifted by this much or more should be flagged.
+  double survey_displaced_m = 0.005;
   // Absolute gate of the false-accept test.
   double gate_translation_m = 0.05;
   double gate_rotation_rad = DegToRad(1.0);  // rad (1 deg)
@@ -108,9 +112,17 @@ struct BenchResult {
   BenchOptions options;
   std::vector<FixRecord> fixes;  // ordered by (trial, method, stop)
   std::vector<MethodSummary> summaries;
+  // Each trial's as-built survey against its world (empty without an as-built world and a
+  // model tolerance), ordered by trial then method, and its score per method.
+  std::vector<SurveyRecord> survey;
+  std::vector<SurveyScore> survey_scores;
   double wall_time_s = 0.0;
   int threads_used = 1;
 };
+
+// The survey score of every method of result.options over result.survey (empty when
+// there are no records).
+std::vector<SurveyScore> ScoreSurveys(const BenchResult& result);
 
 // Runs the Monte Carlo. Throws verge::Error on bad options or input files.
 BenchResult RunBench(const BenchOptions& options);
