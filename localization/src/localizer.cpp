@@ -92,9 +92,9 @@ void LocalizerOptions::Validate() const {
   VERGE_THROW_IF(initial_batch < 2,
                  "LocalizerOptions.initial_batch must be >= 2, got " << initial_batch);
   VERGE_THROW_IF(batch < 1, "LocalizerOptions.batch must be >= 1, got " << batch);
-  VERGE_THROW_IF(!(part_test_probability > 0.5 && part_test_probability < 1),
-                 "LocalizerOptions.part_test_probability must be in (0.5, 1), got "
-                     << part_test_probability);
+  VERGE_THROW_IF(
+      !(part_test_probability > 0.5 && part_test_probability < 1),
+      "LocalizerOptions.part_test_probability must be in (0.5, 1), got " << part_test_probability);
   VERGE_THROW_IF(!(gate_probability > 0.5 && gate_probability < 1),
                  "LocalizerOptions.gate_probability must be in (0.5, 1), got " << gate_probability);
   VERGE_THROW_IF(!(consistency_probability > 0.5 && consistency_probability < 1),
