@@ -24,6 +24,7 @@
 #include "verge/localization/method.hpp"
 #include "verge/localization/sequence.hpp"
 #include "verge/measurement/calibration.hpp"
+#include "verge/simulation/scene.hpp"
 
 namespace verge::cli {
 
@@ -103,8 +104,9 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "prior");
   sub.add_option("--as-built", a->as_built,
                  "Draw every trial's structure as built: each CAD part shifted and turned about "
-                 "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg; "
-                 "default: the scene's \"as_built\")");
+                 "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg), "
+                 "the parts and boxes the scene's \"as_built\" lists as listed (default: the "
+                 "scene's sigmas)");
   sub.add_option("--model-tolerance", a->model_tolerance,
                  "What the localiser is told of the CAD's accuracy (part shift and rotation "
                  "sigmas, e.g. 3mm,0.2deg, or none; default: the scene's \"model_tolerance\")");
@@ -219,7 +221,11 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   o.max_misalignment_rad = DegToRad(a.misalignment_deg);
   if (!a.shard.empty()) ParseShard(a.shard, &o.shard_index, &o.shard_count);
   if (!a.as_built.empty()) {
-    simulation::AsBuiltSpec spec;
+    // The scene's as-built block with these sigmas: its listed parts and extra boxes stay.
+    const std::string scene_path = o.scene_path.empty()
+                                       ? localization::LoadSequence(o.sequence_path).scene_path
+                                       : o.scene_path;
+    simulation::AsBuiltSpec spec = simulation::LoadScene(scene_path).as_built;
     ParseLengthAndAngle(a.as_built, "--as-built", &spec.part_shift_sigma_m,
                         &spec.part_rotation_sigma_rad);
     spec.Validate("--as-built");

@@ -1,10 +1,12 @@
 // `verge bench` as a user runs it (src/cli/bench_command.cpp): the walk table names every
 // method and the false-accept count; --paper on a small setting prints a section IV table
-// whose verging column is filled; --shard and --merge print the unsharded table.
+// whose verging column is filled; --shard and --merge print the unsharded table; --as-built
+// keeps the scene's listed parts.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -124,6 +126,49 @@ TEST(BenchCommand, MergedShardsPrintTheUnshardedTable) {
   EXPECT_NE(lower.find("verging"), std::string::npos);
   EXPECT_NE(lower.find("photogrammetry"), std::string::npos);
   EXPECT_NE(lower.find("false accepts"), std::string::npos) << whole;
+}
+
+// --as-built sets the sigmas of the scene's as-built block and keeps what it lists: on the
+// mockup's survey walk the 2 cm frame (part 7) and the missing bracket (part 75) are in the
+// trial's world, and the survey finds them against it.
+TEST(BenchCommand, AsBuiltSigmasKeepTheScenesListedParts) {
+  const std::string dir = test::MakeTempDir("bench_as_built_cli");
+  int code = -1;
+  const Json j =
+      Json::parse(RunBenchCommand({"--sequence",
+                                   std::string(VERGE_DATASETS_DIR) + "/mockup/survey.json",
+                                   "--as-built",
+                                   "2mm,0.1deg",
+                                   "--trials",
+                                   "1",
+                                   "--stops",
+                                   "3",
+                                   "--methods",
+                                   "verging",
+                                   "--head-calibration",
+                                   "truth",
+                                   "--guess-error",
+                                   "0.05",
+                                   "--guess-rotation",
+                                   "1.5",
+                                   "--threads",
+                                   "1",
+                                   "--json",
+                                   "--quiet",
+                                   "--no-plots",
+                                   "--out",
+                                   dir},
+                                  &code));
+  ASSERT_TRUE(j.contains("survey")) << j.dump();
+  bool frame = false, bracket = false;
+  for (const Json& r : j["survey"]) {
+    if (r["part"] == 7) frame = std::abs(r["truth_shift_m"].get<double>() - 0.02) < 1e-9;
+    if (r["part"] == 75) bracket = r["truth_missing"].get<bool>();
+  }
+  EXPECT_TRUE(frame);
+  EXPECT_TRUE(bracket);
+  std::ifstream csv(dir + "/survey.csv");
+  EXPECT_TRUE(csv) << dir << "/survey.csv";
 }
 
 TEST(BenchCommand, BadShardIsNamed) {
