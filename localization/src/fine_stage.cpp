@@ -12,6 +12,19 @@
 namespace verge::localization::internal {
 namespace {
 
+// Whether m's CAD position carries `part`'s offset.
+bool OnPart(const PoseMeasurement& m, int part) {
+  for (const ModelErrorTerm& t : m.model_error)
+    if (t.part == part) return true;
+  return false;
+}
+
+// The measurements of `ms` on `part`.
+int CountOnPart(const std::vector<PoseMeasurement>& ms, int part) {
+  return static_cast<int>(std::count_if(
+      ms.begin(), ms.end(), [part](const PoseMeasurement& m) { return OnPart(m, part); }));
+}
+
 // The fix's parts in physical units: u scaled by the tolerance's sigmas (widened for the
 // displaced parts).
 std::vector<PartReport> PartReports(const PoseSolution& solution,
@@ -27,8 +40,7 @@ std::vector<PartReport> PartReports(const PoseSolution& solution,
     sigma << Vec3::Constant(scale * o.model_tolerance.part_shift_sigma_m),
         Vec3::Constant(o.model_tolerance.part_rotation_sigma_rad);
     r.prior_sigma = sigma;
-    for (const PoseMeasurement& m : kept)
-      for (const ModelErrorTerm& t : m.model_error) r.junctions += t.part == po.part ? 1 : 0;
+    r.junctions = CountOnPart(kept, po.part);
     const Vec6 x = sigma.cwiseProduct(po.u);
     r.shift_m = x.head<3>();
     r.rotation_rad = x.tail<3>();
@@ -212,10 +224,7 @@ int FineStage::MostDepartingPart(double* excess) const {
   *excess = 0.0;
   for (const PoseSolution::PartOffset& po : solution_.part_offsets) {
     if (po.dof < 1 || displaced_.count(po.part) > 0) continue;
-    int junctions = 0;
-    for (const PoseMeasurement& m : kept_)
-      for (const ModelErrorTerm& t : m.model_error) junctions += t.part == po.part ? 1 : 0;
-    if (junctions < 2) continue;
+    if (CountOnPart(kept_, po.part) < 2) continue;
     const double ratio = po.chi2 / ChiSquareQuantile(o_.part_test_probability, po.dof);
     if (ratio > 1.0 && ratio > *excess) {
       best = po.part;
@@ -232,9 +241,7 @@ void FineStage::Displace(int part) {
   for (PoseMeasurement& m : kept_) WidenPart(part, &m);
   const auto readmit = [&](std::vector<PoseMeasurement>* pool, std::vector<size_t>* reports) {
     for (size_t i = 0; i < pool->size();) {
-      bool on_part = false;
-      for (const ModelErrorTerm& t : (*pool)[i].model_error) on_part |= t.part == part;
-      if (!on_part) {
+      if (!OnPart((*pool)[i], part)) {
         ++i;
         continue;
       }
@@ -289,15 +296,10 @@ void FineStage::ExplainOutliersByParts() {
     const Pose3 estimate = estimate_;
     const Mat6 P = P_;
     std::set<size_t> readmitted;
-    const auto on_part = [part](const PoseMeasurement& m) {
-      for (const ModelErrorTerm& t : m.model_error)
-        if (t.part == part) return true;
-      return false;
-    };
     for (size_t i = 0; i < gated_.size(); ++i)
-      if (on_part(gated_[i])) readmitted.insert(gated_report_[i]);
+      if (OnPart(gated_[i], part)) readmitted.insert(gated_report_[i]);
     for (size_t i = 0; i < rejected_.size(); ++i)
-      if (on_part(rejected_[i])) readmitted.insert(rejected_report_[i]);
+      if (OnPart(rejected_[i], part)) readmitted.insert(rejected_report_[i]);
     int dof_before = 0;
     const double chi2_before = TotalChi2(solution_, &dof_before);
     Displace(part);

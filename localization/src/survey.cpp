@@ -54,10 +54,9 @@ MatrixXd PositivePart(const MatrixXd& m) {
          eig.eigenvectors().transpose();
 }
 
-}  // namespace
-
-SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const JunctionMap& map,
-                         const SurveyOptions& options) {
+// PoolSurvey over the fixes pointed to.
+SurveySummary Pool(const std::vector<const LocalizationSummary*>& fixes, const JunctionMap& map,
+                   const SurveyOptions& options) {
   options.Validate();
   Vec6 sigma6;
   sigma6 << Vec3::Constant(options.tolerance.part_shift_sigma_m),
@@ -89,7 +88,8 @@ SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const Ju
     }
     return e;
   };
-  for (const LocalizationSummary& fix : fixes) {
+  for (const LocalizationSummary* fix_ptr : fixes) {
+    const LocalizationSummary& fix = *fix_ptr;
     if (!fix.usable()) continue;
     ++out.fixes;
     for (const PartReport& r : fix.parts) {
@@ -158,6 +158,22 @@ SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const Ju
     out.parts.push_back(p);
   }
   return out;
+}
+
+}  // namespace
+
+SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const JunctionMap& map,
+                         const SurveyOptions& options) {
+  std::vector<const LocalizationSummary*> p;
+  for (const LocalizationSummary& f : fixes) p.push_back(&f);
+  return Pool(p, map, options);
+}
+
+SurveySummary PoolWalkSurvey(const WalkSummary& walk, const JunctionMap& map,
+                             const SurveyOptions& options) {
+  std::vector<const LocalizationSummary*> p;
+  for (const StopResult& s : walk.stops) p.push_back(&s.fix);
+  return Pool(p, map, options);
 }
 
 }  // namespace verge::localization

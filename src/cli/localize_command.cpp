@@ -454,9 +454,7 @@ int Run(const LocalizeArgs& args) {
   std::optional<Json> survey_json;
   SurveySummary survey;
   if (!args.survey.empty()) {
-    std::vector<LocalizationSummary> fixes;
-    for (const StopResult& s : walk.stops) fixes.push_back(s.fix);
-    survey = PoolSurvey(fixes, *loaded.map, survey_options);
+    survey = PoolWalkSurvey(walk, *loaded.map, survey_options);
     const std::vector<simulation::PartDeviation> none;
     const std::vector<simulation::PartDeviation>& truth = world ? world->deviations : none;
     WriteSurveyReport(args.survey, model, survey, survey_options.tolerance, truth);

@@ -1,11 +1,9 @@
 // The survey's score against a simulated world: which parts count as displaced, within
-// tolerance or missing, and the records' JSON round trip and errors.
+// tolerance or missing.
 #include "verge/evaluation/survey_score.hpp"
 
-#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
 
 namespace verge::evaluation {
@@ -71,30 +69,6 @@ TEST(SurveyScore, CountsDetectionsFalseAlarmsAndMissingParts) {
   EXPECT_DOUBLE_EQ(s.false_alarm_rate(), 0.5);
   // Another method's records do not count.
   EXPECT_EQ(ScoreSurvey(records, Method::kPhotogrammetry, 0.005).measured, 0);
-}
-
-TEST(SurveyScore, RecordsRoundTripAndBadOnesAreNamed) {
-  SurveyRecord r;
-  r.trial = 4;
-  r.part = 12;
-  r.measured = true;
-  r.flagged = true;
-  r.shift_m = 0.02;
-  r.truth_shift_m = 0.019;
-  const SurveyRecord back = SurveyRecordFrom(SurveyRecordJson(r), "shard.json: survey[0]");
-  EXPECT_EQ(back.trial, 4);
-  EXPECT_EQ(back.part, 12);
-  EXPECT_TRUE(back.flagged);
-  EXPECT_DOUBLE_EQ(back.truth_shift_m, 0.019);
-  Json j = SurveyRecordJson(r);
-  j.erase("flagged");
-  EXPECT_THAT([&] { SurveyRecordFrom(j, "shard.json: survey[0]"); },
-              testing::ThrowsMessage<Error>(
-                  testing::HasSubstr("shard.json: survey[0]: missing 'flagged'")));
-  j = SurveyRecordJson(r);
-  j["method"] = "telepathy";
-  EXPECT_THAT([&] { SurveyRecordFrom(j, "shard.json: survey[0]"); },
-              testing::ThrowsMessage<Error>(testing::HasSubstr("'method'")));
 }
 
 }  // namespace

@@ -644,6 +644,30 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   EXPECT_THROW(MergeShards({shards[0], other}, files), Error);
 }
 
+TEST(BenchShards, SurveyRecordsRoundTripAndBadOnesAreNamed) {
+  SurveyRecord r;
+  r.trial = 4;
+  r.part = 12;
+  r.measured = true;
+  r.flagged = true;
+  r.shift_m = 0.02;
+  r.truth_shift_m = 0.019;
+  const SurveyRecord back = SurveyRecordFrom(SurveyRecordJson(r), "shard.json: survey[0]");
+  EXPECT_EQ(back.trial, 4);
+  EXPECT_EQ(back.part, 12);
+  EXPECT_TRUE(back.flagged);
+  EXPECT_DOUBLE_EQ(back.truth_shift_m, 0.019);
+  Json j = SurveyRecordJson(r);
+  j.erase("flagged");
+  EXPECT_THAT([&] { SurveyRecordFrom(j, "shard.json: survey[0]"); },
+              testing::ThrowsMessage<Error>(
+                  testing::HasSubstr("shard.json: survey[0]: missing 'flagged'")));
+  j = SurveyRecordJson(r);
+  j["method"] = "telepathy";
+  EXPECT_THAT([&] { SurveyRecordFrom(j, "shard.json: survey[0]"); },
+              testing::ThrowsMessage<Error>(testing::HasSubstr("'method'")));
+}
+
 TEST(BenchShards, ABadShardFileIsNamed) {
   const std::string dir = test::MakeTempDir("bench_bad_shard");
   const std::string path = dir + "/shard-1-of-2.json";

@@ -231,6 +231,36 @@ FixRecord FixFrom(const Json& j, const std::string& src) {
 
 }  // namespace
 
+Json SurveyRecordJson(const SurveyRecord& r) {
+  return {{"trial", r.trial},
+          {"method", localization::MethodName(r.method)},
+          {"part", r.part},
+          {"measured", r.measured},
+          {"unseen", r.unseen},
+          {"flagged", r.flagged},
+          {"shift_m", Num(r.shift_m)},
+          {"shift_error_m", Num(r.shift_error_m)},
+          {"truth_shift_m", Num(r.truth_shift_m)},
+          {"truth_tolerance_d2", Num(r.truth_tolerance_d2)},
+          {"truth_missing", r.truth_missing}};
+}
+
+SurveyRecord SurveyRecordFrom(const Json& j, const std::string& src) {
+  SurveyRecord r;
+  r.trial = I(j, src, "trial");
+  r.method = MethodFrom(S(j, src, "method"), src + ": 'method'");
+  r.part = I(j, src, "part");
+  r.measured = B(j, src, "measured");
+  r.unseen = B(j, src, "unseen");
+  r.flagged = B(j, src, "flagged");
+  r.shift_m = D(j, src, "shift_m");
+  r.shift_error_m = D(j, src, "shift_error_m");
+  r.truth_shift_m = D(j, src, "truth_shift_m");
+  r.truth_tolerance_d2 = D(j, src, "truth_tolerance_d2");
+  r.truth_missing = B(j, src, "truth_missing");
+  return r;
+}
+
 TrialRange ShardTrials(int trials, int shard_index, int shard_count) {
   VERGE_THROW_IF(shard_count < 1 || shard_count > trials,
                  "--shard: N must be in [1, trials = " << trials << "], got " << shard_count);

@@ -88,58 +88,6 @@ SurveyScore ScoreSurvey(const std::vector<SurveyRecord>& records, localization::
   return s;
 }
 
-Json SurveyRecordJson(const SurveyRecord& r) {
-  return {{"trial", r.trial},
-          {"method", localization::MethodName(r.method)},
-          {"part", r.part},
-          {"measured", r.measured},
-          {"unseen", r.unseen},
-          {"flagged", r.flagged},
-          {"shift_m", r.shift_m},
-          {"shift_error_m", r.shift_error_m},
-          {"truth_shift_m", r.truth_shift_m},
-          {"truth_tolerance_d2", r.truth_tolerance_d2},
-          {"truth_missing", r.truth_missing}};
-}
-
-SurveyRecord SurveyRecordFrom(const Json& j, const std::string& src) {
-  VERGE_THROW_IF(!j.is_object(), src << ": a survey record must be an object");
-  const auto at = [&](const char* key) -> const Json& {
-    VERGE_THROW_IF(!j.contains(key), src << ": missing '" << key << "'");
-    return j[key];
-  };
-  const auto num = [&](const char* key) {
-    VERGE_THROW_IF(!at(key).is_number(), src << ": '" << key << "' must be a number");
-    return at(key).get<double>();
-  };
-  const auto flag = [&](const char* key) {
-    VERGE_THROW_IF(!at(key).is_boolean(), src << ": '" << key << "' must be true or false");
-    return at(key).get<bool>();
-  };
-  const auto integer = [&](const char* key) {
-    VERGE_THROW_IF(!at(key).is_number_integer(), src << ": '" << key << "' must be an integer");
-    return at(key).get<int>();
-  };
-  SurveyRecord r;
-  r.trial = integer("trial");
-  VERGE_THROW_IF(!at("method").is_string(), src << ": 'method' must be a string");
-  try {
-    r.method = localization::ParseMethod(at("method").get<std::string>());
-  } catch (const Error& e) {
-    throw Error(src + ": 'method': " + e.what());
-  }
-  r.part = integer("part");
-  r.measured = flag("measured");
-  r.unseen = flag("unseen");
-  r.flagged = flag("flagged");
-  r.shift_m = num("shift_m");
-  r.shift_error_m = num("shift_error_m");
-  r.truth_shift_m = num("truth_shift_m");
-  r.truth_tolerance_d2 = num("truth_tolerance_d2");
-  r.truth_missing = flag("truth_missing");
-  return r;
-}
-
 Json SurveyScoreJson(const SurveyScore& s) {
   return {{"method", localization::MethodName(s.method)},
           {"measured", s.measured},

@@ -284,10 +284,8 @@ TrialOutput RunTrial(const TrialContext& ctx, int trial) {
     if (world && !lo.model_tolerance.exact()) {
       localization::SurveyOptions so;
       so.tolerance = lo.model_tolerance;
-      std::vector<LocalizationSummary> fixes;
-      for (const localization::StopResult& r : walk_summary.stops) fixes.push_back(r.fix);
       const std::vector<SurveyRecord> records =
-          SurveyRecords(trial, method, localization::PoolSurvey(fixes, *env.map, so),
+          SurveyRecords(trial, method, localization::PoolWalkSurvey(walk_summary, *env.map, so),
                         world->deviations, lo.model_tolerance);
       trial_out.survey.insert(trial_out.survey.end(), records.begin(), records.end());
     }

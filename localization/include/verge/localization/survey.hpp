@@ -25,6 +25,7 @@
 #include "verge/localization/junction_map.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/model_tolerance.hpp"
+#include "verge/localization/sequence.hpp"
 
 namespace verge::localization {
 
@@ -70,5 +71,8 @@ struct SurveySummary {
 // options.
 SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const JunctionMap& map,
                          const SurveyOptions& options);
+// The same over the fixes of a walk (RunWalk's stops).
+SurveySummary PoolWalkSurvey(const WalkSummary& walk, const JunctionMap& map,
+                             const SurveyOptions& options);
 
 }  // namespace verge::localization

@@ -23,7 +23,13 @@ TrialRange ShardTrials(int trials, int shard_index, int shard_count);
 // The shard's file name in a folder: shard-K-of-N.json (K 1-based).
 std::string ShardFileName(int shard_index, int shard_count);
 
-// Raw results of one shard: the options (with the shard's index) and every fix record.
+// One survey record (survey_score.hpp) as the shard and bench.json hold it, and back;
+// SurveyRecordFrom throws verge::Error naming `source` and the key on a malformed record.
+Json SurveyRecordJson(const SurveyRecord& r);
+SurveyRecord SurveyRecordFrom(const Json& json, const std::string& source);
+
+// Raw results of one shard: the options (with the shard's index), every fix record and
+// every survey record.
 Json ShardToJson(const BenchResult& shard);
 void WriteShard(const std::string& path, const BenchResult& shard);
 // Throws verge::Error naming `source` when the document is not a shard of this format.

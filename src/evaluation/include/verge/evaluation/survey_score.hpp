@@ -59,9 +59,6 @@ struct SurveyScore {
 SurveyScore ScoreSurvey(const std::vector<SurveyRecord>& records, localization::Method method,
                         double displaced_threshold_m);
 
-Json SurveyRecordJson(const SurveyRecord& r);
-// Throws verge::Error naming `src` and the key on a malformed record.
-SurveyRecord SurveyRecordFrom(const Json& j, const std::string& src);
 Json SurveyScoreJson(const SurveyScore& s);
 // survey.csv of `verge bench`: one line a record.
 void WriteSurveyCsv(const std::string& path, const std::vector<SurveyRecord>& records);
