@@ -108,6 +108,14 @@ class FineStage {
   // their dimensions less the shift's three. A fix rejected for its outliers stays so: a
   // wrong pose also leaves outliers, some of which share a part by chance.
   void ExplainOutliersByParts();
+  // Looks for candidate c in the view the head has (JunctionMeasurer::Look): true when it is
+  // predicted there and not seen, which is then reported (MeasureStatus::kNotSeen) and not
+  // visited; a slew to a junction the view already misses would most likely miss it again.
+  bool Overlooked(const Candidate& c);
+  // Scales each candidate's information by its learned chance of being found over the
+  // measurer's (LocalizerOptions::miss_prior_visits): the D-optimal choice then weighs the
+  // information a visit is expected to bring.
+  void WeighByMisses(std::vector<Candidate>* candidates) const;
   void MeasureBatch(const std::vector<Candidate>& candidates, const std::vector<int>& order,
                     int* gated_in_batch, int* measured_in_batch);
   void Readmit();
@@ -121,6 +129,7 @@ class FineStage {
   int attempted_;
   std::vector<PooledObservation>* observations_;
   const int attempts_cap_;  // junctions tried at most (failed measurements included)
+  const bool per_second_ = o_.plan == VisitPlan::kPerSecond;
 
   LocalizationSummary out_;
   Mat6 prior_information_ = Mat6::Identity();
@@ -145,9 +154,18 @@ class FineStage {
   int visits_ = 0;
   double time_at_junctions_s_ = 0.0;
   bool budget_spent_ = false;
+  // The head time of a visit beyond its motion, for the planning by information per second.
+  double SecondsPerVisit() const;
   // Whether the target sigma of the options is set and met by P_.
   bool TargetMet() const;
 };
+
+double FineStage::SecondsPerVisit() const {
+  // What a visit costs besides its motion: the mean time at a junction so far in this fix
+  // (frames, settling, and the visits that missed), at least one frame.
+  return visits_ > 0 ? std::max(s_.spec.frame_time_s, time_at_junctions_s_ / visits_)
+                     : 4.0 * s_.spec.frame_time_s;
+}
 
 bool FineStage::TargetMet() const {
   if (o_.target_sigma_translation_m <= 0 && o_.target_sigma_rotation_rad <= 0) return false;
@@ -391,6 +409,7 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
                              int* measured_in_batch) {
   for (int idx : order) {
     const Candidate& c = candidates[idx];
+    if (per_second_ && visits_ > 0 && Overlooked(c)) continue;
     const double motion_bound_s = s_.MotionBound(c);
     if (o_.head_budget_s > 0) {
       // The head time this visit is predicted to take: the motion (without its frame) plus
@@ -422,6 +441,8 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     ++visits_;
     time_at_junctions_s_ += std::max(0.0, m.head_time_s - (motion_bound_s - s_.spec.frame_time_s));
     if (o_.progress) o_.progress(static_cast<size_t>(attempted_), attempts_cap_, "localize");
+    if (per_second_ && (m.status == MeasureStatus::kOk || m.status == MeasureStatus::kNotFound))
+      s_.misses.Record(c.junction_id, m.status == MeasureStatus::kNotFound);
     if (m.status != MeasureStatus::kOk) {
       rep.outcome = JunctionOutcome::kMeasured;
       out_.junctions.push_back(rep);
@@ -458,6 +479,34 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     kept_.push_back(pm);
     kept_report_.push_back(out_.junctions.size() - 1);
   }
+}
+
+void FineStage::WeighByMisses(std::vector<Candidate>* candidates) const {
+  if (!per_second_) return;
+  const double q = s_.measurer->miss_probability();
+  for (Candidate& c : *candidates) {
+    const double p = s_.misses.MissProbability(c.junction_id, q, o_.miss_prior_visits);
+    if (p != q) c.information *= (1.0 - p) / (1.0 - q);
+  }
+}
+
+bool FineStage::Overlooked(const Candidate& c) {
+  const JunctionLook look =
+      s_.measurer->Look(c.junction_id, c.p_in_world, estimate_ * s_.calibration.robot_T_head,
+                        s_.SearchHalfSizePx(c, estimate_, P_));
+  out_.head_time_s += look.head_time_s;
+  if (look.status != LookStatus::kNotSeen) return false;
+  tried_.insert(c.junction_id);
+  s_.misses.Record(c.junction_id, true);
+  JunctionReport rep;
+  rep.junction_id = c.junction_id;
+  rep.measure_status = MeasureStatus::kNotSeen;
+  rep.outcome = JunctionOutcome::kMeasured;
+  rep.head_time_s = look.head_time_s;
+  rep.distance_m = c.distance_m;
+  rep.message = "not seen in the current view, not visited: " + look.message;
+  out_.junctions.push_back(rep);
+  return true;
 }
 
 // Most of a batch gated out: the estimate itself may be wrong (a gross error that a small
@@ -502,8 +551,9 @@ LocalizationSummary FineStage::Run() {
     }
     const int want = std::min({solved_ ? o_.batch : o_.initial_batch,
                                o_.max_junctions - measured_count_, attempts_cap_ - attempted_});
-    const std::vector<Candidate> candidates =
+    std::vector<Candidate> candidates =
         PredictCandidates(*s_.map, s_.calibration, s_.spec, estimate_, o_.selection, tried_);
+    WeighByMisses(&candidates);
     if (candidates.empty()) {
       o_.logger.Debug("no more candidate junctions from the current estimate");
       out_.stop = FixStop::kNoCandidates;
@@ -514,8 +564,11 @@ LocalizationSummary FineStage::Run() {
       Eigen::MatrixXd Ls;
       if (SqrtInformation(P_, &Ls)) info = Ls.transpose() * Ls;
     }
-    const std::vector<int> order = OrderVisits(candidates, SelectDOptimal(candidates, info, want),
-                                               s_.measurer->CurrentEncoders(), s_.spec);
+    const std::vector<int> order =
+        per_second_ ? SelectPerSecond(candidates, info, want, s_.measurer->CurrentEncoders(),
+                                      s_.spec, SecondsPerVisit())
+                    : OrderVisits(candidates, SelectDOptimal(candidates, info, want),
+                                  s_.measurer->CurrentEncoders(), s_.spec);
     int gated_in_batch = 0, measured_in_batch = 0;
     MeasureBatch(candidates, order, &gated_in_batch, &measured_in_batch);
     if (solved_ && gated_in_batch > 0 && 2 * gated_in_batch >= measured_in_batch) Readmit();

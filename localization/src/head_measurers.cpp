@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "verge/common/error.hpp"
@@ -77,6 +78,93 @@ MeasureStatus FromVergeStatus(VergeStatus s) {
 
 }  // namespace
 
+class HeadMeasurer::FrameKeeper : public measurement::HeadDriver {
+ public:
+  explicit FrameKeeper(measurement::HeadDriver& head) : head_(head) {}
+  const measurement::HeadSpec& spec() const override { return head_.spec(); }
+  HeadStatus MoveTo(const JointVector& target) override { return head_.MoveTo(target); }
+  JointVector ReadEncoders() const override { return head_.ReadEncoders(); }
+  HeadStatus Grab(measurement::StereoFrame* frame) override {
+    const HeadStatus status = head_.Grab(frame);
+    if (status == HeadStatus::kOk) {
+      last_ = *frame;
+    } else {
+      last_.reset();
+    }
+    return status;
+  }
+  HeadStatus SeekHardStop(int joint, int direction, double* encoder_at_stop) override {
+    last_.reset();
+    return head_.SeekHardStop(joint, direction, encoder_at_stop);
+  }
+  double HeadTime() const override { return head_.HeadTime(); }
+  void Forget() { last_.reset(); }
+  // The kept frame while the encoders still read where it was grabbed.
+  const measurement::StereoFrame* View() const {
+    return last_ && last_->encoders == head_.ReadEncoders() ? &*last_ : nullptr;
+  }
+
+ private:
+  measurement::HeadDriver& head_;
+  std::optional<measurement::StereoFrame> last_;
+};
+
+HeadMeasurer::~HeadMeasurer() = default;
+
+measurement::HeadDriver& HeadMeasurer::head() { return *keeper_; }
+
+void HeadMeasurer::Forget() { keeper_->Forget(); }
+
+JunctionLook HeadMeasurer::Look(int junction_id, const Vec3& p_in_world,
+                                const Pose3& world_T_head_estimate, double search_half_size_px) {
+  JunctionLook look;
+  std::unique_ptr<measurement::JunctionDetector> detector;
+  if (detectors_) {
+    detector = detectors_->MakeLookDetector(junction_id, p_in_world, world_T_head_estimate);
+    if (!detector) return look;
+  }
+  // Where the view shows the junction: both pixels with the whole search window inside
+  // their image.
+  const measurement::HeadKinematics kin(believed_.geometry);
+  const JointVector q = kin.TrueFromEncoder(head_.ReadEncoders());
+  const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
+  const HeadMeasurerOptions o = WithWindow(options_, search_half_size_px);
+  const double margin = o.tracker.window_half_size_px;
+  Vec2 pixel[2];
+  for (Side side : {Side::kLeft, Side::kRight}) {
+    const CameraIntrinsics& cam = side == Side::kLeft ? believed_.left : believed_.right;
+    const std::optional<Vec2> px = cam.Project(kin.HeadTCamera(q, side).inverse() * p_in_head);
+    if (!px || !cam.InImage(*px, margin)) return look;
+    pixel[static_cast<int>(side)] = *px;
+  }
+  const double t0 = head_.HeadTime();
+  const measurement::StereoFrame* view = keeper_->View();
+  measurement::StereoFrame grabbed;
+  if (!view) {
+    if (keeper_->Grab(&grabbed) != HeadStatus::kOk) {
+      look.head_time_s = head_.HeadTime() - t0;
+      return look;
+    }
+    view = &grabbed;
+  }
+  look.head_time_s = head_.HeadTime() - t0;
+  if (!detector)
+    detector =
+        DetectorFor(nullptr, o, model_, junction_id, p_in_world, world_T_head_estimate, believed_);
+  const measurement::JointVector q_view = kin.TrueFromEncoder(view->encoders);
+  look.status = LookStatus::kSeen;
+  for (Side side : {Side::kLeft, Side::kRight}) {
+    const measurement::PixelDetection d =
+        detector->Detect(*view, side, pixel[static_cast<int>(side)], q_view);
+    if (!d.found) {
+      look.status = LookStatus::kNotSeen;
+      look.message = std::string(side == Side::kLeft ? "left" : "right") + " camera: " + d.reason;
+      break;
+    }
+  }
+  return look;
+}
+
 HeadMeasurer::HeadMeasurer(const char* what, std::shared_ptr<const cad::Model> model,
                            measurement::HeadDriver& head, measurement::HeadCalibration believed,
                            HeadMeasurerOptions options,
@@ -85,7 +173,8 @@ HeadMeasurer::HeadMeasurer(const char* what, std::shared_ptr<const cad::Model> m
       head_(head),
       believed_(std::move(believed)),
       options_(std::move(options)),
-      detectors_(std::move(detectors)) {
+      detectors_(std::move(detectors)),
+      keeper_(std::make_unique<FrameKeeper>(head)) {
   VERGE_THROW_IF(!model_, what << ": model is null");
   options_.Validate();
 }
@@ -114,13 +203,14 @@ VergingMeasurer::VergingMeasurer(std::shared_ptr<const cad::Model> model,
 JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                              const Pose3& world_T_head_estimate,
                                              double search_half_size_px) {
+  Forget();
   const Vec3 p_in_head = world_T_head_estimate.inverse() * p_in_world;
   const std::unique_ptr<measurement::JunctionDetector> detector =
       MakeDetector(junction_id, p_in_world, world_T_head_estimate, search_half_size_px);
   measurement::VergeOptions vo = options_.verge;
   vo.junction_id = junction_id;
   vo.centring_sigma_px = options_.centring_sigma_px;
-  last_ = measurement::Verge(head_, *detector, believed_, p_in_head, vo);
+  last_ = measurement::Verge(head(), *detector, believed_, p_in_head, vo);
   JunctionMeasurement m;
   m.status = FromVergeStatus(last_.status);
   m.message = last_.BriefReport();
@@ -153,6 +243,7 @@ PhotogrammetryMeasurer::PhotogrammetryMeasurer(std::shared_ptr<const cad::Model>
 JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3& p_in_world,
                                                     const Pose3& world_T_head_estimate,
                                                     double search_half_size_px) {
+  Forget();
   JunctionMeasurement m;
   m.kind = PoseMeasurement::Kind::kBearing;
   const double t0 = head_.HeadTime();
@@ -185,7 +276,7 @@ JunctionMeasurement PhotogrammetryMeasurer::Measure(int junction_id, const Vec3&
   }
   std::unique_ptr<measurement::JunctionDetector> detector;
   const measurement::ParallelShot shot = measurement::ShootParallelStereo(
-      head_,
+      head(),
       [&]() -> measurement::JunctionDetector& {
         detector =
             MakeDetector(junction_id, p_in_world, world_T_head_estimate, search_half_size_px);

@@ -110,12 +110,33 @@ void LocalizerOptions::Validate() const {
   VERGE_THROW_IF(!(target_sigma_rotation_rad >= 0) || !std::isfinite(target_sigma_rotation_rad),
                  "LocalizerOptions.target_sigma_rotation_rad must be finite and >= 0, got "
                      << target_sigma_rotation_rad);
+  VERGE_THROW_IF(plan != VisitPlan::kDOptimal && plan != VisitPlan::kPerSecond,
+                 "LocalizerOptions.plan: unknown value " << static_cast<int>(plan));
+  VERGE_THROW_IF(
+      !(miss_prior_visits > 0) || !std::isfinite(miss_prior_visits),
+      "LocalizerOptions.miss_prior_visits must be finite and > 0, got " << miss_prior_visits);
   VERGE_THROW_IF(!(head_budget_s >= 0) || !std::isfinite(head_budget_s),
                  "LocalizerOptions.head_budget_s must be finite and >= 0, got " << head_budget_s);
   search_window.Validate();
   solver.Validate();
   selection.Validate();
   coarse.Validate();
+}
+
+const char* VisitPlanName(VisitPlan plan) {
+  switch (plan) {
+    case VisitPlan::kDOptimal:
+      return "d-optimal";
+    case VisitPlan::kPerSecond:
+      return "per-second";
+  }
+  return "?";
+}
+
+VisitPlan ParseVisitPlan(const std::string& name) {
+  for (VisitPlan p : {VisitPlan::kDOptimal, VisitPlan::kPerSecond})
+    if (name == VisitPlanName(p)) return p;
+  throw Error("unknown visit plan '" + name + "' (d-optimal, per-second)");
 }
 
 std::string LocalizationSummary::BriefReport() const {
@@ -260,6 +281,7 @@ LocalizationSummary Localizer::LocalizeOnce(const Pose3& guess, const Mat6& gues
   Eigen::MatrixXd check;
   VERGE_THROW_IF(!SqrtInformation(guess_covariance, &check),
                  "Localizer::Localize: the guess covariance is not symmetric positive definite");
+  impl_->context.misses.Age(0.5);
   // The fine stage first: from a good guess it is all there is to do. Its measurements are
   // pooled: they are of real junctions, if not of the ones predicted.
   std::vector<internal::PooledObservation> pooled;

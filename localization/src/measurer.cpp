@@ -14,6 +14,20 @@ const char* MeasureStatusName(MeasureStatus status) {
       return "NOT_CONVERGED";
     case MeasureStatus::kHeadFault:
       return "HEAD_FAULT";
+    case MeasureStatus::kNotSeen:
+      return "NOT_SEEN";
+  }
+  return "?";
+}
+
+const char* LookStatusName(LookStatus status) {
+  switch (status) {
+    case LookStatus::kOutOfView:
+      return "OUT_OF_VIEW";
+    case LookStatus::kSeen:
+      return "SEEN";
+    case LookStatus::kNotSeen:
+      return "NOT_SEEN";
   }
   return "?";
 }

@@ -158,8 +158,13 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
   return out;
 }
 
-std::vector<int> SelectDOptimal(const std::vector<Candidate>& candidates,
-                                const Mat6& prior_information, int count) {
+namespace {
+
+// Greedy choice on log det of the pose information: repeatedly the unused candidate with the
+// largest gain over seconds(i, last chosen or -1), up to `count`; ties keep the first index.
+template <typename Seconds>
+std::vector<int> GreedyLogDet(const std::vector<Candidate>& candidates,
+                              const Mat6& prior_information, int count, const Seconds& seconds) {
   // A tiny ridge (sigma 1 km / 1000 rad) keeps log det finite before the chosen set has
   // full rank; D-optimality is invariant to the units, so the ridge only breaks ties early.
   Mat6 info = 0.5 * (prior_information + prior_information.transpose()) + 1e-6 * Mat6::Identity();
@@ -167,14 +172,16 @@ std::vector<int> SelectDOptimal(const std::vector<Candidate>& candidates,
   std::vector<bool> used(candidates.size(), false);
   double current = LogDet(info);
   while (static_cast<int>(chosen.size()) < count) {
+    const int last = chosen.empty() ? -1 : chosen.back();
     int best = -1;
-    double best_gain = 0.0;
+    double best_rate = 0.0;
     for (size_t i = 0; i < candidates.size(); ++i) {
       if (used[i]) continue;
       const double gain = LogDet(info + candidates[i].information) - current;
-      if (best < 0 || gain > best_gain) {
+      const double rate = gain / seconds(i, last);
+      if (best < 0 || rate > best_rate) {
         best = static_cast<int>(i);
-        best_gain = gain;
+        best_rate = rate;
       }
     }
     if (best < 0) break;
@@ -184,6 +191,25 @@ std::vector<int> SelectDOptimal(const std::vector<Candidate>& candidates,
     current = LogDet(info);
   }
   return chosen;
+}
+
+}  // namespace
+
+std::vector<int> SelectDOptimal(const std::vector<Candidate>& candidates,
+                                const Mat6& prior_information, int count) {
+  return GreedyLogDet(candidates, prior_information, count, [](size_t, int) { return 1.0; });
+}
+
+std::vector<int> SelectPerSecond(const std::vector<Candidate>& candidates,
+                                 const Mat6& prior_information, int count,
+                                 const JointVector& start_encoders,
+                                 const measurement::HeadSpec& spec, double seconds_per_visit) {
+  VERGE_THROW_IF(!(seconds_per_visit > 0),
+                 "SelectPerSecond: seconds_per_visit must be > 0, got " << seconds_per_visit);
+  return GreedyLogDet(candidates, prior_information, count, [&](size_t i, int last) {
+    const JointVector& at = last < 0 ? start_encoders : candidates[last].encoders;
+    return spec.MotionTime(at, candidates[i].encoders) + seconds_per_visit;
+  });
 }
 
 double TourTime(const std::vector<Candidate>& candidates, const std::vector<int>& order,

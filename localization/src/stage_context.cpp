@@ -115,4 +115,23 @@ bool LocalizerContext::Explained(const PooledObservation& ob, const Pose3& world
   return false;
 }
 
+void MissHistory::Record(int junction_id, bool missed) {
+  Counts& c = counts_[junction_id];
+  c.visits += 1.0;
+  c.misses += missed ? 1.0 : 0.0;
+}
+
+void MissHistory::Age(double keep) {
+  for (auto& entry : counts_) {
+    entry.second.visits *= keep;
+    entry.second.misses *= keep;
+  }
+}
+
+double MissHistory::MissProbability(int junction_id, double q, double n0) const {
+  const auto it = counts_.find(junction_id);
+  if (it == counts_.end() || n0 <= 0) return q;
+  return (q * n0 + it->second.misses) / (n0 + it->second.visits);
+}
+
 }  // namespace verge::localization::internal

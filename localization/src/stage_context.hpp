@@ -8,6 +8,7 @@
 #pragma once
 
 #include <chrono>
+#include <map>
 #include <memory>
 #include <set>
 #include <vector>
@@ -44,6 +45,25 @@ struct PooledObservation {
   Vec3 p_in_head = Vec3::Zero();
 };
 
+// What the fine stages saw of each junction (LocalizerOptions::miss_prior_visits): visits
+// and misses, both fractional once aged.
+class MissHistory {
+ public:
+  void Record(int junction_id, bool missed);
+  // Keeps `keep` of every count (a new fix: what was seen from elsewhere counts less).
+  void Age(double keep);
+  // The chance that junction_id is missed: the Beta posterior mean with prior mean q and
+  // prior weight n0 visits.
+  double MissProbability(int junction_id, double q, double n0) const;
+
+ private:
+  struct Counts {
+    double visits = 0.0;
+    double misses = 0.0;
+  };
+  std::map<int, Counts> counts_;
+};
+
 struct LocalizerContext {
   std::shared_ptr<const JunctionMap> map;
   std::shared_ptr<JunctionMeasurer> measurer;
@@ -54,6 +74,9 @@ struct LocalizerContext {
   // departs from it once refined along a walk (LocalizerOptions::refine_calibration).
   measurement::HeadCalibration measured_with{};
   bool refined = false;
+  // Learned along the localiser's life by the fine stages (they take the context as const,
+  // what they learn is theirs to write).
+  mutable MissHistory misses;
 
   // The pose measurement of a successful JunctionMeasurement of candidate c, with the
   // model-error terms of its junction (LocalizerOptions::model_tolerance).

@@ -111,7 +111,8 @@ SurveySummary Pool(const std::vector<const LocalizationSummary*>& fixes, const J
     }
     for (const JunctionReport& rep : fix.junctions) {
       if (rep.stage != JunctionStage::kFine || rep.outcome != JunctionOutcome::kMeasured ||
-          rep.measure_status != MeasureStatus::kNotFound)
+          (rep.measure_status != MeasureStatus::kNotFound &&
+           rep.measure_status != MeasureStatus::kNotSeen))
         continue;
       const MapJunction* j = map.Find(rep.junction_id);
       if (!j) continue;

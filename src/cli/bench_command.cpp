@@ -53,6 +53,7 @@ struct BenchArgs {
   std::string as_built;             // "3mm,0.2deg"
   std::string model_tolerance;      // "3mm,0.2deg", "none"
   std::string survey_displaced = "5mm";
+  std::string plan = "d-optimal";
 };
 
 // "K/N" with 1 <= K <= N: the 0-based index and the count.
@@ -102,6 +103,7 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "Refine the head calibration along each trial's walk (with --head-calibration "
                "rig): each OK fix's estimate of the calibration error becomes the next fix's "
                "prior");
+  AddPlanOption(sub, &a->plan);
   sub.add_option("--as-built", a->as_built,
                  "Draw every trial's structure as built: each CAD part shifted and turned about "
                  "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg), "
@@ -212,6 +214,7 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
     o.given_belief_path = a.head_calibration;
   }
   o.refine_calibration = a.refine_calibration;
+  o.plan = localization::ParseVisitPlan(a.plan);
   o.trials = a.trials;
   o.seed = a.seed;
   o.threads = a.threads;

@@ -24,6 +24,18 @@ inline CLI::Option* AddQuietFlag(CLI::App& sub, bool* quiet) {
                       "No progress or info messages on stderr (warnings and errors stay)");
 }
 
+// --plan, for the commands that localise (LocalizerOptions::plan; VisitPlanName spells it).
+inline CLI::Option* AddPlanOption(CLI::App& sub, std::string* plan) {
+  return sub
+      .add_option("--plan", *plan,
+                  "How each fix plans its visits: d-optimal (the most information per "
+                  "junction) or per-second (the most per second of head time: the nearest "
+                  "informative junction next, a look in the current view before each slew, "
+                  "and each junction's miss rate learned along the walk)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"d-optimal", "per-second"}));
+}
+
 CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
 CommandJob SetupMockup(CLI::App& sub);     // verge mockup --out FILE
 CommandJob SetupView(CLI::App& sub);       // verge view MODEL --camera --pose

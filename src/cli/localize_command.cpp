@@ -1,7 +1,7 @@
 // verge localize [SEQUENCE] [--method verging|photogrammetry] [--out FILE] [--truth-out FILE]
 //                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 //                [--target-sigma 1mm,0.02deg] [--head-budget 5s] [--time-plot FILE.png]
-//                [--model-tolerance 3mm,0.2deg] [--survey DIR]
+//                [--model-tolerance 3mm,0.2deg] [--survey DIR] [--plan per-second]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
@@ -14,6 +14,8 @@
 // reports its head time beside the motion bound of the junctions it visited (the joints'
 // minimal trapezoidal times plus one frame a junction); --time-plot draws the anytime curve
 // (error and predicted sigma of each fix after every solve, against its head time).
+// --plan per-second: each fix plans its visits by information per second of head time,
+// looks before slewing and learns each junction's miss rate (LocalizerOptions::plan).
 // --survey DIR: the as-built survey of the walk (localization/survey.hpp, survey_report.hpp):
 // each part's offset from the CAD pooled over the fixes, flagged where it departs from the
 // model tolerance.
@@ -65,6 +67,7 @@ struct LocalizeArgs {
   std::string model_tolerance;  // "3mm,0.2deg", "none"; empty: the scene's
   std::string time_plot;
   std::string survey;  // folder for the as-built survey
+  std::string plan = "d-optimal";
 };
 
 // --target-sigma: a length, an angle, or both, comma-separated, each with its unit.
@@ -320,6 +323,7 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
   const std::unique_ptr<evaluation::TrialMeasurer> engine =
       MakeWalkEngine(args, seq, loaded, believed, std::move(world));
   LocalizerOptions lo = AnytimeOptions(args);
+  lo.plan = ParseVisitPlan(args.plan);
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = args.simulation != "rendered" && seq.method != Method::kVerging
@@ -522,6 +526,7 @@ CommandJob SetupLocalize(CLI::App& sub) {
   sub.add_option("--head-budget", args->head_budget,
                  "Head time a fix may spend, e.g. 5s: no junction is visited whose predicted "
                  "time would exceed it");
+  AddPlanOption(sub, &args->plan);
   sub.add_option("--model-tolerance", args->model_tolerance,
                  "What the localiser is told of the CAD's accuracy: part shift and rotation "
                  "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");

@@ -170,6 +170,30 @@ TEST_P(LocalizeWalk, HeadBudgetEndsEachTrackedFixWithinItsBudget) {
   EXPECT_EQ(std::string(magic + 1, 3), "PNG");
 }
 
+// The same walk planned by information per second (--plan per-second): every fix OK and
+// honest in less head time, for an RMS error close to the d-optimal plan's. The seeded walks
+// give 0.59 (mockup) and 0.79 (tank) of the head time for 1.0 and 1.1 times the RMS
+// (docs/localization.md); the test leaves a tenth of margin on the time, half on the error.
+TEST_P(LocalizeWalk, PerSecondPlanSpendsLessHeadTimeForACloseError) {
+  const std::string walk = std::string(VERGE_DATASETS_DIR) + "/" + GetParam();
+  int code = -1;
+  const Json full =
+      Json::parse(RunLocalize({walk, "--simulation", "geometric", "-q", "--json"}, &code));
+  ASSERT_EQ(code, 0);
+  const Json fast = Json::parse(RunLocalize(
+      {walk, "--simulation", "geometric", "-q", "--json", "--plan", "per-second"}, &code));
+  ASSERT_EQ(code, 0);
+  const Json& f = full["summary"];
+  const Json& p = fast["summary"];
+  EXPECT_EQ(p["ok"], fast["stops"].size());
+  EXPECT_LT(p["head_time_s"].get<double>(), 0.9 * f["head_time_s"].get<double>());
+  EXPECT_LT(p["rms_translation_mm"].get<double>(), 1.5 * f["rms_translation_mm"].get<double>());
+  EXPECT_GT(p["mean_nees"].get<double>(), 2.0);  // the band of the test above
+  EXPECT_LT(p["mean_nees"].get<double>(), 12.0);
+  EXPECT_THROW(RunLocalize({walk, "--simulation", "geometric", "-q", "--plan", "fast"}, &code),
+               CLI::ValidationError);
+}
+
 std::string WalkName(const ::testing::TestParamInfo<const char*>& info) {
   const std::string path = info.param;
   return path.substr(0, path.find('/'));

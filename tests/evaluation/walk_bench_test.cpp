@@ -638,10 +638,21 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("copy.json"), std::string::npos) << e.what();
   }
-  // Shards of different runs (another seed) are refused.
+  // Shards of different runs (another seed, another plan) are refused, naming the option.
   BenchResult other = shards[1];
   other.options.seed += 1;
   EXPECT_THROW(MergeShards({shards[0], other}, files), Error);
+  other = shards[1];
+  other.options.plan = localization::VisitPlan::kPerSecond;
+  EXPECT_THAT(
+      [&] {
+        MergeShards({shards[0], other}, files);
+      },
+      ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'plan'")));
+  // The plan goes through the shard file.
+  const std::string planned = dir + "/planned.json";
+  WriteShard(planned, other);
+  EXPECT_EQ(ReadShard(planned).options.plan, localization::VisitPlan::kPerSecond);
 }
 
 TEST(BenchShards, SurveyRecordsRoundTripAndBadOnesAreNamed) {

@@ -177,6 +177,83 @@ TEST_P(RenderedFixations, EveryConvergedFixationIsWithinItsCovariance) {
 
 INSTANTIATE_TEST_SUITE_P(Bundled, RenderedFixations, ::testing::Values("mockup", "tank"));
 
+// Look (JunctionMeasurer::Look) on rendered images: after one Measure, the junctions the view
+// holds are found in its last frame at no head time, and those seen there are the ones a
+// visit finds. Without a kept frame a look grabs one.
+class HeadMeasurerLook : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(HeadMeasurerLook, TheLastFrameShowsWhatAVisitWouldFind) {
+  Rig rig = MakeRig(GetParam());
+  localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
+  const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
+  const auto candidates = localization::PredictCandidates(*rig.map, rig.scene.truth, rig.scene.spec,
+                                                          rig.scene.world_T_robot, {}, {});
+  ASSERT_GT(candidates.size(), 10u);
+  // A look before any Measure has no frame: it grabs one (one frame of head time) if the
+  // junction is in view; here the head still points where it started.
+  int first = -1;
+  for (size_t i = 0; i < candidates.size() && first < 0; ++i) {
+    const double t0 = rig.head->HeadTime();
+    const localization::JunctionLook look =
+        measurer.Look(candidates[i].junction_id, candidates[i].p_in_world, world_T_head, 24.0);
+    if (look.status == localization::LookStatus::kOutOfView) {
+      EXPECT_EQ(rig.head->HeadTime(), t0);
+      continue;
+    }
+    EXPECT_NEAR(look.head_time_s, rig.scene.spec.frame_time_s, 1e-9);
+    EXPECT_NEAR(rig.head->HeadTime() - t0, look.head_time_s, 1e-12);
+    first = static_cast<int>(i);
+  }
+  EXPECT_GE(first, 0) << "the starting view holds no candidate";
+  // Verge on candidates until one converges with three or more others in its view (its
+  // last frame); looks cost no head time and never move the head.
+  size_t measured = 0;
+  std::vector<size_t> seen, not_seen;
+  for (; measured < candidates.size(); ++measured) {
+    const auto& c = candidates[measured];
+    if (measurer.Measure(c.junction_id, c.p_in_world, world_T_head).status !=
+        localization::MeasureStatus::kOk)
+      continue;
+    const double t0 = rig.head->HeadTime();
+    seen.clear();
+    not_seen.clear();
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      if (i == measured) continue;
+      const localization::JunctionLook look =
+          measurer.Look(candidates[i].junction_id, candidates[i].p_in_world, world_T_head, 24.0);
+      EXPECT_EQ(look.head_time_s, 0.0);
+      if (look.status == localization::LookStatus::kSeen) seen.push_back(i);
+      if (look.status == localization::LookStatus::kNotSeen) {
+        not_seen.push_back(i);
+        EXPECT_NE(look.message.find("camera"), std::string::npos) << look.message;
+      }
+    }
+    EXPECT_EQ(rig.head->HeadTime(), t0) << "a look moved the head or grabbed a frame";
+    if (seen.size() + not_seen.size() >= 3) break;
+  }
+  ASSERT_LT(measured, candidates.size()) << "no view held three candidates";
+  std::printf("from junction %d: %zu seen, %zu not seen of %zu candidates\n",
+              candidates[measured].junction_id, seen.size(), not_seen.size(), candidates.size());
+
+  // The look tells the visit's outcome: what was seen is found, what was not is missed (the
+  // tracker on the same images, at the centre). Measured: 8 of 8 (mockup) and 3 of 3 (tank)
+  // agree; at least 3 in 4 must, the tracker at the periphery of a view sees the junction
+  // at another incidence and through another part of the lens than at the centre.
+  int agree = 0;
+  for (const auto* list : {&seen, &not_seen})
+    for (size_t i : *list) {
+      const auto& c = candidates[i];
+      const bool found = measurer.Measure(c.junction_id, c.p_in_world, world_T_head).status ==
+                         localization::MeasureStatus::kOk;
+      agree += found == (list == &seen) ? 1 : 0;
+    }
+  const int looked = static_cast<int>(seen.size() + not_seen.size());
+  std::printf("the visits agreed with %d of %d looks\n", agree, looked);
+  EXPECT_GE(4 * agree, 3 * looked);
+}
+
+INSTANTIATE_TEST_SUITE_P(Bundled, HeadMeasurerLook, ::testing::Values("mockup", "tank"));
+
 TEST(MakeLocalizer, RefusesAnUnknownMethodAndANullModel) {
   Rig rig = MakeRig();
   try {

@@ -15,3 +15,6 @@ verge_add_test(localization_robot_config_test SOURCES robot_config_test.cpp
 # The as-built survey's pooling of the fixes' part offsets.
 verge_add_test(localization_survey_test SOURCES survey_test.cpp
   LINK verge::localization LABELS localization)
+# The choice of junctions to visit.
+verge_add_test(localization_selection_test SOURCES selection_test.cpp
+  LINK verge::localization LABELS localization)

@@ -517,6 +517,50 @@ TEST(LocalizerAnytime, MotionBoundIsNeverAboveTheHeadTime) {
   EXPECT_LE(s.motion_bound_s, s.head_time_s);
 }
 
+// The per-second plan on the room, tracking: the same kind of fix in less head time. Over
+// six seeds the head time must drop by a fifth or more (the bundled walks give a third,
+// docs/localization.md) and every fix stays honest (within 4.5 sigma).
+TEST(LocalizerPlan, PerSecondSpendsLessHeadTimeOnAnHonestFix) {
+  const AnytimeCase c = Tracking();
+  double d_optimal_s = 0.0, per_second_s = 0.0;
+  for (int k = 0; k < 6; ++k) {
+    const std::uint64_t seed = verge::test::TestSeed(90 + k);
+    SCOPED_TRACE(verge::test::SeedTrace(seed));
+    LocalizerOptions lo;
+    const LocalizationSummary a =
+        MakeRig(c.truth, seed, {}, lo).localizer->Localize(c.guess, c.guess_covariance);
+    lo.plan = VisitPlan::kPerSecond;
+    const LocalizationSummary b =
+        MakeRig(c.truth, seed, {}, lo).localizer->Localize(c.guess, c.guess_covariance);
+    ASSERT_EQ(a.status, LocalizationStatus::kOk) << Dump(a);
+    ASSERT_EQ(b.status, LocalizationStatus::kOk) << Dump(b);
+    d_optimal_s += a.head_time_s;
+    per_second_s += b.head_time_s;
+    const auto [st, sr] = Sigmas(b.covariance);
+    const PoseError e = PoseDifference(b.world_T_robot, c.truth);
+    EXPECT_LT(e.translation_m, 4.5 * st) << Dump(b);
+    EXPECT_LT(e.rotation_rad, 4.5 * sr) << Dump(b);
+    // The geometric measurer has no images: it never looks, so nothing is NOT_SEEN.
+    for (const JunctionReport& j : b.junctions)
+      EXPECT_NE(j.measure_status, MeasureStatus::kNotSeen);
+  }
+  EXPECT_LT(per_second_s, 0.8 * d_optimal_s)
+      << "per-second " << per_second_s << " s, d-optimal " << d_optimal_s << " s";
+}
+
+TEST(LocalizerPlan, NamesAndOptions) {
+  EXPECT_EQ(ParseVisitPlan("per-second"), VisitPlan::kPerSecond);
+  EXPECT_EQ(ParseVisitPlan(VisitPlanName(VisitPlan::kDOptimal)), VisitPlan::kDOptimal);
+  EXPECT_THAT([] { ParseVisitPlan("fast"); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("d-optimal, per-second")));
+  LocalizerOptions o;
+  o.miss_prior_visits = 0.0;
+  EXPECT_THAT([&] { o.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("miss_prior_visits")));
+  EXPECT_STREQ(LookStatusName(LookStatus::kNotSeen), "NOT_SEEN");
+  EXPECT_STREQ(MeasureStatusName(MeasureStatus::kNotSeen), "NOT_SEEN");
+}
+
 TEST(LocalizerAnytime, OptionsNameTheField) {
   LocalizerOptions o;
   o.head_budget_s = -1.0;

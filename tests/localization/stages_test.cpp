@@ -253,5 +253,18 @@ TEST(Verdict, BinomialTail) {
               1.0 - std::pow(0.95, 10) - 10 * 0.05 * std::pow(0.95, 9), 1e-12);
 }
 
+// The learned miss rate (VisitPlan::kPerSecond): the Beta posterior mean, aged per fix.
+TEST(MissHistory, PosteriorMeanFromThePriorAndWhatWasSeen) {
+  MissHistory h;
+  EXPECT_DOUBLE_EQ(h.MissProbability(7, 0.4, 2.0), 0.4);  // never visited: the prior
+  h.Record(7, true);
+  EXPECT_DOUBLE_EQ(h.MissProbability(7, 0.4, 2.0), (0.8 + 1.0) / 3.0);
+  h.Record(7, false);
+  EXPECT_DOUBLE_EQ(h.MissProbability(7, 0.4, 2.0), (0.8 + 1.0) / 4.0);
+  h.Age(0.5);  // a new fix: one visit, half a miss
+  EXPECT_DOUBLE_EQ(h.MissProbability(7, 0.4, 2.0), (0.8 + 0.5) / 3.0);
+  EXPECT_DOUBLE_EQ(h.MissProbability(8, 0.4, 2.0), 0.4);
+}
+
 }  // namespace
 }  // namespace verge::localization::internal

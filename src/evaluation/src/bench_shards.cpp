@@ -100,6 +100,7 @@ Json OptionsJson(const BenchOptions& o) {
               {"max_joint_zero_deg", Num(RadToDecimalDeg(o.max_joint_zero_rad))},
               {"head_calibration", o.head_calibration},
               {"refine_calibration", o.refine_calibration},
+              {"plan", localization::VisitPlanName(o.plan)},
               {"gate_translation_m", Num(o.gate_translation_m)},
               {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
               {"false_accept_probability", Num(o.false_accept_probability)},
@@ -135,6 +136,13 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   o.max_joint_zero_rad = DegToRad(D(j, src, "max_joint_zero_deg"));
   o.head_calibration = S(j, src, "head_calibration");
   o.refine_calibration = B(j, src, "refine_calibration");
+  if (j.contains("plan")) {
+    try {
+      o.plan = localization::ParseVisitPlan(S(j, src, "plan"));
+    } catch (const Error& e) {
+      throw Error(src + ": 'plan': " + e.what());
+    }
+  }
   o.gate_translation_m = D(j, src, "gate_translation_m");
   o.gate_rotation_rad = DegToRad(D(j, src, "gate_rotation_deg"));
   o.false_accept_probability = D(j, src, "false_accept_probability");

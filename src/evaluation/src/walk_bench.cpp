@@ -239,6 +239,7 @@ TrialOutput RunTrial(const TrialContext& ctx, int trial) {
     lo.max_junctions = seq.max_junctions;
     lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
     lo.refine_calibration = o.refine_calibration;
+    lo.plan = o.plan;
     lo.model_tolerance = o.model_tolerance ? *o.model_tolerance : env.scene.model_tolerance;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
     seq.method = method;
@@ -580,6 +581,7 @@ Json ResultToJson(const BenchResult& r) {
                       {"head_calibration", o.head_calibration},
                       {"head_calibration_file", o.given_belief_path},
                       {"refine_calibration", o.refine_calibration},
+                      {"plan", localization::VisitPlanName(o.plan)},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", RadToDecimalDeg(o.gate_rotation_rad)},
                       {"false_accept_probability", o.false_accept_probability}};

@@ -8,7 +8,8 @@
 //   parameters ~robot (robot file, or a scene file read as one: model, head spec, nominal
 //              head, docs/formats.md), ~model (CAD file, overrides the robot file's),
 //              ~head_calibration (nominal | a head.json from `verge calibrate`),
-//              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts, frames,
+//              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts,
+//              ~plan (d-optimal | per-second: LocalizerOptions::plan), frames,
 //              odometry noise, ~head/* (RosHeadDriver).
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <geometry_msgs/TransformStamped.h>
@@ -57,6 +58,8 @@ class VergeNode {
     int max_junctions = 12, max_attempts = 36;
     pnh.param("max_junctions", max_junctions, max_junctions);
     pnh.param("max_attempts", max_attempts, max_attempts);
+    std::string plan;
+    pnh.param<std::string>("plan", plan, "d-optimal");
     verge::ros::NodeLogicOptions lo;
     pnh.param("odometry/translation_sigma_per_m", lo.odometry.translation_sigma_per_m,
               lo.odometry.translation_sigma_per_m);
@@ -84,6 +87,7 @@ class VergeNode {
     localization::LocalizerOptions options;
     options.max_junctions = max_junctions;
     options.max_attempts = max_attempts;
+    options.plan = localization::ParseVisitPlan(plan);
     options.selection.centring_sigma_px = robot.centring_noise_px;
     options.logger.sink = [](LogLevel level, const std::string& m) {
       if (level >= LogLevel::kWarning) ROS_WARN("verge: %s", m.c_str());

@@ -49,6 +49,16 @@ class JunctionDetectorSource {
   // a head believed to be at world_T_head_estimate. Never null.
   virtual std::unique_ptr<measurement::JunctionDetector> MakeDetector(
       int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate) = 0;
+  // A detector for a look (JunctionMeasurer::Look) at junction `junction_id`, or null when
+  // this source's detectors cannot tell a glance from a measurement (the default): the
+  // measurer then does not look, and every look is kOutOfView.
+  virtual std::unique_ptr<measurement::JunctionDetector> MakeLookDetector(
+      int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate) {
+    (void)junction_id;
+    (void)p_in_world;
+    (void)world_T_head_estimate;
+    return nullptr;
+  }
 };
 
 // What both head measurers share: the model, the head, the believed calibration, the options
@@ -57,6 +67,7 @@ class JunctionDetectorSource {
 // junction tracker (measurement::CadJunctionDetector with options.tracker and options.view).
 class HeadMeasurer : public JunctionMeasurer {
  public:
+  ~HeadMeasurer() override;
   // The three-argument Measure is the four-argument one with the tracker's own window.
   JunctionMeasurement Measure(int junction_id, const Vec3& p_in_world,
                               const Pose3& world_T_head_estimate) override;
@@ -64,6 +75,11 @@ class HeadMeasurer : public JunctionMeasurer {
   double miss_probability() const override { return options_.miss_probability; }
   double spurious_probability() const override { return options_.spurious_probability; }
   measurement::JointVector CurrentEncoders() const override;
+  // The junction tracker (or the source's look detector) on the last frame of the last
+  // Measure, or on a frame grabbed for it; the window is the one Measure would search
+  // (search_half_size_px widening the tracker's), and it must lie inside both images.
+  JunctionLook Look(int junction_id, const Vec3& p_in_world, const Pose3& world_T_head_estimate,
+                    double search_half_size_px) override;
 
  protected:
   // Throws verge::Error naming `what` on a null model or invalid options.
@@ -77,11 +93,21 @@ class HeadMeasurer : public JunctionMeasurer {
                                                               const Pose3& world_T_head_estimate,
                                                               double search_half_size_px) const;
 
+  // The head as the measurers drive it: every call goes to the head given, and the last
+  // stereo frame grabbed since Forget() is kept for Look.
+  class FrameKeeper;
+  measurement::HeadDriver& head();
+  // Starts a Measure: the frame kept from before is no longer the view (the robot may move
+  // between two Measure calls).
+  void Forget();
   std::shared_ptr<const cad::Model> model_;
   measurement::HeadDriver& head_;
   measurement::HeadCalibration believed_;
   HeadMeasurerOptions options_;
   std::shared_ptr<JunctionDetectorSource> detectors_;  // null: the CAD junction tracker
+
+ private:
+  std::unique_ptr<FrameKeeper> keeper_;
 };
 
 class VergingMeasurer : public HeadMeasurer {

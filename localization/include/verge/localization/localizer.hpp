@@ -68,6 +68,30 @@ struct SearchWindowOptions {
   void Validate() const;  // throws verge::Error naming the field
 };
 
+// How the fine stage chooses and orders the junctions it visits.
+enum class VisitPlan {
+  // The batch with the largest gain of log det of the pose information (SelectDOptimal),
+  // ordered to keep head travel short (OrderVisits): the most information per junction.
+  kDOptimal = 0,
+  // The most information per second of head time, with three parts:
+  //  * each next junction is the one with the largest D-optimal gain per second of its
+  //    visit: the motion from the last one plus the mean time spent at a junction of this
+  //    fix (SelectPerSecond);
+  //  * look before slewing: once the stage has visited a junction, each next one is first
+  //    looked for in the view the head already has (JunctionMeasurer::Look: no motion, no
+  //    frame while the last one serves); one predicted there and not seen is not visited
+  //    (reported NOT_SEEN);
+  //  * the miss rate is learned per junction along the localiser's life: each visit or look
+  //    that found or missed it updates a Beta prior (mean: the measurer's miss probability,
+  //    weight: miss_prior_visits), and a candidate's information is weighed by its learned
+  //    chance of being found over the measurer's. Each new fix halves what earlier fixes
+  //    saw (from other viewpoints).
+  kPerSecond,
+};
+const char* VisitPlanName(VisitPlan plan);  // "d-optimal", "per-second"
+// The plan named by `name` (VisitPlanName); throws verge::Error naming the valid names.
+VisitPlan ParseVisitPlan(const std::string& name);
+
 struct LocalizerOptions {
   int max_junctions = 12;  // stop once this many junctions were measured (kept or outliers)
   int max_attempts = 24;   // junctions tried at most (failed measurements included)
@@ -99,6 +123,11 @@ struct LocalizerOptions {
   // exceed it. The prediction is not a promise: the last junction may overrun by the error
   // of its prediction. The coarse stage and the probes are not budgeted. 0 = no budget.
   double head_budget_s = 0.0;
+  // How the fine stage plans its visits (VisitPlan); kDOptimal unless set.
+  VisitPlan plan = VisitPlan::kDOptimal;
+  // kPerSecond's learned miss rate: the weight, in visits, of the prior whose mean is the
+  // measurer's JunctionMeasurer::miss_probability().
+  double miss_prior_visits = 2.0;
   SearchWindowOptions search_window;
   PoseSolverOptions solver;
   SelectionOptions selection;

@@ -21,6 +21,9 @@ enum class MeasureStatus {
   kJointLimit,    // the fixation is outside the joint range
   kNotConverged,  // the loop did not settle
   kHeadFault,     // the driver reported a fault
+  // Not visited: looked for first in the view the head already had (JunctionMeasurer::Look)
+  // and not seen there. Only the localiser's reports carry it; Measure never returns it.
+  kNotSeen,
 };
 const char* MeasureStatusName(MeasureStatus status);
 
@@ -32,6 +35,21 @@ struct JunctionMeasurement {
   measurement::PointObservation point;      // when kind == kPoint and status == kOk
   double head_time_s = 0.0;                 // head time this measurement took
   int iterations = 0;                       // loop iterations (verging), 0 otherwise
+};
+
+// What the view the head already has shows of a junction (JunctionMeasurer::Look).
+enum class LookStatus {
+  kOutOfView = 0,  // not predicted in both images with its search window inside them, or
+                   // the measurer cannot look (it has no images)
+  kSeen,           // detected in both images near its prediction
+  kNotSeen,        // predicted inside both images, not detected in at least one of them
+};
+const char* LookStatusName(LookStatus status);  // "OUT_OF_VIEW", "SEEN", "NOT_SEEN"
+
+struct JunctionLook {
+  LookStatus status = LookStatus::kOutOfView;
+  std::string message;       // the detector's reason when not seen
+  double head_time_s = 0.0;  // head time of the look: a frame when one had to be grabbed
 };
 
 class JunctionMeasurer {
@@ -50,6 +68,20 @@ class JunctionMeasurer {
                                       const Pose3& world_T_head_estimate,
                                       double search_half_size_px) {
     return Measure(junction_id, p_in_world, world_T_head_estimate);
+  }
+  // Looks for junction `junction_id` in the images of where the head points now, without
+  // moving it: the last stereo frame of this measurer's last Measure while the encoders
+  // read where it was grabbed, else one frame grabbed for the look. The detector is the one
+  // Measure would use, with the same search window about the junction's predicted pixels.
+  // Precondition: the robot has not moved since that Measure (the localiser looks only
+  // between the visits of one fix). The default, a measurer without images: kOutOfView.
+  virtual JunctionLook Look(int junction_id, const Vec3& p_in_world,
+                            const Pose3& world_T_head_estimate, double search_half_size_px) {
+    (void)junction_id;
+    (void)p_in_world;
+    (void)world_T_head_estimate;
+    (void)search_half_size_px;
+    return {};
   }
   // Current encoder readings (rad), where the next move starts.
   virtual measurement::JointVector CurrentEncoders() const = 0;

@@ -63,6 +63,17 @@ std::vector<Candidate> PredictCandidates(const JunctionMap& map,
 std::vector<int> SelectDOptimal(const std::vector<Candidate>& candidates,
                                 const Mat6& prior_information, int count);
 
+// Greedy choice by information per second of head time: from start_encoders, repeatedly
+// visits the candidate with the largest gain of log det(prior_information + sum of chosen
+// informations) per second of its visit, the motion time from where the head is then (the
+// last chosen candidate's fixation) plus seconds_per_visit (frames, settling; > 0). Returns
+// up to `count` indices into `candidates` in visiting order. prior_information may be
+// singular.
+std::vector<int> SelectPerSecond(const std::vector<Candidate>& candidates,
+                                 const Mat6& prior_information, int count,
+                                 const measurement::JointVector& start_encoders,
+                                 const measurement::HeadSpec& spec, double seconds_per_visit);
+
 // Visiting order of `chosen` (indices into candidates) that keeps head travel short: nearest
 // neighbour in motion time from `start_encoders`, then 2-opt. Returns the same indices.
 std::vector<int> OrderVisits(const std::vector<Candidate>& candidates, std::vector<int> chosen,

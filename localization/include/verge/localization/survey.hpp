@@ -42,10 +42,11 @@ struct SurveyOptions {
 };
 
 struct SurveyPart {
-  int part = -1;            // cad::ModelPart::id
-  int fixes = 0;            // usable fixes that measured it
-  int junctions = 0;        // its junction measurements over those fixes
-  int not_found = 0;        // visits to its junctions that ended NOT_FOUND (usable fixes)
+  int part = -1;      // cad::ModelPart::id
+  int fixes = 0;      // usable fixes that measured it
+  int junctions = 0;  // its junction measurements over those fixes
+  // Visits to its junctions that ended NOT_FOUND, and looks NOT_SEEN (usable fixes).
+  int not_found = 0;
   int displaced_fixes = 0;  // fixes whose part test displaced it (PartReport::displaced)
   // Pooled offset and covariance (the prior: the tolerance, its shift widened by
   // ModelTolerance::kDisplacedShiftScale when flagged), world frame, metres and radians;
@@ -66,9 +67,9 @@ struct SurveySummary {
   int unseen() const;
 };
 
-// Pools the usable fixes (OK, DEGRADED) of `fixes`; NOT_FOUND visits are attributed to the
-// parts of their junction in `map` (MapJunction::parts). Throws verge::Error on invalid
-// options.
+// Pools the usable fixes (OK, DEGRADED) of `fixes`; NOT_FOUND visits (and NOT_SEEN looks) are
+// attributed to the parts of their junction in `map` (MapJunction::parts). Throws
+// verge::Error on invalid options.
 SurveySummary PoolSurvey(const std::vector<LocalizationSummary>& fixes, const JunctionMap& map,
                          const SurveyOptions& options);
 // The same over the fixes of a walk (RunWalk's stops).

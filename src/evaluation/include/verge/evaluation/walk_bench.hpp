@@ -79,6 +79,8 @@ struct BenchOptions {
   // refine_calibration); needs head_calibration "rig", the only belief with an error
   // covariance.
   bool refine_calibration = false;
+  // How each fix plans its visits (LocalizerOptions::plan).
+  localization::VisitPlan plan = localization::VisitPlan::kDOptimal;
   // The structure as built (simulation/as_built.hpp); unset: the scene's "as_built". Each
   // trial draws its own world from it (the spec's seed replaced by the trial's stream).
   std::optional<simulation::AsBuiltSpec> as_built;
