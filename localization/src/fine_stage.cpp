@@ -491,9 +491,12 @@ void FineStage::WeighByMisses(std::vector<Candidate>* candidates) const {
 }
 
 bool FineStage::Overlooked(const Candidate& c) {
+  // The look is the measurer's work, as a visit is: not in the stage's compute time.
+  const auto t0 = Clock::now();
   const JunctionLook look =
       s_.measurer->Look(c.junction_id, c.p_in_world, estimate_ * s_.calibration.robot_T_head,
                         s_.SearchHalfSizePx(c, estimate_, P_));
+  measuring_ += Clock::now() - t0;
   out_.head_time_s += look.head_time_s;
   if (look.status != LookStatus::kNotSeen) return false;
   tried_.insert(c.junction_id);
