@@ -110,6 +110,11 @@ void LocalizerOptions::Validate() const {
   VERGE_THROW_IF(!(target_sigma_rotation_rad >= 0) || !std::isfinite(target_sigma_rotation_rad),
                  "LocalizerOptions.target_sigma_rotation_rad must be finite and >= 0, got "
                      << target_sigma_rotation_rad);
+  VERGE_THROW_IF(!(lost_sigma_translation_m >= 0) || !std::isfinite(lost_sigma_translation_m) ||
+                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad),
+                 "LocalizerOptions.lost_sigma_translation_m / lost_sigma_rotation_rad must be "
+                 "finite and >= 0, got "
+                     << lost_sigma_translation_m << ", " << lost_sigma_rotation_rad);
   VERGE_THROW_IF(plan != VisitPlan::kDOptimal && plan != VisitPlan::kPerSecond,
                  "LocalizerOptions.plan: unknown value " << static_cast<int>(plan));
   VERGE_THROW_IF(
@@ -224,9 +229,16 @@ LocalizationSummary Localizer::LocalizeTracked() {
     return out;
   }
   LocalizationSummary out = Localize(impl_->estimate, impl_->estimate_covariance);
+  const LocalizerOptions& o = impl_->context.options;
   if (out.usable()) {
     impl_->estimate = out.world_T_robot;
     impl_->estimate_covariance = out.covariance;
+  } else if (o.lost_sigma_translation_m > 0 || o.lost_sigma_rotation_rad > 0) {
+    // World tangent (dt, dtheta): x, y and the rotation about the world's z.
+    Mat6& P = impl_->estimate_covariance;
+    P(0, 0) += o.lost_sigma_translation_m * o.lost_sigma_translation_m;
+    P(1, 1) += o.lost_sigma_translation_m * o.lost_sigma_translation_m;
+    P(5, 5) += o.lost_sigma_rotation_rad * o.lost_sigma_rotation_rad;
   }
   return out;
 }

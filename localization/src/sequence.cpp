@@ -82,10 +82,11 @@ Sequence LoadSequence(const std::string& path) {
   const Json& stops = r.Array("stops");
   for (size_t i = 0; i < stops.size(); ++i) {
     const JsonReader st(stops[i], path, "/stops/" + std::to_string(i));
-    st.RejectUnknownKeys({"t", "pose"});
+    st.RejectUnknownKeys({"t", "pose", "carried"});
     WalkStop w;
     w.timestamp_s = st.Number("t");
     w.world_T_robot = st.Pose("pose");
+    w.carried = st.Bool("carried", false);
     s.stops.push_back(w);
   }
   s.Validate();
@@ -134,7 +135,10 @@ WalkSummary RunWalk(const Sequence& sequence, Localizer& localizer,
     } else {
       // Odometry: the true motion in the robot frame, with drift proportional to the
       // distance walked, applied on the right (in the frame of the new stop).
-      const Pose3 delta = sequence.stops[k - 1].world_T_robot.inverse() * stop.world_T_robot;
+      // A carried robot's odometry saw nothing: no motion, the noise of standing still.
+      const Pose3 delta = stop.carried
+                              ? Pose3::Identity()
+                              : sequence.stops[k - 1].world_T_robot.inverse() * stop.world_T_robot;
       const double d = delta.translation().head<2>().norm();
       const OdometryNoise& o = sequence.odometry;
       Vec6 sig;

@@ -2,6 +2,7 @@
 //                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 //                [--target-sigma 1mm,0.02deg] [--head-budget 5s] [--time-plot FILE.png]
 //                [--model-tolerance 3mm,0.2deg] [--survey DIR] [--plan per-second]
+//                [--recover 2m,45deg]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
@@ -14,6 +15,8 @@
 // reports its head time beside the motion bound of the junctions it visited (the joints'
 // minimal trapezoidal times plus one frame a junction); --time-plot draws the anytime curve
 // (error and predicted sigma of each fix after every solve, against its head time).
+// --recover 2m,45deg: after an unusable fix the next stop searches that much farther
+// (LocalizerOptions::lost_sigma_*): a robot carried while its odometry saw nothing.
 // --plan per-second: each fix plans its visits by information per second of head time,
 // looks before slewing and learns each junction's miss rate (LocalizerOptions::plan).
 // --survey DIR: the as-built survey of the walk (localization/survey.hpp, survey_report.hpp):
@@ -68,6 +71,7 @@ struct LocalizeArgs {
   std::string time_plot;
   std::string survey;  // folder for the as-built survey
   std::string plan = "d-optimal";
+  std::string recover;  // "2m,45deg": LocalizerOptions::lost_sigma_*
 };
 
 // --target-sigma: a length, an angle, or both, comma-separated, each with its unit.
@@ -324,6 +328,9 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
       MakeWalkEngine(args, seq, loaded, believed, std::move(world));
   LocalizerOptions lo = AnytimeOptions(args);
   lo.plan = ParseVisitPlan(args.plan);
+  if (!args.recover.empty())
+    ParseLengthAndAngle(args.recover, "--recover", &lo.lost_sigma_translation_m,
+                        &lo.lost_sigma_rotation_rad);
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = args.simulation != "rendered" && seq.method != Method::kVerging
@@ -527,6 +534,10 @@ CommandJob SetupLocalize(CLI::App& sub) {
                  "Head time a fix may spend, e.g. 5s: no junction is visited whose predicted "
                  "time would exceed it");
   AddPlanOption(sub, &args->plan);
+  sub.add_option("--recover", args->recover,
+                 "After a fix that is not usable, widen the tracked estimate by these sigmas on "
+                 "x, y and yaw (e.g. 2m,45deg), so that the next stop searches that region: a "
+                 "robot that slipped or was carried finds itself again");
   sub.add_option("--model-tolerance", args->model_tolerance,
                  "What the localiser is told of the CAD's accuracy: part shift and rotation "
                  "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");

@@ -23,6 +23,7 @@
 namespace verge::cli {
 namespace {
 
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::ThrowsMessage;
 
@@ -74,6 +75,31 @@ TEST(LocalizeCommand, BadAnytimeOptionsAreNamed) {
 // The TUM estimate holds usable fixes only: a stop the head cannot see the structure from
 // (50 m outside the mockup) is LOST, in the JSON with its status, and not in the estimate
 // file that evo reads; the truth file keeps every stop.
+// A stop's "carried" is a boolean; anything else is refused naming the file and the field,
+// and so is a bad --recover.
+TEST(LocalizeCommand, ABadCarriedStopOrRecoveryIsNamed) {
+  const std::string dir = test::MakeTempDir("localize_carried");
+  const std::string walk = dir + "/walk.json";
+  {
+    std::ofstream f(walk);
+    f << R"({"scene": ")" << VERGE_DATASETS_DIR << R"(/mockup/scene.json",
+      "stops": [{"t": 0.0, "pose": {"xyz": [-0.6, -1.2, 0.0], "rpy_deg": [0, 0, 70]}},
+                {"t": 5.0, "pose": {"xyz": [0.6, 0.6, 0.0], "rpy_deg": [0, 0, -20]},
+                 "carried": "yes"}]})";
+  }
+  int code = 0;
+  EXPECT_THAT(
+      [&] {
+        RunLocalize({walk, "--simulation", "geometric", "-q"}, &code);
+      },
+      ThrowsMessage<Error>(AllOf(HasSubstr(walk), HasSubstr("carried"))));
+  EXPECT_THAT(
+      [&] {
+        RunLocalize({"--simulation", "geometric", "-q", "--recover", "2s"}, &code);
+      },
+      ThrowsMessage<Error>(HasSubstr("--recover")));
+}
+
 TEST(LocalizeCommand, TumEstimateHoldsOnlyUsableFixes) {
   const std::string dir = test::MakeTempDir("localize_tum");
   const std::string walk = dir + "/walk.json";
@@ -192,6 +218,46 @@ TEST_P(LocalizeWalk, PerSecondPlanSpendsLessHeadTimeForACloseError) {
   EXPECT_LT(p["mean_nees"].get<double>(), 12.0);
   EXPECT_THROW(RunLocalize({walk, "--simulation", "geometric", "-q", "--plan", "fast"}, &code),
                CLI::ValidationError);
+}
+
+// A kidnap (datasets/<env>/walk_kidnap.json: the robot carried about 2 m while its odometry
+// reports no motion): the fix where it lands is never OK at the old place, and without
+// --recover no later fix is usable; with --recover 2m,45deg the next stops search the region
+// and every fix that comes out OK is right (within 3 sigma of its covariance and 1 cm / 1
+// deg: the false-accept rule of verge bench). On the tank the stop after the kidnap is OK
+// again (docs/localization.md); on the mockup the coarse stage from so wide a prior finds
+// the room ambiguous and stays LOST or REJECTED.
+TEST_P(LocalizeWalk, AKidnapIsNeverAWrongFixAndRecoveryFindsTheRobot) {
+  const std::string env = std::string(GetParam()).substr(0, std::string(GetParam()).find('/'));
+  const std::string walk = std::string(VERGE_DATASETS_DIR) + "/" + env + "/walk_kidnap.json";
+  std::ifstream file(walk);
+  ASSERT_TRUE(file) << walk;
+  const Json walk_stops = Json::parse(file)["stops"];
+  for (const bool recover : {false, true}) {
+    SCOPED_TRACE(recover ? "--recover" : "no recovery");
+    std::vector<std::string> args = {walk, "--simulation", "geometric", "-q", "--json"};
+    if (recover) args.insert(args.end(), {"--recover", "2m,45deg"});
+    int code = -1;
+    const Json out = Json::parse(RunLocalize(args, &code));
+    ASSERT_EQ(code, 0);  // the stops before the kidnap are usable
+    const Json& stops = out["stops"];
+    ASSERT_EQ(stops.size(), walk_stops.size());
+    size_t carried = 0;
+    while (carried < walk_stops.size() && !walk_stops[carried].value("carried", false)) ++carried;
+    ASSERT_LT(carried + 1, stops.size());
+    EXPECT_NE(stops[carried]["status"], "OK");
+    int ok_after = 0;
+    for (size_t k = 0; k < stops.size(); ++k) {
+      SCOPED_TRACE("stop " + std::to_string(k));
+      if (stops[k]["status"] != "OK") continue;
+      EXPECT_LT(stops[k]["nees"].get<double>(), 16.81);  // chi2_6(0.99)
+      EXPECT_LT(stops[k]["error_mm"].get<double>(), 10.0);
+      EXPECT_LT(stops[k]["error_deg"].get<double>(), 1.0);
+      ok_after += k > carried ? 1 : 0;
+    }
+    if (!recover) EXPECT_EQ(ok_after, 0);
+    if (recover && env == "tank") EXPECT_EQ(stops[carried + 1]["status"], "OK");
+  }
 }
 
 std::string WalkName(const ::testing::TestParamInfo<const char*>& info) {

@@ -618,6 +618,36 @@ TEST(LocalizerTracking, FollowsTheRobotThroughOdometry) {
   EXPECT_LT(e.dot(s1.covariance.ldlt().solve(e)), 22.46);
 }
 
+// A robot carried away while its odometry saw nothing: the tracked fix there is not usable,
+// and with LocalizerOptions::lost_sigma_* the tracked covariance grows by those sigmas on x,
+// y and yaw (and by nothing without them), so that the next fix searches the region.
+TEST(LocalizerTracking, AnUnusableFixWidensTheTrackedEstimateWhenAsked) {
+  const std::uint64_t seed = verge::test::TestSeed(74);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const Pose3 start = RobotPose(0.3, -0.5, 35.0);
+  const Mat6 P0 = DiagonalCovariance(0.01, DegToRad(0.5));
+  for (const double sigma_m : {0.0, 1.5}) {
+    LocalizerOptions lo;
+    lo.lost_sigma_translation_m = sigma_m;
+    lo.lost_sigma_rotation_rad = sigma_m > 0 ? DegToRad(30.0) : 0.0;
+    lo.coarse.enabled = false;  // the fine stage alone: from 50 m away it measures nothing
+    Rig rig = MakeRig(start, seed, {}, lo);
+    rig.localizer->SetEstimate(PoseFromXyzRpy({50.0, 0.0, 0.0}, {0, 0, 0}) * start, P0);
+    const LocalizationSummary s = rig.localizer->LocalizeTracked();
+    ASSERT_FALSE(s.usable()) << Dump(s);
+    Mat6 expected = P0;
+    expected(0, 0) += sigma_m * sigma_m;
+    expected(1, 1) += sigma_m * sigma_m;
+    expected(5, 5) += std::pow(lo.lost_sigma_rotation_rad, 2);
+    EXPECT_TRUE(rig.localizer->estimate_covariance().isApprox(expected, 1e-12))
+        << rig.localizer->estimate_covariance();
+  }
+  LocalizerOptions bad;
+  bad.lost_sigma_rotation_rad = -1.0;
+  EXPECT_THAT([&] { bad.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("lost_sigma")));
+}
+
 // First-order covariance of ComposeOdometry against a seeded Monte Carlo of the same
 // perturbation model (previous error in the world tangent, odometry error as documented).
 TEST(LocalizerTracking, ComposeOdometryCovarianceMatchesMonteCarlo) {

@@ -123,6 +123,15 @@ struct LocalizerOptions {
   // exceed it. The prediction is not a promise: the last junction may overrun by the error
   // of its prediction. The coarse stage and the probes are not budgeted. 0 = no budget.
   double head_budget_s = 0.0;
+  // Recovery along a walk: after a tracked fix (LocalizeTracked) that is not usable, the
+  // tracked estimate's covariance is widened by these sigmas (added in quadrature on the
+  // world x, y and yaw: a robot slips or is carried over its floor, while its height, roll
+  // and pitch come from its legs), so that the next fix searches that region (the coarse
+  // stage runs once the fine windows no longer cover it). Each unusable fix widens it again.
+  // 0: the covariance is the odometry's alone, and a robot carried while the odometry saw
+  // nothing stays LOST.
+  double lost_sigma_translation_m = 0.0;
+  double lost_sigma_rotation_rad = 0.0;
   // How the fine stage plans its visits (VisitPlan); kDOptimal unless set.
   VisitPlan plan = VisitPlan::kDOptimal;
   // kPerSecond's learned miss rate: the weight, in visits, of the prior whose mean is the

@@ -19,6 +19,9 @@ namespace verge::localization {
 struct WalkStop {
   double timestamp_s = 0.0;
   Pose3 world_T_robot = Pose3::Identity();  // ground truth, CAD frame
+  // The robot was carried (or slipped) to this stop from the last one: the odometry saw no
+  // motion and reports none, with the noise of a robot standing still (a kidnap).
+  bool carried = false;
 };
 
 // Odometry drift: 1-sigma errors that grow with the distance walked since the last stop.
