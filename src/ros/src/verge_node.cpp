@@ -9,7 +9,8 @@
 //              head, docs/formats.md), ~model (CAD file, overrides the robot file's),
 //              ~head_calibration (nominal | a head.json from `verge calibrate`),
 //              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts,
-//              ~plan (d-optimal | per-second: LocalizerOptions::plan), frames,
+//              ~plan (d-optimal | per-second: LocalizerOptions::plan),
+//              ~lost_sigma_translation_m, ~lost_sigma_rotation_rad (recovery), frames,
 //              odometry noise, ~head/* (RosHeadDriver).
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <geometry_msgs/TransformStamped.h>
@@ -60,6 +61,9 @@ class VergeNode {
     pnh.param("max_attempts", max_attempts, max_attempts);
     std::string plan;
     pnh.param<std::string>("plan", plan, "d-optimal");
+    double lost_sigma_translation_m = 0.0, lost_sigma_rotation_rad = 0.0;
+    pnh.param("lost_sigma_translation_m", lost_sigma_translation_m, lost_sigma_translation_m);
+    pnh.param("lost_sigma_rotation_rad", lost_sigma_rotation_rad, lost_sigma_rotation_rad);
     verge::ros::NodeLogicOptions lo;
     pnh.param("odometry/translation_sigma_per_m", lo.odometry.translation_sigma_per_m,
               lo.odometry.translation_sigma_per_m);
@@ -88,6 +92,8 @@ class VergeNode {
     options.max_junctions = max_junctions;
     options.max_attempts = max_attempts;
     options.plan = localization::ParseVisitPlan(plan);
+    options.lost_sigma_translation_m = lost_sigma_translation_m;
+    options.lost_sigma_rotation_rad = lost_sigma_rotation_rad;
     options.selection.centring_sigma_px = robot.centring_noise_px;
     options.logger.sink = [](LogLevel level, const std::string& m) {
       if (level >= LogLevel::kWarning) ROS_WARN("verge: %s", m.c_str());
