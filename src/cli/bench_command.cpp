@@ -54,6 +54,7 @@ struct BenchArgs {
   std::string model_tolerance;      // "3mm,0.2deg", "none"
   std::string survey_displaced = "5mm";
   std::string plan = "d-optimal";
+  std::string recover;  // "2m,45deg"
 };
 
 // "K/N" with 1 <= K <= N: the 0-based index and the count.
@@ -104,6 +105,9 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "rig): each OK fix's estimate of the calibration error becomes the next fix's "
                "prior");
   AddPlanOption(sub, &a->plan);
+  sub.add_option("--recover", a->recover,
+                 "After a fix that is not usable, widen the tracked estimate by these sigmas on "
+                 "x, y and yaw (e.g. 2m,45deg; verge localize --recover)");
   sub.add_option("--as-built", a->as_built,
                  "Draw every trial's structure as built: each CAD part shifted and turned about "
                  "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg), "
@@ -215,6 +219,9 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   }
   o.refine_calibration = a.refine_calibration;
   o.plan = localization::ParseVisitPlan(a.plan);
+  if (!a.recover.empty())
+    ParseLengthAndAngle(a.recover, "--recover", &o.lost_sigma_translation_m,
+                        &o.lost_sigma_rotation_rad);
   o.trials = a.trials;
   o.seed = a.seed;
   o.threads = a.threads;

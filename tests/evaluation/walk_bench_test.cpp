@@ -649,10 +649,19 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
         MergeShards({shards[0], other}, files);
       },
       ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'plan'")));
-  // The plan goes through the shard file.
+  // The plan and the recovery sigmas go through the shard file.
+  other.options.lost_sigma_translation_m = 2.0;
+  other.options.lost_sigma_rotation_rad = DegToRad(45.0);
   const std::string planned = dir + "/planned.json";
   WriteShard(planned, other);
-  EXPECT_EQ(ReadShard(planned).options.plan, localization::VisitPlan::kPerSecond);
+  const BenchOptions read = ReadShard(planned).options;
+  EXPECT_EQ(read.plan, localization::VisitPlan::kPerSecond);
+  EXPECT_EQ(read.lost_sigma_translation_m, 2.0);
+  EXPECT_NEAR(read.lost_sigma_rotation_rad, DegToRad(45.0), 1e-15);
+  BenchOptions bad = o;
+  bad.lost_sigma_translation_m = -1.0;
+  EXPECT_THAT([&] { bad.Validate(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("--recover")));
 }
 
 TEST(BenchShards, SurveyRecordsRoundTripAndBadOnesAreNamed) {

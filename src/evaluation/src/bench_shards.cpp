@@ -101,6 +101,8 @@ Json OptionsJson(const BenchOptions& o) {
               {"head_calibration", o.head_calibration},
               {"refine_calibration", o.refine_calibration},
               {"plan", localization::VisitPlanName(o.plan)},
+              {"lost_sigma_translation_m", Num(o.lost_sigma_translation_m)},
+              {"lost_sigma_rotation_deg", Num(RadToDecimalDeg(o.lost_sigma_rotation_rad))},
               {"gate_translation_m", Num(o.gate_translation_m)},
               {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
               {"false_accept_probability", Num(o.false_accept_probability)},
@@ -136,6 +138,10 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   o.max_joint_zero_rad = DegToRad(D(j, src, "max_joint_zero_deg"));
   o.head_calibration = S(j, src, "head_calibration");
   o.refine_calibration = B(j, src, "refine_calibration");
+  if (j.contains("lost_sigma_translation_m"))
+    o.lost_sigma_translation_m = D(j, src, "lost_sigma_translation_m");
+  if (j.contains("lost_sigma_rotation_deg"))
+    o.lost_sigma_rotation_rad = DegToRad(D(j, src, "lost_sigma_rotation_deg"));
   if (j.contains("plan")) {
     try {
       o.plan = localization::ParseVisitPlan(S(j, src, "plan"));

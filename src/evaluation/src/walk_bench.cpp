@@ -34,6 +34,10 @@ void BenchOptions::Validate() const {
   VERGE_THROW_IF(
       !(survey_displaced_m > 0 && std::isfinite(survey_displaced_m)),
       "--survey-displaced: must be a positive length, got " << survey_displaced_m << " m");
+  VERGE_THROW_IF(!(lost_sigma_translation_m >= 0) || !std::isfinite(lost_sigma_translation_m) ||
+                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad),
+                 "--recover: the sigmas must be finite and >= 0, got "
+                     << lost_sigma_translation_m << " m, " << lost_sigma_rotation_rad << " rad");
   for (const localization::Method m : methods)
     VERGE_THROW_IF(
         m != localization::Method::kVerging && m != localization::Method::kPhotogrammetry,
@@ -240,6 +244,8 @@ TrialOutput RunTrial(const TrialContext& ctx, int trial) {
     lo.max_attempts = std::max(lo.max_attempts, 2 * lo.max_junctions);
     lo.refine_calibration = o.refine_calibration;
     lo.plan = o.plan;
+    lo.lost_sigma_translation_m = o.lost_sigma_translation_m;
+    lo.lost_sigma_rotation_rad = o.lost_sigma_rotation_rad;
     lo.model_tolerance = o.model_tolerance ? *o.model_tolerance : env.scene.model_tolerance;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
     seq.method = method;
@@ -582,6 +588,8 @@ Json ResultToJson(const BenchResult& r) {
                       {"head_calibration_file", o.given_belief_path},
                       {"refine_calibration", o.refine_calibration},
                       {"plan", localization::VisitPlanName(o.plan)},
+                      {"lost_sigma_translation_m", o.lost_sigma_translation_m},
+                      {"lost_sigma_rotation_deg", RadToDecimalDeg(o.lost_sigma_rotation_rad)},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", RadToDecimalDeg(o.gate_rotation_rad)},
                       {"false_accept_probability", o.false_accept_probability}};

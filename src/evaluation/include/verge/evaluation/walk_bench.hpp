@@ -81,6 +81,9 @@ struct BenchOptions {
   bool refine_calibration = false;
   // How each fix plans its visits (LocalizerOptions::plan).
   localization::VisitPlan plan = localization::VisitPlan::kDOptimal;
+  // Recovery after an unusable fix (LocalizerOptions::lost_sigma_*); 0 = off.
+  double lost_sigma_translation_m = 0.0;
+  double lost_sigma_rotation_rad = 0.0;
   // The structure as built (simulation/as_built.hpp); unset: the scene's "as_built". Each
   // trial draws its own world from it (the spec's seed replaced by the trial's stream).
   std::optional<simulation::AsBuiltSpec> as_built;
