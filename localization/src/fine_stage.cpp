@@ -154,17 +154,17 @@ class FineStage {
   int visits_ = 0;
   double time_at_junctions_s_ = 0.0;
   bool budget_spent_ = false;
-  // The head time of a visit beyond its motion, for the planning by information per second.
-  double SecondsPerVisit() const;
+  // The head time of a visit beyond its motion: the mean time at a junction of this fix so
+  // far (frames, settling, the visits that missed), at least one frame; before_any_s before
+  // the first visit.
+  double TimeAtJunction(double before_any_s) const;
   // Whether the target sigma of the options is set and met by P_.
   bool TargetMet() const;
 };
 
-double FineStage::SecondsPerVisit() const {
-  // What a visit costs besides its motion: the mean time at a junction so far in this fix
-  // (frames, settling, and the visits that missed), at least one frame.
+double FineStage::TimeAtJunction(double before_any_s) const {
   return visits_ > 0 ? std::max(s_.spec.frame_time_s, time_at_junctions_s_ / visits_)
-                     : 4.0 * s_.spec.frame_time_s;
+                     : before_any_s;
 }
 
 bool FineStage::TargetMet() const {
@@ -414,10 +414,8 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     if (o_.head_budget_s > 0) {
       // The head time this visit is predicted to take: the motion (without its frame) plus
       // the mean time spent at each junction of this fix so far (one frame before any).
-      const double at_junction_s =
-          visits_ > 0 ? std::max(s_.spec.frame_time_s, time_at_junctions_s_ / visits_)
-                      : s_.spec.frame_time_s;
-      const double predicted_s = motion_bound_s - s_.spec.frame_time_s + at_junction_s;
+      const double predicted_s =
+          motion_bound_s - s_.spec.frame_time_s + TimeAtJunction(s_.spec.frame_time_s);
       if (out_.head_time_s + predicted_s > o_.head_budget_s) {
         budget_spent_ = true;
         return;
@@ -569,7 +567,7 @@ LocalizationSummary FineStage::Run() {
     }
     const std::vector<int> order =
         per_second_ ? SelectPerSecond(candidates, info, want, s_.measurer->CurrentEncoders(),
-                                      s_.spec, SecondsPerVisit())
+                                      s_.spec, TimeAtJunction(4.0 * s_.spec.frame_time_s))
                     : OrderVisits(candidates, SelectDOptimal(candidates, info, want),
                                   s_.measurer->CurrentEncoders(), s_.spec);
     int gated_in_batch = 0, measured_in_batch = 0;

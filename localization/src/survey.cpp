@@ -110,10 +110,7 @@ SurveySummary Pool(const std::vector<const LocalizationSummary*>& fixes, const J
       e.part.displaced_fixes += r.displaced ? 1 : 0;
     }
     for (const JunctionReport& rep : fix.junctions) {
-      if (rep.stage != JunctionStage::kFine || rep.outcome != JunctionOutcome::kMeasured ||
-          (rep.measure_status != MeasureStatus::kNotFound &&
-           rep.measure_status != MeasureStatus::kNotSeen))
-        continue;
+      if (!rep.missed()) continue;
       const MapJunction* j = map.Find(rep.junction_id);
       if (!j) continue;
       for (int part : j->parts) ++evidence(part).part.not_found;

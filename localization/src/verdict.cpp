@@ -244,11 +244,8 @@ LocalizationSummary VerdictMaker::Run() {
     int not_found = 0, searched = 0;
     if (w.hypothesis >= 0) {
       for (const JunctionReport& rep : w.fix.junctions) {
-        // A look that did not see it is a search of the same window (VisitPlan::kPerSecond).
-        const bool missed = rep.stage == JunctionStage::kFine &&
-                            rep.outcome == JunctionOutcome::kMeasured &&
-                            (rep.measure_status == MeasureStatus::kNotFound ||
-                             rep.measure_status == MeasureStatus::kNotSeen);
+        // A look that did not see it searched the same window (VisitPlan::kPerSecond).
+        const bool missed = rep.missed();
         not_found += missed ? 1 : 0;
         searched += (missed || rep.used() || rep.outlier()) ? 1 : 0;
       }

@@ -105,9 +105,7 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "rig): each OK fix's estimate of the calibration error becomes the next fix's "
                "prior");
   AddPlanOption(sub, &a->plan);
-  sub.add_option("--recover", a->recover,
-                 "After a fix that is not usable, widen the tracked estimate by these sigmas on "
-                 "x, y and yaw (e.g. 2m,45deg; verge localize --recover)");
+  AddRecoverOption(sub, &a->recover);
   sub.add_option("--as-built", a->as_built,
                  "Draw every trial's structure as built: each CAD part shifted and turned about "
                  "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg), "

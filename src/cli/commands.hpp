@@ -36,6 +36,15 @@ inline CLI::Option* AddPlanOption(CLI::App& sub, std::string* plan) {
       ->check(CLI::IsMember({"d-optimal", "per-second"}));
 }
 
+// --recover, for the commands that walk (LocalizerOptions::lost_sigma_*; the text is parsed
+// with ParseLengthAndAngle).
+inline CLI::Option* AddRecoverOption(CLI::App& sub, std::string* recover) {
+  return sub.add_option("--recover", *recover,
+                        "After a fix that is not usable, widen the tracked estimate by these "
+                        "sigmas on x, y and yaw (e.g. 2m,45deg), so that the next stop searches "
+                        "that region: a robot that slipped or was carried finds itself again");
+}
+
 CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
 CommandJob SetupMockup(CLI::App& sub);     // verge mockup --out FILE
 CommandJob SetupView(CLI::App& sub);       // verge view MODEL --camera --pose

@@ -534,10 +534,7 @@ CommandJob SetupLocalize(CLI::App& sub) {
                  "Head time a fix may spend, e.g. 5s: no junction is visited whose predicted "
                  "time would exceed it");
   AddPlanOption(sub, &args->plan);
-  sub.add_option("--recover", args->recover,
-                 "After a fix that is not usable, widen the tracked estimate by these sigmas on "
-                 "x, y and yaw (e.g. 2m,45deg), so that the next stop searches that region: a "
-                 "robot that slipped or was carried finds itself again");
+  AddRecoverOption(sub, &args->recover);
   sub.add_option("--model-tolerance", args->model_tolerance,
                  "What the localiser is told of the CAD's accuracy: part shift and rotation "
                  "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");

@@ -255,8 +255,12 @@ TEST_P(LocalizeWalk, AKidnapIsNeverAWrongFixAndRecoveryFindsTheRobot) {
       EXPECT_LT(stops[k]["error_deg"].get<double>(), 1.0);
       ok_after += k > carried ? 1 : 0;
     }
-    if (!recover) EXPECT_EQ(ok_after, 0);
-    if (recover && env == "tank") EXPECT_EQ(stops[carried + 1]["status"], "OK");
+    if (!recover) {
+      EXPECT_EQ(ok_after, 0);
+    }
+    if (recover && env == "tank") {
+      EXPECT_EQ(stops[carried + 1]["status"], "OK");
+    }
   }
 }
 

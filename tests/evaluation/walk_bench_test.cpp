@@ -299,6 +299,24 @@ TEST(Bench, TinyRunWritesEveryFixAndIsIndependentOfTheThreadCount) {
 // --guess-rotation 1.5 --seed 6` gives 20/20 OK, p95 0.79 mm, max 0.97 mm, mean NEES 5.98.
 // `trials` trials of the first `stops` verging fixes of the mockup walk, each trial's head
 // calibrated by the rig (geometric engine).
+// The verging fix on the geometric measurer with the true head, on the bundled walk file
+// `walk` (under datasets/), seed TestSeed(1), two threads, from a first guess guess_m and
+// guess_deg off (BenchOptions::guess_*).
+BenchOptions GeometricVergingOptions(const std::string& walk, int trials, double guess_m,
+                                     double guess_deg) {
+  BenchOptions o;
+  o.sequence_path = test::DatasetPath(walk);
+  o.trials = trials;
+  o.threads = 2;
+  o.methods = {Method::kVerging};
+  o.seed = test::TestSeed(1);
+  o.engine = "geometric";
+  o.head_calibration = "truth";
+  o.guess_translation_m = guess_m;
+  o.guess_rotation_rad = DegToRad(guess_deg);
+  return o;
+}
+
 BenchOptions RigVergingOptions(int trials, int stops, int threads) {
   BenchOptions o;
   o.sequence_path = test::DatasetPath("mockup/walk.json");
@@ -339,18 +357,10 @@ TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
   for (const char* env : {"tank", "mockup"}) {
     SCOPED_TRACE(env);
     const bool tank = std::string(env) == "tank";
-    BenchOptions o;
-    o.sequence_path = test::DatasetPath(std::string(env) + "/walk.json");
-    o.trials = tank ? 20 : 6;
+    BenchOptions o =
+        GeometricVergingOptions(std::string(env) + "/walk.json", tank ? 20 : 6, 2.0, 89.0);
     o.max_stops = 1;
-    o.threads = 2;
-    o.methods = {Method::kVerging};
-    o.seed = test::TestSeed(1);
     SCOPED_TRACE(test::SeedTrace(o.seed));
-    o.engine = "geometric";
-    o.head_calibration = "truth";
-    o.guess_translation_m = 2.0;
-    o.guess_rotation_rad = DegToRad(89.0);
     const BenchResult r = RunBench(o);
     ASSERT_EQ(r.fixes.size(), static_cast<size_t>(o.trials));
     int ok = 0, mahalanobis_flags = 0;
@@ -386,18 +396,9 @@ TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
 TEST(Bench, AsBuiltPartsAreCarriedByTheModelTolerance) {
   for (const char* env : {"mockup", "tank"}) {
     SCOPED_TRACE(env);
-    BenchOptions o;
-    o.sequence_path = test::DatasetPath(std::string(env) + "/walk.json");
-    o.trials = 20;
+    BenchOptions o = GeometricVergingOptions(std::string(env) + "/walk.json", 20, 0.05, 1.5);
     o.max_stops = 1;
-    o.threads = 2;
-    o.methods = {Method::kVerging};
-    o.seed = test::TestSeed(1);
     SCOPED_TRACE(test::SeedTrace(o.seed));
-    o.engine = "geometric";
-    o.head_calibration = "truth";
-    o.guess_translation_m = 0.05;
-    o.guess_rotation_rad = DegToRad(1.5);
     simulation::AsBuiltSpec as_built;
     as_built.part_shift_sigma_m = 0.003;
     as_built.part_rotation_sigma_rad = DegToRad(0.2);
@@ -446,17 +447,9 @@ TEST(Bench, SurveysEachTrialAgainstItsWorld) {
   };
   for (const Case c : {Case{"mockup", 7}, Case{"tank", 35}}) {
     SCOPED_TRACE(c.env);
-    BenchOptions o;
-    o.sequence_path = test::DatasetPath(std::string(c.env) + "/survey.json");
-    o.trials = 6;
-    o.threads = 2;
-    o.methods = {Method::kVerging};
-    o.seed = test::TestSeed(1);
+    const BenchOptions o =
+        GeometricVergingOptions(std::string(c.env) + "/survey.json", 6, 0.05, 1.5);
     SCOPED_TRACE(test::SeedTrace(o.seed));
-    o.engine = "geometric";
-    o.head_calibration = "truth";
-    o.guess_translation_m = 0.05;
-    o.guess_rotation_rad = DegToRad(1.5);
     const BenchResult r = RunBench(o);
     ASSERT_FALSE(r.survey.empty());
     ASSERT_EQ(r.survey_scores.size(), 1u);

@@ -199,6 +199,13 @@ struct JunctionReport {
   std::string StatusName() const;
   bool used() const { return outcome == JunctionOutcome::kUsed; }
   bool outlier() const { return outcome == JunctionOutcome::kOutlier; }
+  // A fine-stage search that found nothing where the junction was predicted: a visit that
+  // ended NOT_FOUND, or a look (VisitPlan::kPerSecond) that did not see it (NOT_SEEN).
+  bool missed() const {
+    return stage == JunctionStage::kFine && outcome == JunctionOutcome::kMeasured &&
+           (measure_status == MeasureStatus::kNotFound ||
+            measure_status == MeasureStatus::kNotSeen);
+  }
   double mahalanobis2 = 0.0;  // squared Mahalanobis distance at the gate (or final residual)
   double head_time_s = 0.0;
   // The motion bound of this visit (s): the minimal trapezoidal time of the slowest joint
