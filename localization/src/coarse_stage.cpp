@@ -80,13 +80,13 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
   const auto t_start = Clock::now();
   Clock::duration measuring{0};
   std::vector<CoarsePoint> points;
-  auto add_point = [&](const Vec3& p_in_head) {
-    const Vec3 p = s.calibration.robot_T_head * p_in_head;
+  auto add_point = [&](const PooledObservation& ob) {
+    const CoarsePoint point = s.PointOf(ob);
     for (const CoarsePoint& q : points)
-      if ((q.p_in_robot - p).norm() < 0.02) return;
-    points.push_back({p, p_in_head.norm()});
+      if ((q.p_in_robot - point.p_in_robot).norm() < 0.02) return;
+    points.push_back(point);
   };
-  for (const PooledObservation& ob : *pooled) add_point(ob.p_in_head);
+  for (const PooledObservation& ob : *pooled) add_point(ob);
   CoarseStageResult out;
   int done = 0;
   // Verges on aimed[i] for i in `order`, pointed at from from[i], with windows of
@@ -112,8 +112,8 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
         Vec3 p_in_head = Vec3::Zero();
         if (s.HeadPoint(m, c.p_in_head, &p_in_head)) {
           ++measured;
-          add_point(p_in_head);
-          pooled->push_back({s.ToPose(c, m), p_in_head});
+          pooled->push_back({s.ToPose(c, m), p_in_head, m.lines, m.line_sigma_rad});
+          add_point(pooled->back());
         }
       }
       out.reports.push_back(rep);

@@ -97,14 +97,14 @@ int Disambiguator::NextHypothesis(std::vector<bool>* pending, std::vector<int>* 
     for (const Trial& t : d_.trials) {
       if (!t.counts) continue;
       const Vec6 d = TangentBetween(t.fix.world_T_robot, hp);
-      const Mat6 S = t.fix.covariance + coarse_.covariance;
+      const Mat6 S = t.fix.covariance + coarse_.hypotheses[h].covariance;
       duplicate = duplicate || d.dot(S.ldlt().solve(d)) <= same_gate_;
     }
     if (duplicate) {
       (*pending)[h] = false;
       continue;
     }
-    (*screened)[h] = Unexplained(hp, coarse_.covariance);
+    (*screened)[h] = Unexplained(hp, coarse_.hypotheses[h].covariance);
     if (next < 0 || (*screened)[h] < (*screened)[next]) next = static_cast<int>(h);
   }
   return next;
@@ -114,8 +114,9 @@ void Disambiguator::RunTrial(int hypothesis) {
   Trial t;
   t.hypothesis = hypothesis;
   t.pool_begin = pooled_.size();
-  t.fix = RunFineStage(s_, coarse_.hypotheses[hypothesis].world_T_robot, coarse_.covariance, {}, 0,
-                       &pooled_, o_.max_junctions + 4);
+  t.fix = RunFineStage(s_, coarse_.hypotheses[hypothesis].world_T_robot,
+                       coarse_.hypotheses[hypothesis].covariance, {}, 0, &pooled_,
+                       o_.max_junctions + 4);
   t.pool_end = pooled_.size();
   t.counts = t.fix.usable() && InsideGuess(t.fix.world_T_robot);
   if (t.fix.usable() && !t.counts) {
@@ -232,7 +233,7 @@ int Disambiguator::ProbeRound(std::vector<std::set<int>>* probed) {
       d_.probe_reports.back().motion_bound_s = m.head_time_s > 0 ? motion_bound_s : 0.0;
       Vec3 p_in_head = Vec3::Zero();
       if (m.status == MeasureStatus::kOk && s_.HeadPoint(m, c.p_in_head, &p_in_head)) {
-        pooled_.push_back({s_.ToPose(c, m), p_in_head});
+        pooled_.push_back({s_.ToPose(c, m), p_in_head, m.lines, m.line_sigma_rad});
         ++measured_now;
       } else if (m.status == MeasureStatus::kNotFound) {
         ++a.missed;

@@ -449,7 +449,8 @@ void FineStage::MeasureBatch(const std::vector<Candidate>& candidates,
     const PoseMeasurement pm = s_.ToPose(c, m);
     if (observations_) {
       Vec3 p_in_head = Vec3::Zero();
-      if (s_.HeadPoint(m, c.p_in_head, &p_in_head)) observations_->push_back({pm, p_in_head});
+      if (s_.HeadPoint(m, c.p_in_head, &p_in_head))
+        observations_->push_back({pm, p_in_head, m.lines, m.line_sigma_rad});
     }
     Eigen::Matrix<double, Eigen::Dynamic, 6> H;
     const Eigen::VectorXd r = WhitenedResidual(pm, s_.calibration, estimate_, &H);

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "verge/common/error.hpp"
+#include "verge/common/units.hpp"
 #include "verge/measurement/cad_detector.hpp"
 #include "verge/measurement/parallel_shot.hpp"
 #include "verge/measurement/photogrammetry.hpp"
@@ -179,6 +180,56 @@ HeadMeasurer::HeadMeasurer(const char* what, std::shared_ptr<const cad::Model> m
   options_.Validate();
 }
 
+namespace {
+
+// The lines the CAD tracker intersected in the last frame of a fixation, as the planes
+// through each camera's centre and the image line (MeasuredLine, head frame, through the
+// believed calibration at `encoders`). A left line is paired with the right line of the
+// nearest image direction within 10 deg (at a fixation both cameras see the junction at
+// their centres, its lines at nearly the same angles); unpaired lines are left out.
+// line_sigma_rad: the largest Hough angle sigma of the lines kept.
+void AddFixationLines(const measurement::CadJunctionDetector& detector,
+                      const measurement::HeadCalibration& believed,
+                      const measurement::JointVector& encoders, JunctionMeasurement* m) {
+  const measurement::HeadKinematics kin(believed.geometry);
+  const measurement::JointVector q = kin.TrueFromEncoder(encoders);
+  const std::vector<measurement::HoughLine>& left =
+      detector.last(measurement::Side::kLeft).matched_lines;
+  const std::vector<measurement::HoughLine>& right =
+      detector.last(measurement::Side::kRight).matched_lines;
+  auto plane = [&](const measurement::HoughLine& line, measurement::Side side) {
+    const CameraIntrinsics& cam = side == measurement::Side::kLeft ? believed.left : believed.right;
+    const Vec2 a = cam.NormalizedFromPixel(line.end_a), b = cam.NormalizedFromPixel(line.end_b);
+    const Vec3 n = Vec3(a.x(), a.y(), 1.0).cross(Vec3(b.x(), b.y(), 1.0));
+    return Vec3(kin.HeadTCamera(q, side).linear() * n.normalized());
+  };
+  const double max_turn = std::cos(DegToRad(10));
+  std::vector<bool> used(right.size(), false);
+  double sigma = 0.0;
+  for (const measurement::HoughLine& l : left) {
+    int best = -1;
+    double best_cos = max_turn;
+    for (size_t k = 0; k < right.size(); ++k) {
+      const double c = std::abs(l.direction.dot(right[k].direction));
+      if (!used[k] && c >= best_cos) {
+        best_cos = c;
+        best = static_cast<int>(k);
+      }
+    }
+    if (best < 0) continue;
+    used[static_cast<size_t>(best)] = true;
+    MeasuredLine line;
+    line.normal_in_head[0] = plane(l, measurement::Side::kLeft);
+    line.normal_in_head[1] = plane(right[static_cast<size_t>(best)], measurement::Side::kRight);
+    if (!AllFinite(line.normal_in_head[0]) || !AllFinite(line.normal_in_head[1])) continue;
+    m->lines.push_back(line);
+    sigma = std::max({sigma, l.sigma_theta_rad, right[static_cast<size_t>(best)].sigma_theta_rad});
+  }
+  m->line_sigma_rad = sigma;
+}
+
+}  // namespace
+
 JointVector HeadMeasurer::CurrentEncoders() const { return head_.ReadEncoders(); }
 
 JunctionMeasurement HeadMeasurer::Measure(int junction_id, const Vec3& p_in_world,
@@ -229,6 +280,9 @@ JunctionMeasurement VergingMeasurer::Measure(int junction_id, const Vec3& p_in_w
   m.point.junction_id = junction_id;
   m.head_time_s = last_.head_time_s;
   m.iterations = last_.iterations;
+  const auto* cad_detector = dynamic_cast<const measurement::CadJunctionDetector*>(detector.get());
+  if (m.status == MeasureStatus::kOk && cad_detector)
+    AddFixationLines(*cad_detector, believed_, last_.encoders, &m);
   return m;
 }
 

@@ -93,16 +93,36 @@ bool LocalizerContext::HeadPoint(const JunctionMeasurement& m, const Vec3& p_in_
   return TriangulateBearing(calibration, m.bearing, p_in_head_start, p_in_head);
 }
 
+CoarsePoint LocalizerContext::PointOf(const PooledObservation& ob) const {
+  CoarsePoint point;
+  point.p_in_robot = calibration.robot_T_head * ob.p_in_head;
+  point.range_m = ob.p_in_head.norm();
+  point.line_sigma_rad = ob.line_sigma_rad;
+  const Mat3 robot_R_head = calibration.robot_T_head.linear();
+  for (const MeasuredLine& l : ob.lines)
+    point.lines.push_back(
+        {{robot_R_head * l.normal_in_head[0], robot_R_head * l.normal_in_head[1]}});
+  return point;
+}
+
 bool LocalizerContext::Explained(const PooledObservation& ob, const Pose3& world_T_robot,
                                  const Mat6& P) const {
   const Vec3 w = world_T_robot * (calibration.robot_T_head * ob.p_in_head);
+  const bool lines = options.coarse.check_lines && !ob.lines.empty();
+  const CoarsePoint point = lines ? PointOf(ob) : CoarsePoint{};
+  double line_tol = 0.0;
+  if (lines) {
+    const Eigen::SelfAdjointEigenSolver<Mat3> er(P.bottomRightCorner<3, 3>());
+    line_tol =
+        LineTolerance(point, std::sqrt(std::max(0.0, er.eigenvalues().maxCoeff())), options.coarse);
+  }
   // Candidate junctions: generously around the triangulated point (the depth of a
   // fixation is its least certain direction); the gate decides.
   const double radius = InlierTolerance(ob.p_in_head.norm());
   const double gate = ChiSquareQuantile(options.gate_probability, ob.measurement.dimension());
   for (int id : map->Within(w, 2.0 * radius)) {
     const MapJunction* j = map->Find(id);
-    if (!j) continue;
+    if (!j || (lines && !LinesAgree(*j, point, world_T_robot.linear(), line_tol))) continue;
     PoseMeasurement m = ob.measurement;
     m.p_in_world = j->p_in_world;
     m.model_error = ModelErrorTerms(*j, options.model_tolerance);

@@ -43,6 +43,8 @@ PoseMeasurement ToPoseMeasurement(const Candidate& c, const JunctionMeasurement&
 struct PooledObservation {
   PoseMeasurement measurement;
   Vec3 p_in_head = Vec3::Zero();
+  std::vector<MeasuredLine> lines;  // JunctionMeasurement::lines
+  double line_sigma_rad = 0.0;
 };
 
 // What the fine stages saw of each junction (LocalizerOptions::miss_prior_visits): visits
@@ -96,9 +98,13 @@ struct LocalizerContext {
   // The head-frame point a measurement sees (pose independent); false when it cannot be
   // triangulated. p_in_head_start: where the junction was predicted.
   bool HeadPoint(const JunctionMeasurement& m, const Vec3& p_in_head_start, Vec3* p_in_head) const;
+  // The coarse stage's view of a pooled observation: its point and lines in the robot frame.
+  CoarsePoint PointOf(const PooledObservation& ob) const;
   // Whether some CAD junction explains observation `ob` under world_T_robot with tangent
   // covariance P: the squared Mahalanobis distance of its innovation (measurement plus
-  // pose uncertainty) within the gate for the measurement's dimension.
+  // pose uncertainty) within the gate for the measurement's dimension, and with
+  // CoarseOptions::check_lines its lines along the junction's branches (LinesAgree, at the
+  // rotation sigma P allows).
   bool Explained(const PooledObservation& ob, const Pose3& world_T_robot, const Mat6& P) const;
   // The coarse inlier tolerance (m) at a range (m): base + per_m2 * range^2.
   double InlierTolerance(double range_m) const {

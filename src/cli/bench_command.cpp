@@ -55,6 +55,7 @@ struct BenchArgs {
   std::string survey_displaced = "5mm";
   std::string plan = "d-optimal";
   std::string recover;  // "2m,45deg"
+  bool check_lines = false;
 };
 
 // "K/N" with 1 <= K <= N: the 0-based index and the count.
@@ -106,6 +107,7 @@ void AddBenchOptions(CLI::App& sub, BenchArgs* a) {
                "prior");
   AddPlanOption(sub, &a->plan);
   AddRecoverOption(sub, &a->recover);
+  AddCheckLinesOption(sub, &a->check_lines);
   sub.add_option("--as-built", a->as_built,
                  "Draw every trial's structure as built: each CAD part shifted and turned about "
                  "its centroid by Gaussian amounts of these sigmas per axis (e.g. 3mm,0.2deg), "
@@ -220,6 +222,7 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   if (!a.recover.empty())
     ParseLengthAndAngle(a.recover, "--recover", &o.lost_sigma_translation_m,
                         &o.lost_sigma_rotation_rad);
+  o.check_lines = a.check_lines;
   o.trials = a.trials;
   o.seed = a.seed;
   o.threads = a.threads;

@@ -45,6 +45,14 @@ inline CLI::Option* AddRecoverOption(CLI::App& sub, std::string* recover) {
                         "that region: a robot that slipped or was carried finds itself again");
 }
 
+inline CLI::Option* AddCheckLinesOption(CLI::App& sub, bool* check_lines) {
+  return sub.add_flag("--check-lines", *check_lines,
+                      "Coarse stage: a measured junction matches a CAD junction only when its "
+                      "lines lie along the junction's branches under the pose "
+                      "(CoarseOptions::check_lines); measurers that report no lines are "
+                      "matched by distance alone");
+}
+
 CommandJob SetupInspect(CLI::App& sub);    // verge inspect MODEL
 CommandJob SetupMockup(CLI::App& sub);     // verge mockup --out FILE
 CommandJob SetupView(CLI::App& sub);       // verge view MODEL --camera --pose

@@ -2,7 +2,7 @@
 //                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 //                [--target-sigma 1mm,0.02deg] [--head-budget 5s] [--time-plot FILE.png]
 //                [--model-tolerance 3mm,0.2deg] [--survey DIR] [--plan per-second]
-//                [--recover 2m,45deg]
+//                [--recover 2m,45deg] [--check-lines]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
@@ -17,6 +17,8 @@
 // (error and predicted sigma of each fix after every solve, against its head time).
 // --recover 2m,45deg: after an unusable fix the next stop searches that much farther
 // (LocalizerOptions::lost_sigma_*): a robot carried while its odometry saw nothing.
+// --check-lines: the coarse stage matches measured junctions by their lines as well as by
+// their positions (CoarseOptions::check_lines).
 // --plan per-second: each fix plans its visits by information per second of head time,
 // looks before slewing and learns each junction's miss rate (LocalizerOptions::plan).
 // --survey DIR: the as-built survey of the walk (localization/survey.hpp, survey_report.hpp):
@@ -71,7 +73,8 @@ struct LocalizeArgs {
   std::string time_plot;
   std::string survey;  // folder for the as-built survey
   std::string plan = "d-optimal";
-  std::string recover;  // "2m,45deg": LocalizerOptions::lost_sigma_*
+  std::string recover;       // "2m,45deg": LocalizerOptions::lost_sigma_*
+  bool check_lines = false;  // CoarseOptions::check_lines
 };
 
 // --target-sigma: a length, an angle, or both, comma-separated, each with its unit.
@@ -331,6 +334,7 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
   if (!args.recover.empty())
     ParseLengthAndAngle(args.recover, "--recover", &lo.lost_sigma_translation_m,
                         &lo.lost_sigma_rotation_rad);
+  lo.coarse.check_lines = args.check_lines;
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)
   lo.selection.centring_sigma_px = args.simulation != "rendered" && seq.method != Method::kVerging
@@ -535,6 +539,7 @@ CommandJob SetupLocalize(CLI::App& sub) {
                  "time would exceed it");
   AddPlanOption(sub, &args->plan);
   AddRecoverOption(sub, &args->recover);
+  AddCheckLinesOption(sub, &args->check_lines);
   sub.add_option("--model-tolerance", args->model_tolerance,
                  "What the localiser is told of the CAD's accuracy: part shift and rotation "
                  "sigmas (e.g. 3mm,0.2deg) or none (default: the scene's \"model_tolerance\")");

@@ -350,40 +350,49 @@ TEST(Bench, RigCalibratedFixCarriesTheCalibrationError) {
 // Acquisition from a wide prior: a first guess 2 m and up to 89 deg off, with that
 // uncertainty, from which the guess itself often predicts no junction at all (inside a
 // wall, outside the structure, facing away). The coarse stage then scans where the prior's
-// poses put junctions. In the tank most such starts are found (200 starts at seed 1: see
-// docs/localization.md "From a wide prior"), in both environments none is OK and wrong, and
-// every other start says why.
-TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
-  for (const char* env : {"tank", "mockup"}) {
-    SCOPED_TRACE(env);
-    const bool tank = std::string(env) == "tank";
-    BenchOptions o =
-        GeometricVergingOptions(std::string(env) + "/walk.json", tank ? 20 : 6, 2.0, 89.0);
-    o.max_stops = 1;
-    SCOPED_TRACE(test::SeedTrace(o.seed));
-    const BenchResult r = RunBench(o);
-    ASSERT_EQ(r.fixes.size(), static_cast<size_t>(o.trials));
-    int ok = 0, mahalanobis_flags = 0;
-    for (const FixRecord& f : r.fixes) {
-      SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + FixStatusName(f.status) + ", " +
-                   f.reason);
-      // Wrong: beyond 5 cm / 1 deg. The NEES gate (chi2_6(0.9973)) also flags 0.27 % of
-      // honest fixes, so at most one such flag over these 26 starts (0.07 expected).
-      EXPECT_FALSE(f.false_accept_gate) << "error " << f.translation_error_m << " m";
-      mahalanobis_flags += f.false_accept_mahalanobis ? 1 : 0;
-      if (f.ok()) {
-        ++ok;
-        EXPECT_LT(f.translation_error_m, 0.005);
-      } else {
-        EXPECT_FALSE(f.reason.empty());
-      }
-    }
-    EXPECT_LE(mahalanobis_flags, 1);
-    // Without the scan none of these 20 tank starts is OK (8 of 200 at seed 1).
-    if (tank) {
-      EXPECT_GE(ok, 10);
+// poses put junctions. Runs `trials` such starts in `env` and expects at least `min_ok` OK,
+// none wrong (beyond 5 cm / 1 deg; an OK fix within 5 mm), every other start with a reason.
+// The NEES gate (chi2_6(0.9973)) also flags 0.27 % of honest fixes: at most one such flag.
+void ExpectWideStartsFoundOrRefused(const std::string& env, int trials, bool check_lines,
+                                    int min_ok) {
+  SCOPED_TRACE(env);
+  BenchOptions o = GeometricVergingOptions(env + "/walk.json", trials, 2.0, 89.0);
+  o.max_stops = 1;
+  o.check_lines = check_lines;
+  SCOPED_TRACE(test::SeedTrace(o.seed));
+  const BenchResult r = RunBench(o);
+  ASSERT_EQ(r.fixes.size(), static_cast<size_t>(o.trials));
+  int ok = 0, mahalanobis_flags = 0;
+  for (const FixRecord& f : r.fixes) {
+    SCOPED_TRACE("trial " + std::to_string(f.trial) + ": " + FixStatusName(f.status) + ", " +
+                 f.reason);
+    EXPECT_FALSE(f.false_accept_gate) << "error " << f.translation_error_m << " m";
+    mahalanobis_flags += f.false_accept_mahalanobis ? 1 : 0;
+    if (f.ok()) {
+      ++ok;
+      EXPECT_LT(f.translation_error_m, 0.005);
+    } else {
+      EXPECT_FALSE(f.reason.empty());
     }
   }
+  EXPECT_LE(mahalanobis_flags, 1);
+  EXPECT_GE(ok, min_ok);
+}
+
+// Most such starts are found (200 starts at seed 1, docs/localization.md "From a wide
+// prior": tank 193 OK, mockup 190). Asserted: at least 17 of 20 (tank; P < 5e-3 at 0.965)
+// and 4 of 6 (mockup; P < 3e-3 at 0.95).
+TEST(Bench, AGuessTwoMetresOffIsFoundOrRefusedNeverWrong) {
+  ExpectWideStartsFoundOrRefused("tank", 20, false, 17);
+  ExpectWideStartsFoundOrRefused("mockup", 6, false, 4);
+}
+
+// The same with the coarse stage's line test (CoarseOptions::check_lines): the lines refute
+// most of the associations a repetitive structure offers by position. 200 starts at seed 1:
+// tank 199 OK, mockup 197; asserted: at least 17 of 20 in each (P < 1e-3 at 0.985).
+TEST(Bench, AGuessTwoMetresOffWithLinesIsFoundInBothEnvironmentsNeverWrong) {
+  ExpectWideStartsFoundOrRefused("tank", 20, true, 17);
+  ExpectWideStartsFoundOrRefused("mockup", 20, true, 17);
 }
 
 // The structure as built: every part of the CAD shifted and turned about its centroid by
@@ -642,13 +651,22 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
         MergeShards({shards[0], other}, files);
       },
       ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'plan'")));
-  // The plan and the recovery sigmas go through the shard file.
+  other = shards[1];
+  other.options.check_lines = true;
+  EXPECT_THAT(
+      [&] {
+        MergeShards({shards[0], other}, files);
+      },
+      ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'check_lines'")));
+  // The plan, the recovery sigmas and the line test go through the shard file.
+  other.options.plan = localization::VisitPlan::kPerSecond;
   other.options.lost_sigma_translation_m = 2.0;
   other.options.lost_sigma_rotation_rad = DegToRad(45.0);
   const std::string planned = dir + "/planned.json";
   WriteShard(planned, other);
   const BenchOptions read = ReadShard(planned).options;
   EXPECT_EQ(read.plan, localization::VisitPlan::kPerSecond);
+  EXPECT_TRUE(read.check_lines);
   EXPECT_EQ(read.lost_sigma_translation_m, 2.0);
   EXPECT_NEAR(read.lost_sigma_rotation_rad, DegToRad(45.0), 1e-15);
   BenchOptions bad = o;

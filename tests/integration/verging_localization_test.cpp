@@ -1,5 +1,6 @@
 // End-to-end on rendered images: the bundled mockup scene, the simulated Euro-Head, the
 // paper's verging loop with the CAD junction tracker, and the Localizer.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -8,6 +9,7 @@
 #include "verge/cad/model.hpp"
 #include "verge/common/error.hpp"
 #include "verge/common/units.hpp"
+#include "verge/localization/coarse.hpp"
 #include "verge/localization/head_measurers.hpp"
 #include "verge/localization/localizer.hpp"
 #include "verge/localization/pose_solver.hpp"
@@ -253,6 +255,50 @@ TEST_P(HeadMeasurerLook, TheLastFrameShowsWhatAVisitWouldFind) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Bundled, HeadMeasurerLook, ::testing::Values("mockup", "tank"));
+
+// The lines a verging fixation reports (JunctionMeasurement::lines) on rendered images, at
+// the true pose: each camera plane holds one of the CAD junction's branches, within the
+// coarse stage's line test (CoarseOptions::check_lines, 3 sigma of the Hough angle and the
+// coarse rotation error), so that the test keeps the right junctions of rendered scans.
+class RenderedLines : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(RenderedLines, EveryLineOfAFixationLiesAlongABranchOfItsJunction) {
+  Rig rig = MakeRig(GetParam());
+  localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
+  const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
+  const auto candidates = localization::PredictCandidates(*rig.map, rig.scene.truth, rig.scene.spec,
+                                                          rig.scene.world_T_robot, {}, {});
+  const localization::CoarseOptions coarse;
+  int fixations = 0, lines = 0, agree = 0;
+  for (size_t i = 0; i < candidates.size() && fixations < 6; ++i) {
+    const auto& c = candidates[i];
+    const localization::JunctionMeasurement m =
+        measurer.Measure(c.junction_id, c.p_in_world, world_T_head);
+    if (m.status != localization::MeasureStatus::kOk) continue;
+    ++fixations;
+    const localization::MapJunction* j = rig.map->Find(c.junction_id);
+    ASSERT_NE(j, nullptr);
+    const double tol = coarse.line_sigmas * std::hypot(m.line_sigma_rad, coarse.sigma_rotation_rad);
+    for (const localization::MeasuredLine& line : m.lines) {
+      ++lines;
+      double best = 1.0;
+      for (const Vec3& b : j->branch_directions) {
+        const Vec3 d = world_T_head.linear().transpose() * b;
+        best = std::min(best, std::max(std::abs(line.normal_in_head[0].dot(d)),
+                                       std::abs(line.normal_in_head[1].dot(d))));
+      }
+      std::printf(
+          "junction %d: line off its nearest branch's planes by %.4f rad (tolerance %.4f)\n",
+          c.junction_id, std::asin(best), tol);
+      agree += std::asin(best) <= tol ? 1 : 0;
+    }
+  }
+  ASSERT_GE(fixations, 4);
+  EXPECT_GE(lines, 2 * fixations);
+  EXPECT_EQ(agree, lines);
+}
+
+INSTANTIATE_TEST_SUITE_P(Bundled, RenderedLines, ::testing::Values("mockup", "tank"));
 
 TEST(MakeLocalizer, RefusesAnUnknownMethodAndANullModel) {
   Rig rig = MakeRig();

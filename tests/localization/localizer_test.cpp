@@ -182,6 +182,57 @@ TEST(LocalizerCoarse, PurelyPeriodicCorridorIsRefused) {
   }
 }
 
+LocalizerOptions CheckingLines() {
+  LocalizerOptions lo;
+  lo.coarse.check_lines = true;
+  return lo;
+}
+
+// With the line test (CoarseOptions::check_lines; the geometric measurer reports each
+// junction's lines) a periodic corridor is still periodic: every shifted pose aligns the
+// lines as well as the points. LOST, the reason naming the rival poses.
+TEST(LocalizerCoarse, PurelyPeriodicCorridorIsLostWithItsRivalsListedEvenWithLines) {
+  const std::uint64_t seed = verge::test::TestSeed(25);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  int named = 0;
+  for (int t = 0; t < 3; ++t) {
+    Rig rig = MakeRig(kCorridorTruth, DeriveSeed(seed, t), {}, CheckingLines(), Corridor(false));
+    const LocalizationSummary s = rig.localizer->Localize(kCorridorGuess);
+    EXPECT_FALSE(s.usable()) << Dump(s);
+    if (s.reason.find("ambiguous") != std::string::npos &&
+        s.reason.find("is not clearly better than") != std::string::npos)
+      ++named;
+  }
+  EXPECT_GE(named, 1);
+}
+
+// From a guess 1 m and 40 deg off in the room, with the line test: a fix is right or
+// refused, as without it. The disambiguation weighs the lines as the hypotheses do
+// (LocalizerContext::Explained): a wrong fine fix from the guess can put every pooled point
+// near a junction with none of their lines along its branches, and must then count them
+// against it (VERGE_TEST_SEED=4, trial 5: such a fix 0.9 m / 37 deg off).
+TEST(Localizer, FarGuessWithLinesIsLostOrRejectedNeverWrongAndOk) {
+  const std::uint64_t seed = verge::test::TestSeed(26);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  Rng rng(seed);
+  for (int t = 0; t < 6; ++t) {
+    const Pose3 truth =
+        RobotPose(Uniform(rng, -0.4, 0.4), Uniform(rng, -0.6, 0.6), Uniform(rng, -180, 180));
+    const double yaw = DegToRad(40.0) * (t % 2 ? 1 : -1);
+    const Pose3 guess = PoseFromTangent(truth, (Vec6() << 0.8, -0.6, 0.0, 0, 0, yaw).finished());
+    const LocalizationSummary s =
+        MakeRig(truth, DeriveSeed(seed, t), {}, CheckingLines()).localizer->Localize(guess);
+    if (s.usable()) {
+      const auto [st, sr] = Sigmas(s.covariance);
+      const PoseError e = PoseDifference(s.world_T_robot, truth);
+      EXPECT_LT(e.translation_m, 5 * st) << "usable but wrong: " << Dump(s);
+      EXPECT_LT(e.rotation_rad, 5 * sr) << "usable but wrong: " << s.BriefReport();
+    } else {
+      EXPECT_FALSE(s.reason.empty());
+    }
+  }
+}
+
 // The calibration error of a head calibrated as the mount step leaves it (per camera: zero,
 // mount pitch, roll, offset x y z, cx, cy, focal scale, k1, k2, p1, p2; units of
 // CalibrationErrorNames), the two zeros correlated.

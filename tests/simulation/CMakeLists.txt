@@ -11,3 +11,6 @@ verge_add_test(simulation_scene_tests
 verge_add_test(simulation_as_built_tests
   SOURCES as_built_test.cpp
   LINK verge::simulation)
+verge_add_test(simulation_geometric_measurer_tests
+  SOURCES geometric_measurer_test.cpp
+  LINK verge::simulation)

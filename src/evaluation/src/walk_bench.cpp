@@ -246,6 +246,7 @@ TrialOutput RunTrial(const TrialContext& ctx, int trial) {
     lo.plan = o.plan;
     lo.lost_sigma_translation_m = o.lost_sigma_translation_m;
     lo.lost_sigma_rotation_rad = o.lost_sigma_rotation_rad;
+    lo.coarse.check_lines = o.check_lines;
     lo.model_tolerance = o.model_tolerance ? *o.model_tolerance : env.scene.model_tolerance;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
     seq.method = method;
@@ -590,6 +591,7 @@ Json ResultToJson(const BenchResult& r) {
                       {"plan", localization::VisitPlanName(o.plan)},
                       {"lost_sigma_translation_m", o.lost_sigma_translation_m},
                       {"lost_sigma_rotation_deg", RadToDecimalDeg(o.lost_sigma_rotation_rad)},
+                      {"check_lines", o.check_lines},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", RadToDecimalDeg(o.gate_rotation_rad)},
                       {"false_accept_probability", o.false_accept_probability}};

@@ -10,8 +10,9 @@
 //              ~head_calibration (nominal | a head.json from `verge calibrate`),
 //              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts,
 //              ~plan (d-optimal | per-second: LocalizerOptions::plan),
-//              ~lost_sigma_translation_m, ~lost_sigma_rotation_rad (recovery), frames,
-//              odometry noise, ~head/* (RosHeadDriver).
+//              ~lost_sigma_translation_m, ~lost_sigma_rotation_rad (recovery),
+//              ~check_lines (CoarseOptions::check_lines), frames, odometry noise,
+//              ~head/* (RosHeadDriver).
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <nav_msgs/Odometry.h>
@@ -64,6 +65,8 @@ class VergeNode {
     double lost_sigma_translation_m = 0.0, lost_sigma_rotation_rad = 0.0;
     pnh.param("lost_sigma_translation_m", lost_sigma_translation_m, lost_sigma_translation_m);
     pnh.param("lost_sigma_rotation_rad", lost_sigma_rotation_rad, lost_sigma_rotation_rad);
+    bool check_lines = false;
+    pnh.param("check_lines", check_lines, check_lines);
     verge::ros::NodeLogicOptions lo;
     pnh.param("odometry/translation_sigma_per_m", lo.odometry.translation_sigma_per_m,
               lo.odometry.translation_sigma_per_m);
@@ -94,6 +97,7 @@ class VergeNode {
     options.plan = localization::ParseVisitPlan(plan);
     options.lost_sigma_translation_m = lost_sigma_translation_m;
     options.lost_sigma_rotation_rad = lost_sigma_rotation_rad;
+    options.coarse.check_lines = check_lines;
     options.selection.centring_sigma_px = robot.centring_noise_px;
     options.logger.sink = [](LogLevel level, const std::string& m) {
       if (level >= LogLevel::kWarning) ROS_WARN("verge: %s", m.c_str());

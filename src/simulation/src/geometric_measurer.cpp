@@ -34,6 +34,12 @@ void GeometricMeasurerOptions::Validate() const {
   VERGE_THROW_IF(!(spurious_probability >= 0.0 && spurious_probability < 1.0),
                  "GeometricMeasurerOptions.spurious_probability must be in [0, 1), is "
                      << spurious_probability);
+  VERGE_THROW_IF(!(line_angle_sigma_rad >= 0) || !(line_angle_sigma_rad < 0.5),
+                 "GeometricMeasurerOptions.line_angle_sigma_rad must be in [0, 0.5) rad, is "
+                     << line_angle_sigma_rad);
+  VERGE_THROW_IF(!(min_line_view_angle_rad >= 0) || !(min_line_view_angle_rad < 1.5),
+                 "GeometricMeasurerOptions.min_line_view_angle_rad must be in [0, 1.5) rad, is "
+                     << min_line_view_angle_rad);
   VERGE_THROW_IF(frames_per_fixation < 1, "GeometricMeasurerOptions.frames_per_fixation < 1");
   VERGE_THROW_IF(!(settle_time_s >= 0), "GeometricMeasurerOptions.settle_time_s < 0");
 }
@@ -45,6 +51,7 @@ struct GeometricMeasurer::Impl {
   measurement::HeadSpec spec;
   GeometricMeasurerOptions options;
   Rng rng;
+  Rng line_rng;  // step 5's draws only
   Pose3 world_T_robot = Pose3::Identity();
   JointVector encoders = JointVector::Zero();
   double head_time = 0.0;
@@ -58,7 +65,8 @@ struct GeometricMeasurer::Impl {
         nominal_kin(nominal.geometry),
         spec(std::move(s)),
         options(std::move(o)),
-        rng(options.seed) {
+        rng(options.seed),
+        line_rng(DeriveSeed(options.seed, 0x4c696e65)) {
     encoders = truth_kin.EncoderFromTrue(JointVector::Zero());
     for (int i = 0; i < 4; ++i) encoders[i] = Quantise(encoders[i], i);
   }
@@ -80,6 +88,32 @@ struct GeometricMeasurer::Impl {
   void MoveTo(const JointVector& target) {
     head_time += spec.MotionTime(encoders, target) + options.settle_time_s;
     encoders = target;
+  }
+  // Step 5 (geometric_measurer.hpp).
+  void AddLines(const MapJunction& j, const Pose3& head_T_world, const JointVector& q_true,
+                const Vec3& p_in_head, JunctionMeasurement* out) {
+    const Vec3 centre[2] = {truth_kin.HeadTCamera(q_true, Side::kLeft).translation(),
+                            truth_kin.HeadTCamera(q_true, Side::kRight).translation()};
+    const double min_sin = std::sin(options.min_line_view_angle_rad);
+    std::vector<Vec3> kept;
+    for (const Vec3& b : j.branch_directions) {
+      const Vec3 d = (head_T_world.linear() * b).normalized();
+      bool same = false;
+      for (const Vec3& k : kept) same = same || std::abs(k.dot(d)) > std::cos(0.01);
+      if (same || !AllFinite(d)) continue;
+      kept.push_back(d);
+      localization::MeasuredLine line;
+      bool seen = true;
+      for (int c = 0; c < 2 && seen; ++c) {
+        const Vec3 sight = (p_in_head - centre[c]).normalized();
+        const Vec3 n = sight.cross(d);
+        seen = n.norm() >= min_sin;
+        const double e = StandardNormal(line_rng) * options.line_angle_sigma_rad;
+        line.normal_in_head[c] = Eigen::AngleAxisd(e, sight) * n.normalized();
+      }
+      if (seen) out->lines.push_back(line);
+    }
+    out->line_sigma_rad = options.line_angle_sigma_rad;
   }
   Vec3 TruePoint(const MapJunction& j) const {
     return options.mis_detected.count(j.id) ? Vec3(j.p_in_world + options.mis_detection_offset_m)
@@ -231,6 +265,7 @@ JunctionMeasurement GeometricMeasurer::Measure(int junction_id, const Vec3& p_in
     out.bearing.vergence_group_sigma_rad = s.nominal.vergence_zero_sigma_rad;
   }
   out.iterations = verging ? s.options.frames_per_fixation : 1;
+  s.AddLines(*found, head_T_world, q_true, p_true, &out);
   return done(MeasureStatus::kOk, "");  // a tracker cannot tell a mis-association
 }
 

@@ -49,6 +49,17 @@ struct CoarseOptions {
   double inlier_base_m = 0.02;
   double inlier_per_m2 = 0.004;
   // Uncertainty (1 sigma) handed to the fine stage with the coarse pose.
+  // Line signatures: once a hypothesis is refined on its inliers, a measured point whose
+  // lines are known (JunctionMeasurement::lines) stays on a CAD junction only when every
+  // one of its lines lies, under the pose, in both of its camera planes along one of the
+  // junction's branches, within line_sigmas * sqrt(line_sigma^2 + sigma_rotation_rad^2)
+  // (the image line's error and the refined pose's rotation error); the hypothesis is then
+  // refitted on the points that pass. A chance alignment of points on CAD junctions rarely
+  // also aligns the lines; a periodic copy of the structure does, and stays ambiguous.
+  // Points without lines are tested by distance alone. The raw hypotheses (a triple's
+  // rotation is too rough for the test) are searched by distance as without it.
+  bool check_lines = false;
+  double line_sigmas = 3.0;
   double sigma_translation_m = 0.02;
   double sigma_rotation_rad = 0.0087;  // 0.5 deg
   // Distinct hypotheses kept in CoarseResult::hypotheses (best first), for the localiser
@@ -82,12 +93,25 @@ struct CoarseHypothesis {
   Pose3 world_T_robot = Pose3::Identity();  // refined on its inliers (Umeyama)
   int inliers = 0;                          // measured points on a CAD junction
   double rms_m = 0.0;                       // RMS distance of the inliers to their junctions
+  // Tangent covariance the fine stage from this hypothesis starts with: the coarse sigmas
+  // (CoarseOptions::sigma_*); with check_lines at least what its inliers allow, the largest
+  // inlier tolerance in translation and that over the inliers' RMS spread in rotation (a
+  // dense structure lets a hypothesis slide onto neighbouring junctions by that much).
+  Mat6 covariance = Mat6::Identity();
+};
+
+// A line through a measured junction: the normals (robot frame) of the planes through each
+// camera's centre and the image line (MeasuredLine, rotated by robot_T_head).
+struct CoarseLine {
+  Vec3 normal_in_robot[2] = {Vec3::UnitX(), Vec3::UnitX()};  // left, right camera
 };
 
 // A measured junction in the robot frame (which junction it is, is not known).
 struct CoarsePoint {
   Vec3 p_in_robot = Vec3::Zero();
-  double range_m = 0.0;  // from the head
+  double range_m = 0.0;           // from the head
+  std::vector<CoarseLine> lines;  // empty: unknown (CoarseOptions::check_lines)
+  double line_sigma_rad = 0.0;    // JunctionMeasurement::line_sigma_rad
 };
 
 struct CoarseResult {
@@ -115,6 +139,16 @@ struct CoarseResult {
 CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>& points,
                          const Pose3& world_T_robot_guess, const Mat6& guess_covariance,
                          const CoarseOptions& options);
+
+// The line test of CoarseOptions::check_lines: whether every line of `point` lies, under
+// world_R_robot, in both of its camera planes along a branch of `junction`, within tol_rad
+// (|n . d| <= sin(tol_rad) per plane). True for a point without lines or a junction without
+// branch directions (nothing to test).
+bool LinesAgree(const MapJunction& junction, const CoarsePoint& point, const Mat3& world_R_robot,
+                double tol_rad);
+// Its tolerance for a pose whose rotation is good to rotation_sigma_rad:
+// line_sigmas * sqrt(point.line_sigma_rad^2 + rotation_sigma_rad^2).
+double LineTolerance(const CoarsePoint& point, double rotation_sigma_rad, const CoarseOptions& o);
 
 // The 3D point (head frame) a bearing observation sees: Gauss-Newton on the residual of
 // HeadKinematics from p_in_head_start. False when it does not converge.

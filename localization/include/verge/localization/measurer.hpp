@@ -6,6 +6,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "verge/common/geometry.hpp"
 #include "verge/localization/method.hpp"
@@ -27,6 +28,15 @@ enum class MeasureStatus {
 };
 const char* MeasureStatusName(MeasureStatus status);
 
+// A line through a measured junction as the two cameras saw it at the fixation: per camera
+// the unit normal (head frame) of the plane through that camera's centre and the image
+// line. A 3D line through the junction lies in both planes (n . d = 0 for its direction d).
+// The two planes meet at the vergence angle, so intersecting them fixes d poorly along the
+// line of sight; the localiser tests a CAD line against each plane instead.
+struct MeasuredLine {
+  Vec3 normal_in_head[2] = {Vec3::UnitX(), Vec3::UnitX()};  // left, right camera
+};
+
 struct JunctionMeasurement {
   MeasureStatus status = MeasureStatus::kNotFound;
   std::string message;
@@ -35,6 +45,11 @@ struct JunctionMeasurement {
   measurement::PointObservation point;      // when kind == kPoint and status == kOk
   double head_time_s = 0.0;                 // head time this measurement took
   int iterations = 0;                       // loop iterations (verging), 0 otherwise
+  // The lines the measurer found through the junction (status kOk), each in both images;
+  // empty when it does not report them. line_sigma_rad: 1 sigma of each plane's angle about
+  // the camera's line of sight (the image line's angle error).
+  std::vector<MeasuredLine> lines;
+  double line_sigma_rad = 0.0;
 };
 
 // What the view the head already has shows of a junction (JunctionMeasurer::Look).

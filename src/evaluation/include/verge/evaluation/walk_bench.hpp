@@ -84,6 +84,8 @@ struct BenchOptions {
   // Recovery after an unusable fix (LocalizerOptions::lost_sigma_*); 0 = off.
   double lost_sigma_translation_m = 0.0;
   double lost_sigma_rotation_rad = 0.0;
+  // The coarse stage's line test (CoarseOptions::check_lines).
+  bool check_lines = false;
   // The structure as built (simulation/as_built.hpp); unset: the scene's "as_built". Each
   // trial draws its own world from it (the spec's seed replaced by the trial's stream).
   std::optional<simulation::AsBuiltSpec> as_built;

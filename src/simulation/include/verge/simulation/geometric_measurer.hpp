@@ -17,7 +17,14 @@
 //     Photogrammetry: keeps the vergence at zero and measures the junction's image
 //     coordinates with Gaussian detection noise.
 //  4. reports the covariance computed with the NOMINAL kinematics (what the software
-//     believes), and head time from the motion profile plus the frames grabbed.
+//     believes), and head time from the motion profile plus the frames grabbed;
+//  5. reports the junction's lines (its CAD branches, antiparallel ones as one line) as
+//     each TRUE camera sees them at the true joint angles: the plane through the camera
+//     centre and the line, turned about the line of sight by a Gaussian angle of
+//     line_angle_sigma_rad (the image line's angle error). Lines seen end-on (within
+//     min_line_view_angle_rad of the line of sight in either camera) are left out. These
+//     draws come from their own seeded stream, so the rest of the simulation is the same
+//     with or without them.
 // Thread safety: one thread at a time (it holds the head state and a random generator).
 #pragma once
 
@@ -42,8 +49,13 @@ struct GeometricMeasurerOptions {
   // JunctionMeasurer::spurious_probability: every measurement of this simulation is of a
   // real junction (mis_detected ones lie within mis_detection_offset_m of theirs).
   double spurious_probability = 0.0;
-  int frames_per_fixation = 4;  // frames grabbed by the loop (head time)
-  double settle_time_s = 0.02;  // after each move
+  // Step 5: 1-sigma angle error of an image line. A Hough line fitted to the edge pixels
+  // across a window of 2w px, each within detection_sigma_px, is good to about
+  // sqrt(12) * sigma / (2w): 0.011 rad with the defaults (0.3 px, w = 48).
+  double line_angle_sigma_rad = 0.011;
+  double min_line_view_angle_rad = 0.17;  // 10 deg
+  int frames_per_fixation = 4;            // frames grabbed by the loop (head time)
+  double settle_time_s = 0.02;            // after each move
   std::uint64_t seed = 1;
   // Junctions that are mis-detected: their measurement is made on a point offset by
   // mis_detection_offset_m (world frame) from the true junction (for outlier tests).
