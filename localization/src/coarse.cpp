@@ -370,8 +370,8 @@ std::vector<Hypothesis> HypothesisSearch::Refined() const {
   std::vector<Hypothesis> refined;
   for (const Hypothesis& h0 : pool_) {
     Hypothesis h = refine(h0, false);
-    // The line test on the refined pose (a raw triple's rotation is too rough for it), and
-    // the pose refitted on the points that pass it.
+    // The line test on the refined pose, at the coarse rotation sigma (tighter than a raw
+    // triple's), and the pose refitted on the points that pass it.
     if (o_.check_lines) {
       h = refine(Score(map_, points_, h.pose, o_, true), true);
       if (h.inliers < o_.min_inliers) continue;

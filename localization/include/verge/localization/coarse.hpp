@@ -4,7 +4,9 @@
 // associating the measured 3D points with the CAD junctions: for triples of measured
 // points, every triple of CAD junctions near the guess (the map's junction index) at the
 // same mutual distances gives a pose (Eigen::umeyama); the pose that puts most measured
-// points on CAD junctions wins, unless a distinct pose does as well (ambiguous). The best
+// points on CAD junctions wins, unless a distinct pose does as well (ambiguous). When the
+// iteration budget ends that search, one triple of the best pose's inliers is enumerated
+// whole, so that the twin of a symmetric structure cannot be cut off by the budget. The best
 // distinct poses are returned either way; the localiser runs the fine stage from each and
 // tells them apart by the measurements each explains and by probing junctions they place
 // differently (localizer.cpp, docs/localization.md). Deterministic: every draw comes from
@@ -48,18 +50,19 @@ struct CoarseOptions {
   // sigma grows with the square of the range (docs/method.md).
   double inlier_base_m = 0.02;
   double inlier_per_m2 = 0.004;
-  // Uncertainty (1 sigma) handed to the fine stage with the coarse pose.
-  // Line signatures: once a hypothesis is refined on its inliers, a measured point whose
-  // lines are known (JunctionMeasurement::lines) stays on a CAD junction only when every
-  // one of its lines lies, under the pose, in both of its camera planes along one of the
-  // junction's branches, within line_sigmas * sqrt(line_sigma^2 + sigma_rotation_rad^2)
-  // (the image line's error and the refined pose's rotation error); the hypothesis is then
-  // refitted on the points that pass. A chance alignment of points on CAD junctions rarely
-  // also aligns the lines; a periodic copy of the structure does, and stays ambiguous.
-  // Points without lines are tested by distance alone. The raw hypotheses (a triple's
-  // rotation is too rough for the test) are searched by distance as without it.
+  // Line signatures (LinesAgree): a measured point whose lines are known
+  // (JunctionMeasurement::lines) is on a CAD junction only when every one of its lines lies,
+  // under the pose, in both of its camera planes along one of the junction's branches,
+  // within line_sigmas * sqrt(line_sigma^2 + rotation sigma^2). Tested on each triple's pose
+  // before it is scored (rotation sigma: the triple's distance tolerance over its shortest
+  // side), on the refined hypotheses (sigma_rotation_rad; each is then refitted on the points
+  // that pass), and by the localiser's disambiguation (the fix's rotation sigma). A chance
+  // alignment of points on CAD junctions rarely also aligns the lines; a periodic copy of
+  // the structure does, and stays ambiguous. Points without lines are tested by distance
+  // alone. Also sets CoarseHypothesis::covariance from the inliers.
   bool check_lines = false;
   double line_sigmas = 3.0;
+  // Uncertainty (1 sigma) handed to the fine stage with the coarse pose.
   double sigma_translation_m = 0.02;
   double sigma_rotation_rad = 0.0087;  // 0.5 deg
   // Distinct hypotheses kept in CoarseResult::hypotheses (best first), for the localiser
