@@ -94,18 +94,23 @@ struct Hypothesis {
   double sigma_rotation_rad = 0.0;
 };
 
+// A point's inlier tolerance (m): CoarseOptions::inlier_base_m + inlier_per_m2 * range^2.
+double InlierTolerance(const CoarsePoint& point, const CoarseOptions& o) {
+  return o.inlier_base_m + o.inlier_per_m2 * point.range_m * point.range_m;
+}
+
 // Nearest junction to the point under `pose` within `radius` (m), with `lines` one whose
 // branches agree with the point's lines; false when none.
 bool Nearest(const JunctionMap& map, const CoarsePoint& point, const Pose3& pose, double radius,
              const CoarseOptions& o, bool lines, Vec3* q) {
   const Vec3 p = pose * point.p_in_robot;
+  const double line_tol = lines ? LineTolerance(point, o.sigma_rotation_rad, o) : 0.0;
   double best = std::numeric_limits<double>::infinity();
   for (int id : map.Within(p, radius)) {
     const MapJunction* j = map.Find(id);
     if (!j) continue;
     const double d = (j->p_in_world - p).norm();
-    if (d < best && (!lines || LinesAgree(*j, point, pose.linear(),
-                                          LineTolerance(point, o.sigma_rotation_rad, o)))) {
+    if (d < best && (!lines || LinesAgree(*j, point, pose.linear(), line_tol))) {
       best = d;
       *q = j->p_in_world;
     }
@@ -122,9 +127,8 @@ Hypothesis Score(const JunctionMap& map, const std::vector<CoarsePoint>& points,
   h.cost = 0.0;
   if (matches) matches->assign(points.size(), Vec3::Constant(std::nan("")));
   for (size_t i = 0; i < points.size(); ++i) {
-    const double tol = o.inlier_base_m + o.inlier_per_m2 * points[i].range_m * points[i].range_m;
     Vec3 q = Vec3::Zero();
-    if (Nearest(map, points[i], pose, tol, o, lines, &q)) {
+    if (Nearest(map, points[i], pose, InlierTolerance(points[i], o), o, lines, &q)) {
       ++h.inliers;
       h.cost += (q - pose * points[i].p_in_robot).squaredNorm();
       if (matches) (*matches)[i] = q;
@@ -460,9 +464,7 @@ CoarseResult AlignPoints(const JunctionMap& map, const std::vector<CoarsePoint>&
         if (!AllFinite(matches[i])) continue;
         centroid += points[i].p_in_robot;
         ++n;
-        const double r = points[i].range_m;
-        h.sigma_translation_m =
-            std::max(h.sigma_translation_m, o.inlier_base_m + o.inlier_per_m2 * r * r);
+        h.sigma_translation_m = std::max(h.sigma_translation_m, InlierTolerance(points[i], o));
       }
       if (n == 0) continue;
       centroid /= n;

@@ -43,6 +43,15 @@ Rig MakeRig(const std::string& name = "mockup") {
   return rig;
 }
 
+// The head's true pose in the world, and the candidates the CAD predicts from the truth.
+Pose3 TrueWorldTHead(const Rig& rig) {
+  return rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
+}
+std::vector<localization::Candidate> TrueCandidates(const Rig& rig) {
+  return localization::PredictCandidates(*rig.map, rig.scene.truth, rig.scene.spec,
+                                         rig.scene.world_T_robot, {}, {});
+}
+
 // The whole chain on rendered images (CAD prediction, SUSAN, Hough, tracker, loop, solver)
 // at the scene's true pose.
 TEST(VergingLocalization, RecoversThePoseFromRenderedImages) {
@@ -187,9 +196,8 @@ class HeadMeasurerLook : public ::testing::TestWithParam<const char*> {};
 TEST_P(HeadMeasurerLook, TheLastFrameShowsWhatAVisitWouldFind) {
   Rig rig = MakeRig(GetParam());
   localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
-  const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
-  const auto candidates = localization::PredictCandidates(*rig.map, rig.scene.truth, rig.scene.spec,
-                                                          rig.scene.world_T_robot, {}, {});
+  const Pose3 world_T_head = TrueWorldTHead(rig);
+  const auto candidates = TrueCandidates(rig);
   ASSERT_GT(candidates.size(), 10u);
   // A look before any Measure has no frame: it grabs one (one frame of head time) if the
   // junction is in view; here the head still points where it started.
@@ -265,9 +273,8 @@ class RenderedLines : public ::testing::TestWithParam<const char*> {};
 TEST_P(RenderedLines, EveryLineOfAFixationLiesAlongABranchOfItsJunction) {
   Rig rig = MakeRig(GetParam());
   localization::VergingMeasurer measurer(rig.model, *rig.head, rig.scene.truth);
-  const Pose3 world_T_head = rig.scene.world_T_robot * rig.scene.truth.robot_T_head;
-  const auto candidates = localization::PredictCandidates(*rig.map, rig.scene.truth, rig.scene.spec,
-                                                          rig.scene.world_T_robot, {}, {});
+  const Pose3 world_T_head = TrueWorldTHead(rig);
+  const auto candidates = TrueCandidates(rig);
   const localization::CoarseOptions coarse;
   int fixations = 0, lines = 0, agree = 0;
   for (size_t i = 0; i < candidates.size() && fixations < 6; ++i) {
