@@ -130,11 +130,13 @@ CoarseStageResult RunCoarseStage(const LocalizerContext& context, const Pose3& g
             OrderVisits(candidates, chosen, s.measurer->CurrentEncoders(), s.spec),
             o.search_window.coarse_half_size_px, o.coarse.junctions);
   }
-  // Too few points for a pose (the guess predicts too few junctions, or its windows held
-  // too few): scan where the prior's poses put junctions, each direction pointed at from
-  // its own pose, in windows of the whole frame (nothing predicts where in it the junction
-  // is).
-  if (static_cast<int>(points.size()) < o.coarse.min_inliers) {
+  // Fewer points than the stage measures (the guess predicts too few junctions, or its
+  // windows held too few: the guess is far from the robot): scan where the prior's poses
+  // put junctions, each direction pointed at from its own pose, in windows of the whole
+  // frame (nothing predicts where in it the junction is). A handful of points found near a
+  // guess that far off can be placed on CAD junctions by too many poses of a wide prior
+  // (a periodic structure's copies, a half-turn twin) for the search to tell them apart.
+  if (static_cast<int>(points.size()) < o.coarse.junctions) {
     std::vector<Candidate> aimed;
     std::vector<Pose3> from;
     ScanTargets(s, guess, guess_covariance, 2 * o.coarse.scan_junctions, &aimed, &from);

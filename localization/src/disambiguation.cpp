@@ -49,6 +49,11 @@ class Disambiguator {
   int NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened) const;
   void RunTrial(int hypothesis);
   bool DistinctFrom(int a, int b) const;
+  bool Refuted(const Trial& t) const {
+    return t.missed > 0 &&
+           BinomialTailAtLeast(t.missed, t.probed, s_.measurer->miss_probability()) <
+               o_.coarse.miss_alpha;
+  }
   bool ClearlyWorse(int w, int b) const {
     const std::vector<Trial>& t = d_.trials;
     return t[b].against >= t[w].against + margin_ && d_.Support(w, b) >= margin_;
@@ -165,6 +170,8 @@ void Disambiguator::Decide() {
       unexplained_here += d_.explained[i][k] ? 0 : 1;
     }
     t.against = t.missed + unexplained_here;
+    t.refuted = Refuted(t);
+    if (t.refuted) continue;
     if (winner < 0 || t.against < trials[winner].against ||
         (t.against == trials[winner].against &&
          t.fix.junctions_used.size() > trials[winner].fix.junctions_used.size())) {
@@ -174,7 +181,7 @@ void Disambiguator::Decide() {
   if (winner < 0) return;
   for (size_t i = 0; i < trials.size(); ++i) {
     const int b = static_cast<int>(i);
-    if (b == winner || !trials[i].counts || !DistinctFrom(winner, b)) continue;
+    if (b == winner || !trials[i].counts || trials[i].refuted || !DistinctFrom(winner, b)) continue;
     if (ClearlyWorse(winner, b)) continue;
     d_.rivals.push_back(b);
     // The strongest rival: least evidence against it, then most support over the winner.
@@ -234,9 +241,11 @@ int Disambiguator::ProbeRound(std::vector<std::set<int>>* probed) {
       Vec3 p_in_head = Vec3::Zero();
       if (m.status == MeasureStatus::kOk && s_.HeadPoint(m, c.p_in_head, &p_in_head)) {
         pooled_.push_back({s_.ToPose(c, m), p_in_head, m.lines, m.line_sigma_rad});
+        ++a.probed;
         ++measured_now;
       } else if (m.status == MeasureStatus::kNotFound) {
         ++a.missed;
+        ++a.probed;
         ++measured_now;
       }
     }

@@ -5,7 +5,8 @@
 //    unexplained), while one may still compete with the best fix so far. A fix counts when
 //    usable and inside the first guess's 99.9 % ellipsoid. Every measurement of every stage
 //    is pooled: each is of a real junction, so the true pose explains (almost) all of them.
-//  - Decision: the winner is the counting fix with the least evidence against it
+//  - Decision: the winner is the counting fix, not refuted by its probes (below), with the
+//    least evidence against it
 //    (unexplained pooled measurements plus its discriminating predictions not found; ties:
 //    more junctions used). A distinct counting fix is a rival unless it is clearly worse: at
 //    least min_explained_margin more evidence against it AND at least min_explained_margin
@@ -13,7 +14,10 @@
 //  - Probing (the paper's one junction at a time): while a rival remains, each contender
 //    verges on the junctions it predicts where the other contenders put none, most
 //    discriminating first. Found, the measurement is pooled; not found, it counts against
-//    the contender that predicted it.
+//    the contender that predicted it, and a contender whose probes are not found more often
+//    than the measurer's miss rate explains (JunctionMeasurer::miss_probability, at
+//    CoarseOptions::miss_alpha) is refuted: a probe searches the tight window of that
+//    contender's own fix, where the right pose misses only at that rate.
 // Options: CoarseOptions (min_explained_margin, probe_rounds, probes_per_round, the inlier
 // tolerance) and LocalizerOptions::max_junctions (a trial's attempts: max_junctions + 4).
 #pragma once
@@ -30,7 +34,11 @@ struct Trial {
   int hypothesis = -1;  // index into the coarse hypotheses; -1: the fine stage from the guess
   bool counts = false;  // usable and inside the first guess's ellipsoid
   int missed = 0;       // its discriminating predictions (probes) NOT_FOUND
-  int against = 0;      // unexplained (final pool) + missed
+  int probed = 0;       // its probes that found a junction or reported NOT_FOUND
+  // More of its probes NOT_FOUND than the measurer's miss rate explains with probability
+  // CoarseOptions::miss_alpha (binomial tail): neither the winner nor a rival.
+  bool refuted = false;
+  int against = 0;  // unexplained (final pool) + missed
   // pooled[pool_begin, pool_end): the measurements its own fine stage made.
   size_t pool_begin = 0, pool_end = 0;
 };

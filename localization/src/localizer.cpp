@@ -111,10 +111,12 @@ void LocalizerOptions::Validate() const {
                  "LocalizerOptions.target_sigma_rotation_rad must be finite and >= 0, got "
                      << target_sigma_rotation_rad);
   VERGE_THROW_IF(!(lost_sigma_translation_m >= 0) || !std::isfinite(lost_sigma_translation_m) ||
-                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad),
-                 "LocalizerOptions.lost_sigma_translation_m / lost_sigma_rotation_rad must be "
-                 "finite and >= 0, got "
-                     << lost_sigma_translation_m << ", " << lost_sigma_rotation_rad);
+                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad) ||
+                     !(lost_sigma_tilt_rad >= 0) || !std::isfinite(lost_sigma_tilt_rad),
+                 "LocalizerOptions.lost_sigma_translation_m / lost_sigma_rotation_rad / "
+                 "lost_sigma_tilt_rad must be finite and >= 0, got "
+                     << lost_sigma_translation_m << ", " << lost_sigma_rotation_rad << ", "
+                     << lost_sigma_tilt_rad);
   VERGE_THROW_IF(plan != VisitPlan::kDOptimal && plan != VisitPlan::kPerSecond,
                  "LocalizerOptions.plan: unknown value " << static_cast<int>(plan));
   VERGE_THROW_IF(
@@ -233,14 +235,34 @@ LocalizationSummary Localizer::LocalizeTracked() {
   if (out.usable()) {
     impl_->estimate = out.world_T_robot;
     impl_->estimate_covariance = out.covariance;
-  } else if (o.lost_sigma_translation_m > 0 || o.lost_sigma_rotation_rad > 0) {
-    // World tangent (dt, dtheta): x, y and the rotation about the world's z.
-    Mat6& P = impl_->estimate_covariance;
-    P(0, 0) += o.lost_sigma_translation_m * o.lost_sigma_translation_m;
-    P(1, 1) += o.lost_sigma_translation_m * o.lost_sigma_translation_m;
-    P(5, 5) += o.lost_sigma_rotation_rad * o.lost_sigma_rotation_rad;
+    return out;
   }
-  return out;
+  if (!(o.lost_sigma_translation_m > 0 || o.lost_sigma_rotation_rad > 0)) return out;
+  // World tangent (dt, dtheta): x, y, the rotation about the world's z, and about its x, y.
+  Mat6& P = impl_->estimate_covariance;
+  const double st2 = o.lost_sigma_translation_m * o.lost_sigma_translation_m;
+  const double tilt2 = o.lost_sigma_tilt_rad * o.lost_sigma_tilt_rad;
+  P(0, 0) += st2;
+  P(1, 1) += st2;
+  P(3, 3) += tilt2;
+  P(4, 4) += tilt2;
+  P(5, 5) += o.lost_sigma_rotation_rad * o.lost_sigma_rotation_rad;
+  if (!o.recover_in_place) return out;
+  LocalizationSummary again = Localize(impl_->estimate, impl_->estimate_covariance);
+  again.attempts = 2;
+  again.junctions.insert(again.junctions.begin(), out.junctions.begin(), out.junctions.end());
+  again.head_time_s += out.head_time_s;
+  again.motion_bound_s += out.motion_bound_s;
+  again.compute_time_s += out.compute_time_s;
+  std::ostringstream why;
+  why << "tried again from the widened estimate after " << LocalizationStatusName(out.status);
+  if (!out.reason.empty()) why << " (" << out.reason << ")";
+  again.reason = again.reason.empty() ? why.str() : again.reason + "; " + why.str();
+  if (again.usable()) {
+    impl_->estimate = again.world_T_robot;
+    impl_->estimate_covariance = again.covariance;
+  }
+  return again;
 }
 
 bool Localizer::has_estimate() const { return impl_->has_estimate; }

@@ -212,7 +212,10 @@ LocalizationSummary VerdictMaker::Run() {
       why_ << "; #" << t.hypothesis << " (" << coarse.hypotheses[t.hypothesis].inliers
            << " inliers): " << LocalizationStatusName(t.fix.status);
     }
-    if (t.counts) why_ << ", " << t.against << " against (" << t.missed << " probes not found)";
+    if (t.counts) {
+      why_ << ", " << t.against << " against (" << t.missed << " of " << t.probed
+           << " probes not found" << (t.refuted ? ": refuted by its probes" : "") << ")";
+    }
   }
   const int winner = d_.winner;
   const int explained_by_winner =

@@ -220,8 +220,8 @@ evaluation::BenchOptions WalkOptions(const BenchArgs& a, const Logger& logger) {
   o.refine_calibration = a.refine_calibration;
   o.plan = localization::ParseVisitPlan(a.plan);
   if (!a.recover.empty())
-    ParseLengthAndAngle(a.recover, "--recover", &o.lost_sigma_translation_m,
-                        &o.lost_sigma_rotation_rad);
+    ParseRecover(a.recover, "--recover", &o.lost_sigma_translation_m, &o.lost_sigma_rotation_rad,
+                 &o.lost_sigma_tilt_rad);
   o.check_lines = a.check_lines;
   o.trials = a.trials;
   o.seed = a.seed;

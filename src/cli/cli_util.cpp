@@ -170,6 +170,33 @@ void ParseLengthAndAngle(const std::string& text, const std::string& what, doubl
       });
 }
 
+void ParseRecover(const std::string& text, const std::string& what, double* length_m,
+                  double* yaw_rad, double* tilt_rad) {
+  *length_m = 0.0;
+  *yaw_rad = 0.0;
+  if (text == "none") return;
+  int lengths = 0;
+  int angles = 0;
+  ForEachQuantity(text, what, "2m or 45deg", "2m,45deg or 2m,45deg,2deg or none",
+                  [&](const std::string& token, double value, QuantityKind kind) {
+                    VERGE_THROW_IF(!(value >= 0),
+                                   what << ": '" << token << "' must not be negative");
+                    VERGE_THROW_IF(kind == QuantityKind::kTime,
+                                   what << ": '" << token << "' is a time; give a length and "
+                                        << "one or two angles (yaw, then roll and pitch)");
+                    if (kind == QuantityKind::kLength) {
+                      VERGE_THROW_IF(++lengths > 1, what << ": '" << text << "' has two lengths");
+                      *length_m = value;
+                    } else {
+                      ++angles;
+                      VERGE_THROW_IF(angles > 2, what << ": '" << text
+                                                      << "' has three angles (yaw, then roll and "
+                                                         "pitch)");
+                      *(angles == 1 ? yaw_rad : tilt_rad) = value;
+                    }
+                  });
+}
+
 std::string Format(const char* fmt, ...) {
   va_list args;
   va_start(args, fmt);

@@ -70,6 +70,13 @@ void ForEachQuantity(const std::string& text, const std::string& what,
 // a negative value, a time, a missing unit or an empty text.
 void ParseLengthAndAngle(const std::string& text, const std::string& what, double* length_m,
                          double* angle_rad);
+// --recover's text: a length (x and y), an angle (the yaw) and optionally a second angle
+// (roll and pitch), each with its unit, the angles in that order ("2m,45deg" or
+// "2m,45deg,2deg"); *tilt_rad keeps its value when no second angle is given. "none" gives
+// length and yaw 0 (recovery off). Throws verge::Error naming `what` on a negative value, a
+// time, a third angle, a second length, a missing unit or an empty text.
+void ParseRecover(const std::string& text, const std::string& what, double* length_m,
+                  double* yaw_rad, double* tilt_rad);
 
 // How a subcommand that reads a CAD model imports it, as the user gives it: --unit (empty:
 // the unit the file declares) and --up-axis (cad::ParseUpAxis's names).

@@ -37,12 +37,13 @@ inline CLI::Option* AddPlanOption(CLI::App& sub, std::string* plan) {
 }
 
 // --recover, for the commands that walk (LocalizerOptions::lost_sigma_*; the text is parsed
-// with ParseLengthAndAngle).
+// with ParseRecover).
 inline CLI::Option* AddRecoverOption(CLI::App& sub, std::string* recover) {
   return sub.add_option("--recover", *recover,
                         "After a fix that is not usable, widen the tracked estimate by these "
-                        "sigmas on x, y and yaw (e.g. 2m,45deg), so that the next stop searches "
-                        "that region: a robot that slipped or was carried finds itself again");
+                        "sigmas on x and y, on the yaw and (optional, 2deg unless given) on "
+                        "roll and pitch (e.g. 2m,45deg or 2m,45deg,3deg) and localise the stop "
+                        "again from there: a robot that slipped or was carried finds itself");
 }
 
 inline CLI::Option* AddCheckLinesOption(CLI::App& sub, bool* check_lines) {

@@ -2,7 +2,7 @@
 //                [--json] [--seed S] [--simulation rendered|geometric] [--plot FILE.png]
 //                [--target-sigma 1mm,0.02deg] [--head-budget 5s] [--time-plot FILE.png]
 //                [--model-tolerance 3mm,0.2deg] [--survey DIR] [--plan per-second]
-//                [--recover 2m,45deg] [--check-lines]
+//                [--recover 2m,45deg[,2deg]] [--check-lines]
 // Runs a walk (the bundled mockup walk by default): at every stop the robot localises
 // itself from the previous estimate and the odometry; prints each stop's error, status,
 // junctions and times, and a summary. Exit 1 when no fix of the walk is usable.
@@ -15,8 +15,9 @@
 // reports its head time beside the motion bound of the junctions it visited (the joints'
 // minimal trapezoidal times plus one frame a junction); --time-plot draws the anytime curve
 // (error and predicted sigma of each fix after every solve, against its head time).
-// --recover 2m,45deg: after an unusable fix the next stop searches that much farther
-// (LocalizerOptions::lost_sigma_*): a robot carried while its odometry saw nothing.
+// --recover 2m,45deg[,2deg]: after an unusable fix the stop is localised again from an
+// estimate that much wider on x and y, yaw, roll and pitch (LocalizerOptions::lost_sigma_*,
+// recover_in_place): a robot carried while its odometry saw nothing.
 // --check-lines: the coarse stage matches measured junctions by their lines as well as by
 // their positions (CoarseOptions::check_lines).
 // --plan per-second: each fix plans its visits by information per second of head time,
@@ -194,6 +195,7 @@ Json StopJson(const StopResult& s) {
   j["head_time_s"] = s.fix.head_time_s;
   j["motion_bound_s"] = s.fix.motion_bound_s;
   j["stop"] = FixStopName(s.fix.stop);
+  j["attempts"] = s.fix.attempts;
   Json progress = Json::array();
   for (const FixProgress& p : s.fix.progress)
     progress.push_back({{"head_time_s", p.head_time_s},
@@ -332,8 +334,8 @@ WalkSummary LocalizeAlongWalk(const LocalizeArgs& args, const Sequence& seq,
   LocalizerOptions lo = AnytimeOptions(args);
   lo.plan = ParseVisitPlan(args.plan);
   if (!args.recover.empty())
-    ParseLengthAndAngle(args.recover, "--recover", &lo.lost_sigma_translation_m,
-                        &lo.lost_sigma_rotation_rad);
+    ParseRecover(args.recover, "--recover", &lo.lost_sigma_translation_m,
+                 &lo.lost_sigma_rotation_rad, &lo.lost_sigma_tilt_rad);
   lo.coarse.check_lines = args.check_lines;
   lo.max_junctions = seq.max_junctions;
   lo.max_attempts = 3 * seq.max_junctions;  // rendered images: many fail fast (a status)

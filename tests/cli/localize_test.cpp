@@ -98,6 +98,17 @@ TEST(LocalizeCommand, ABadCarriedStopOrRecoveryIsNamed) {
         RunLocalize({"--simulation", "geometric", "-q", "--recover", "2s"}, &code);
       },
       ThrowsMessage<Error>(HasSubstr("--recover")));
+  // Yaw, then roll and pitch: a third angle or a second length is refused.
+  EXPECT_THAT(
+      [&] {
+        RunLocalize({"--simulation", "geometric", "-q", "--recover", "2m,45deg,2deg,1deg"}, &code);
+      },
+      ThrowsMessage<Error>(AllOf(HasSubstr("--recover"), HasSubstr("three angles"))));
+  EXPECT_THAT(
+      [&] {
+        RunLocalize({"--simulation", "geometric", "-q", "--recover", "2m,1m"}, &code);
+      },
+      ThrowsMessage<Error>(AllOf(HasSubstr("--recover"), HasSubstr("two lengths"))));
 }
 
 TEST(LocalizeCommand, TumEstimateHoldsOnlyUsableFixes) {
@@ -221,12 +232,12 @@ TEST_P(LocalizeWalk, PerSecondPlanSpendsLessHeadTimeForACloseError) {
 }
 
 // A kidnap (datasets/<env>/walk_kidnap.json: the robot carried about 2 m while its odometry
-// reports no motion): the fix where it lands is never OK at the old place, and without
-// --recover no later fix is usable; with --recover 2m,45deg the next stops search the region
-// and every fix that comes out OK is right (within 3 sigma of its covariance and 1 cm / 1
-// deg: the false-accept rule of verge bench). On the tank the stop after the kidnap is OK
-// again (docs/localization.md); on the mockup the coarse stage from so wide a prior finds
-// the room ambiguous and stays LOST or REJECTED.
+// reports no motion): without --recover the fix where it lands is not OK (the old place is
+// searched) and no later fix is usable; with --recover 2m,45deg an unusable stop is tried
+// again from the widened estimate, the robot is OK again at the kidnap stop or the one after
+// (docs/localization.md "Recovering a lost robot"), and every fix that comes out OK is right
+// (within the 99 % ellipsoid of its covariance and 1 cm / 1 deg: the false-accept rule of
+// verge bench).
 TEST_P(LocalizeWalk, AKidnapIsNeverAWrongFixAndRecoveryFindsTheRobot) {
   const std::string env = std::string(GetParam()).substr(0, std::string(GetParam()).find('/'));
   const std::string walk = std::string(VERGE_DATASETS_DIR) + "/" + env + "/walk_kidnap.json";
@@ -245,7 +256,6 @@ TEST_P(LocalizeWalk, AKidnapIsNeverAWrongFixAndRecoveryFindsTheRobot) {
     size_t carried = 0;
     while (carried < walk_stops.size() && !walk_stops[carried].value("carried", false)) ++carried;
     ASSERT_LT(carried + 1, stops.size());
-    EXPECT_NE(stops[carried]["status"], "OK");
     int ok_after = 0;
     for (size_t k = 0; k < stops.size(); ++k) {
       SCOPED_TRACE("stop " + std::to_string(k));
@@ -256,10 +266,15 @@ TEST_P(LocalizeWalk, AKidnapIsNeverAWrongFixAndRecoveryFindsTheRobot) {
       ok_after += k > carried ? 1 : 0;
     }
     if (!recover) {
+      EXPECT_NE(stops[carried]["status"], "OK");
+      EXPECT_EQ(stops[carried]["attempts"], 1);
       EXPECT_EQ(ok_after, 0);
-    }
-    if (recover && env == "tank") {
-      EXPECT_EQ(stops[carried + 1]["status"], "OK");
+    } else {
+      EXPECT_TRUE(stops[carried]["status"] == "OK" || stops[carried + 1]["status"] == "OK")
+          << stops[carried]["reason"] << "\n"
+          << stops[carried + 1]["reason"];
+      // The first attempt, from the old place, cannot be usable: the stop was tried again.
+      EXPECT_EQ(stops[carried]["attempts"], 2);
     }
   }
 }

@@ -662,6 +662,7 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   other.options.plan = localization::VisitPlan::kPerSecond;
   other.options.lost_sigma_translation_m = 2.0;
   other.options.lost_sigma_rotation_rad = DegToRad(45.0);
+  other.options.lost_sigma_tilt_rad = DegToRad(3.0);
   const std::string planned = dir + "/planned.json";
   WriteShard(planned, other);
   const BenchOptions read = ReadShard(planned).options;
@@ -669,6 +670,7 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   EXPECT_TRUE(read.check_lines);
   EXPECT_EQ(read.lost_sigma_translation_m, 2.0);
   EXPECT_NEAR(read.lost_sigma_rotation_rad, DegToRad(45.0), 1e-15);
+  EXPECT_NEAR(read.lost_sigma_tilt_rad, DegToRad(3.0), 1e-15);
   BenchOptions bad = o;
   bad.lost_sigma_translation_m = -1.0;
   EXPECT_THAT([&] { bad.Validate(); },

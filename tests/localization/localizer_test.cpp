@@ -671,7 +671,9 @@ TEST(LocalizerTracking, FollowsTheRobotThroughOdometry) {
 
 // A robot carried away while its odometry saw nothing: the tracked fix there is not usable,
 // and with LocalizerOptions::lost_sigma_* the tracked covariance grows by those sigmas on x,
-// y and yaw (and by nothing without them), so that the next fix searches the region.
+// y and yaw, and by lost_sigma_tilt_rad on roll and pitch (by nothing without them), once
+// per stop: the stop is tried again from there (here it fails again: 50 m away nothing is
+// in view), and the summary holds both attempts.
 TEST(LocalizerTracking, AnUnusableFixWidensTheTrackedEstimateWhenAsked) {
   const std::uint64_t seed = verge::test::TestSeed(74);
   SCOPED_TRACE(verge::test::SeedTrace(seed));
@@ -687,16 +689,74 @@ TEST(LocalizerTracking, AnUnusableFixWidensTheTrackedEstimateWhenAsked) {
     const LocalizationSummary s = rig.localizer->LocalizeTracked();
     ASSERT_FALSE(s.usable()) << Dump(s);
     Mat6 expected = P0;
-    expected(0, 0) += sigma_m * sigma_m;
-    expected(1, 1) += sigma_m * sigma_m;
-    expected(5, 5) += std::pow(lo.lost_sigma_rotation_rad, 2);
+    if (sigma_m > 0) {
+      expected(0, 0) += sigma_m * sigma_m;
+      expected(1, 1) += sigma_m * sigma_m;
+      expected(3, 3) += std::pow(lo.lost_sigma_tilt_rad, 2);
+      expected(4, 4) += std::pow(lo.lost_sigma_tilt_rad, 2);
+      expected(5, 5) += std::pow(lo.lost_sigma_rotation_rad, 2);
+    }
     EXPECT_TRUE(rig.localizer->estimate_covariance().isApprox(expected, 1e-12))
         << rig.localizer->estimate_covariance();
+    EXPECT_EQ(s.attempts, sigma_m > 0 ? 2 : 1);
+    if (sigma_m > 0) {
+      EXPECT_NE(s.reason.find("tried again from the widened estimate after LOST"),
+                std::string::npos)
+          << s.reason;
+    }
   }
-  LocalizerOptions bad;
-  bad.lost_sigma_rotation_rad = -1.0;
-  EXPECT_THAT([&] { bad.Validate(); },
-              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("lost_sigma")));
+  for (const auto field :
+       {&LocalizerOptions::lost_sigma_rotation_rad, &LocalizerOptions::lost_sigma_tilt_rad}) {
+    LocalizerOptions bad;
+    bad.*field = -1.0;
+    EXPECT_THAT([&] { bad.Validate(); },
+                ::testing::ThrowsMessage<Error>(::testing::HasSubstr("lost_sigma")));
+  }
+}
+
+// Carried 1.2 m and turned 40 deg while the odometry saw nothing: from the old place the
+// fix is not usable; the stop tried again from the widened estimate finds the robot there
+// (LocalizerOptions::recover_in_place), within its covariance. Without recover_in_place the
+// same stop stays unusable and the next one (the robot still there) finds it.
+TEST(LocalizerTracking, ACarriedRobotIsFoundAgainAtTheSameStop) {
+  const std::uint64_t seed = verge::test::TestSeed(75);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  const Pose3 before = RobotPose(0.3, -0.5, 35.0);
+  const Pose3 after = RobotPose(-0.6, 0.3, 75.0);
+  ASSERT_GT((after.translation() - before.translation()).norm(), 1.0);
+  for (const bool in_place : {true, false}) {
+    SCOPED_TRACE(in_place ? "recover_in_place" : "recover at the next stop");
+    LocalizerOptions lo;
+    lo.lost_sigma_translation_m = 2.0;
+    lo.lost_sigma_rotation_rad = DegToRad(45.0);
+    lo.recover_in_place = in_place;
+    // The grid room is periodic (a carried robot there is ambiguous between copies); with
+    // its junctions jittered by 0.15 m it is not.
+    Rig rig = MakeRig(after, seed, {}, lo,
+                      MakeRoom(0.5, Vec3(-1.5, -2.0, 0.0), Vec3(1.5, 2.0, 2.5), 0.15, seed));
+    rig.localizer->SetEstimate(before, DiagonalCovariance(0.01, DegToRad(0.5)));
+    LocalizationSummary s = rig.localizer->LocalizeTracked();
+    if (!in_place) {
+      ASSERT_FALSE(s.usable()) << Dump(s);
+      EXPECT_EQ(s.attempts, 1);
+      s = rig.localizer->LocalizeTracked();
+    }
+    ASSERT_EQ(s.status, LocalizationStatus::kOk) << Dump(s);
+    EXPECT_EQ(s.attempts, in_place ? 2 : 1);
+    const Vec6 e = TangentBetween(after, s.world_T_robot);
+    EXPECT_LT(e.dot(s.covariance.ldlt().solve(e)), 22.46);  // 99.9 %, 6 dof
+    EXPECT_LT(e.head<3>().norm(), 0.01);
+    EXPECT_THAT(rig.localizer->estimate(),
+                verge::test::IsNearPose(s.world_T_robot, std::make_pair(1e-12, 1e-12)));
+    if (in_place) {
+      // Both attempts' junctions and head time: the first's come first.
+      double head = 0.0;
+      for (const JunctionReport& r : s.junctions) head += r.head_time_s;
+      EXPECT_NEAR(s.head_time_s, head, 1e-6 + 0.5 * s.head_time_s);
+      EXPECT_NE(s.reason.find("tried again from the widened estimate after"), std::string::npos)
+          << s.reason;
+    }
+  }
 }
 
 // First-order covariance of ComposeOdometry against a seeded Monte Carlo of the same

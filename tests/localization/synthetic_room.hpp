@@ -3,17 +3,25 @@
 // its wall, in free space (everything visible). With the nominal Euro-Head.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 
+#include "verge/common/random.hpp"
 #include "verge/common/units.hpp"
 #include "verge/localization/junction_map.hpp"
 #include "verge/measurement/head_driver.hpp"
 
 namespace verge::localization::test {
 
+// jitter_m > 0: each junction moved within its wall by Uniform(-jitter_m, jitter_m) along
+// both wall axes (seeded by jitter_seed), so that no displacement of the robot maps the
+// junctions it sees onto other junctions (an aperiodic room).
 inline std::shared_ptr<FreeSpaceJunctionMap> MakeRoom(double spacing_m = 0.5,
                                                       Vec3 lo = Vec3(-1.5, -2.0, 0.0),
-                                                      Vec3 hi = Vec3(1.5, 2.0, 2.5)) {
+                                                      Vec3 hi = Vec3(1.5, 2.0, 2.5),
+                                                      double jitter_m = 0.0,
+                                                      std::uint64_t jitter_seed = 0) {
+  Rng rng(jitter_seed);
   std::vector<MapJunction> js;
   int id = 0;
   for (int axis = 0; axis < 3; ++axis)
@@ -26,6 +34,10 @@ inline std::shared_ptr<FreeSpaceJunctionMap> MakeRoom(double spacing_m = 0.5,
           j.p_in_world[axis] = side == 0 ? lo[axis] : hi[axis];
           j.p_in_world[u] = a;
           j.p_in_world[v] = b;
+          if (jitter_m > 0) {
+            j.p_in_world[u] += Uniform(rng, -jitter_m, jitter_m);
+            j.p_in_world[v] += Uniform(rng, -jitter_m, jitter_m);
+          }
           for (int k : {u, v})
             for (double sgn : {-1.0, 1.0}) {
               Vec3 d = Vec3::Zero();

@@ -103,6 +103,7 @@ Json OptionsJson(const BenchOptions& o) {
               {"plan", localization::VisitPlanName(o.plan)},
               {"lost_sigma_translation_m", Num(o.lost_sigma_translation_m)},
               {"lost_sigma_rotation_deg", Num(RadToDecimalDeg(o.lost_sigma_rotation_rad))},
+              {"lost_sigma_tilt_deg", Num(RadToDecimalDeg(o.lost_sigma_tilt_rad))},
               {"check_lines", o.check_lines},
               {"gate_translation_m", Num(o.gate_translation_m)},
               {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
@@ -143,6 +144,8 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
     o.lost_sigma_translation_m = D(j, src, "lost_sigma_translation_m");
   if (j.contains("lost_sigma_rotation_deg"))
     o.lost_sigma_rotation_rad = DegToRad(D(j, src, "lost_sigma_rotation_deg"));
+  if (j.contains("lost_sigma_tilt_deg"))
+    o.lost_sigma_tilt_rad = DegToRad(D(j, src, "lost_sigma_tilt_deg"));
   if (j.contains("check_lines")) o.check_lines = B(j, src, "check_lines");
   if (j.contains("plan")) {
     try {

@@ -35,9 +35,11 @@ void BenchOptions::Validate() const {
       !(survey_displaced_m > 0 && std::isfinite(survey_displaced_m)),
       "--survey-displaced: must be a positive length, got " << survey_displaced_m << " m");
   VERGE_THROW_IF(!(lost_sigma_translation_m >= 0) || !std::isfinite(lost_sigma_translation_m) ||
-                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad),
+                     !(lost_sigma_rotation_rad >= 0) || !std::isfinite(lost_sigma_rotation_rad) ||
+                     !(lost_sigma_tilt_rad >= 0) || !std::isfinite(lost_sigma_tilt_rad),
                  "--recover: the sigmas must be finite and >= 0, got "
-                     << lost_sigma_translation_m << " m, " << lost_sigma_rotation_rad << " rad");
+                     << lost_sigma_translation_m << " m, " << lost_sigma_rotation_rad << " rad, "
+                     << lost_sigma_tilt_rad << " rad");
   for (const localization::Method m : methods)
     VERGE_THROW_IF(
         m != localization::Method::kVerging && m != localization::Method::kPhotogrammetry,
@@ -246,6 +248,7 @@ TrialOutput RunTrial(const TrialContext& ctx, int trial) {
     lo.plan = o.plan;
     lo.lost_sigma_translation_m = o.lost_sigma_translation_m;
     lo.lost_sigma_rotation_rad = o.lost_sigma_rotation_rad;
+    lo.lost_sigma_tilt_rad = o.lost_sigma_tilt_rad;
     lo.coarse.check_lines = o.check_lines;
     lo.model_tolerance = o.model_tolerance ? *o.model_tolerance : env.scene.model_tolerance;
     localization::Localizer localizer(env.map, measurer->measurer(), belief, scene.spec, lo);
@@ -591,6 +594,7 @@ Json ResultToJson(const BenchResult& r) {
                       {"plan", localization::VisitPlanName(o.plan)},
                       {"lost_sigma_translation_m", o.lost_sigma_translation_m},
                       {"lost_sigma_rotation_deg", RadToDecimalDeg(o.lost_sigma_rotation_rad)},
+                      {"lost_sigma_tilt_deg", RadToDecimalDeg(o.lost_sigma_tilt_rad)},
                       {"check_lines", o.check_lines},
                       {"gate_translation_m", o.gate_translation_m},
                       {"gate_rotation_deg", RadToDecimalDeg(o.gate_rotation_rad)},

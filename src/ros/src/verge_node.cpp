@@ -10,7 +10,8 @@
 //              ~head_calibration (nominal | a head.json from `verge calibrate`),
 //              ~method (verging | photogrammetry), ~max_junctions, ~max_attempts,
 //              ~plan (d-optimal | per-second: LocalizerOptions::plan),
-//              ~lost_sigma_translation_m, ~lost_sigma_rotation_rad (recovery),
+//              ~lost_sigma_translation_m, ~lost_sigma_rotation_rad, ~lost_sigma_tilt_rad,
+//              ~recover_in_place (recovery),
 //              ~check_lines (CoarseOptions::check_lines), frames, odometry noise,
 //              ~head/* (RosHeadDriver).
 #include <geometry_msgs/PoseWithCovarianceStamped.h>
@@ -65,6 +66,11 @@ class VergeNode {
     double lost_sigma_translation_m = 0.0, lost_sigma_rotation_rad = 0.0;
     pnh.param("lost_sigma_translation_m", lost_sigma_translation_m, lost_sigma_translation_m);
     pnh.param("lost_sigma_rotation_rad", lost_sigma_rotation_rad, lost_sigma_rotation_rad);
+    localization::LocalizerOptions recovery_defaults;
+    double lost_sigma_tilt_rad = recovery_defaults.lost_sigma_tilt_rad;
+    pnh.param("lost_sigma_tilt_rad", lost_sigma_tilt_rad, lost_sigma_tilt_rad);
+    bool recover_in_place = recovery_defaults.recover_in_place;
+    pnh.param("recover_in_place", recover_in_place, recover_in_place);
     bool check_lines = false;
     pnh.param("check_lines", check_lines, check_lines);
     verge::ros::NodeLogicOptions lo;
@@ -97,6 +103,8 @@ class VergeNode {
     options.plan = localization::ParseVisitPlan(plan);
     options.lost_sigma_translation_m = lost_sigma_translation_m;
     options.lost_sigma_rotation_rad = lost_sigma_rotation_rad;
+    options.lost_sigma_tilt_rad = lost_sigma_tilt_rad;
+    options.recover_in_place = recover_in_place;
     options.coarse.check_lines = check_lines;
     options.selection.centring_sigma_px = robot.centring_noise_px;
     options.logger.sink = [](LogLevel level, const std::string& m) {

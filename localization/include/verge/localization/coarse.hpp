@@ -36,7 +36,8 @@ struct CoarseOptions {
   std::uint64_t seed = 1;
   // When the guess predicts fewer than min_inliers candidate junctions (a guess inside a
   // wall, outside the structure or facing away from it), or its windows held fewer than
-  // min_inliers points, the stage looks where the prior says junctions are: the candidates
+  // `junctions` points (a guess far from the robot), the stage looks where the prior says
+  // junctions are: the candidates
   // of this many poses drawn from the guess's distribution (the guess first; seeded by
   // `seed`), each pointed at from the pose that predicts it, one per head direction
   // (directions less than a coarse window apart are one), the directions most poses

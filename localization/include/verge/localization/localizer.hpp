@@ -124,14 +124,24 @@ struct LocalizerOptions {
   // of its prediction. The coarse stage and the probes are not budgeted. 0 = no budget.
   double head_budget_s = 0.0;
   // Recovery along a walk: after a tracked fix (LocalizeTracked) that is not usable, the
-  // tracked estimate's covariance is widened by these sigmas (added in quadrature on the
-  // world x, y and yaw: a robot slips or is carried over its floor, while its height, roll
-  // and pitch come from its legs), so that the next fix searches that region (the coarse
-  // stage runs once the fine windows no longer cover it). Each unusable fix widens it again.
-  // 0: the covariance is the odometry's alone, and a robot carried while the odometry saw
-  // nothing stays LOST.
+  // tracked estimate's covariance is widened by these sigmas, added in quadrature on the
+  // world tangent: lost_sigma_translation_m on x and y, lost_sigma_rotation_rad on the yaw
+  // (a robot slips or is carried over its floor), lost_sigma_tilt_rad on the roll and pitch
+  // (set down again, the robot stands on its legs at a new posture: its height follows from
+  // them, its tilt only within a few degrees). The fine windows then no longer cover the
+  // prior and the coarse stage searches that region. Recovery is on when
+  // lost_sigma_translation_m or lost_sigma_rotation_rad is > 0; lost_sigma_tilt_rad alone
+  // does not turn it on. 0, 0: the covariance is the odometry's alone, and a robot carried
+  // while the odometry saw nothing stays LOST.
   double lost_sigma_translation_m = 0.0;
   double lost_sigma_rotation_rad = 0.0;
+  double lost_sigma_tilt_rad = 0.0349;  // 2 deg
+  // With recovery on, a stop whose fix is not usable is localised once more at once from
+  // the widened estimate (the robot has not moved): the stop's summary is that second
+  // attempt's, with both attempts' junctions and head time (LocalizationSummary::attempts).
+  // Off: the widened estimate waits for the next stop. Either way the estimate is widened
+  // once per stop.
+  bool recover_in_place = true;
   // How the fine stage plans its visits (VisitPlan); kDOptimal unless set.
   VisitPlan plan = VisitPlan::kDOptimal;
   // kPerSecond's learned miss rate: the weight, in visits, of the prior whose mean is the
@@ -281,6 +291,11 @@ struct LocalizationSummary {
   Eigen::MatrixXd calibration_error_covariance;
   // The parts the final solve measured, when the model carries a tolerance.
   std::vector<PartReport> parts;
+  // How many times LocalizeTracked localised this stop: 2 when the first fix was not usable
+  // and recovery tried again from the widened estimate (LocalizerOptions::recover_in_place).
+  // junctions, head_time_s, motion_bound_s and compute_time_s then hold both attempts';
+  // everything else is the second's.
+  int attempts = 1;
   bool usable() const {
     return status == LocalizationStatus::kOk || status == LocalizationStatus::kDegraded;
   }

@@ -81,9 +81,11 @@ struct BenchOptions {
   bool refine_calibration = false;
   // How each fix plans its visits (LocalizerOptions::plan).
   localization::VisitPlan plan = localization::VisitPlan::kDOptimal;
-  // Recovery after an unusable fix (LocalizerOptions::lost_sigma_*); 0 = off.
+  // Recovery after an unusable fix (LocalizerOptions::lost_sigma_*, the stop tried again
+  // at once: recover_in_place); translation and rotation 0 = off.
   double lost_sigma_translation_m = 0.0;
   double lost_sigma_rotation_rad = 0.0;
+  double lost_sigma_tilt_rad = 0.0349;  // 2 deg, as LocalizerOptions
   // The coarse stage's line test (CoarseOptions::check_lines).
   bool check_lines = false;
   // The structure as built (simulation/as_built.hpp); unset: the scene's "as_built". Each
