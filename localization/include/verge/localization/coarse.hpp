@@ -37,12 +37,11 @@ struct CoarseOptions {
   // When the guess predicts fewer than min_inliers candidate junctions (a guess inside a
   // wall, outside the structure or facing away from it), or its windows held fewer than
   // `junctions` points (a guess far from the robot), the stage looks where the prior says
-  // junctions are: the candidates
-  // of this many poses drawn from the guess's distribution (the guess first; seeded by
-  // `seed`), each pointed at from the pose that predicts it, one per head direction
-  // (directions less than a coarse window apart are one), the directions most poses
-  // predict first. What the head verges on there is a real junction whichever pose is
-  // right.
+  // junctions are: the candidates of this many poses drawn from the guess's distribution
+  // (the guess first; seeded by `seed`), each pointed at from the pose that predicts it,
+  // one per head direction (directions less than a coarse window apart are one), the
+  // directions most poses predict first. What the head verges on there is a real junction
+  // whichever pose is right.
   int scan_poses = 32;
   // Points a scan measures (it tries twice as many directions): a wide prior holds more
   // ways to place a few points on CAD junctions by chance than a guess's neighbourhood does.
