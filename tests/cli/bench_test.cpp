@@ -171,6 +171,43 @@ TEST(BenchCommand, AsBuiltSigmasKeepTheScenesListedParts) {
   EXPECT_TRUE(csv) << dir << "/survey.csv";
 }
 
+// --recover's three sigmas reach the run (bench.json's options): the tilt when given, its
+// 2 deg default when not.
+TEST(BenchCommand, RecoverGivesItsSigmasToTheRun) {
+  for (const std::string recover : {"2m,45deg,3deg", "1.5m,30deg"}) {
+    SCOPED_TRACE(recover);
+    const std::string dir = test::MakeTempDir("bench_recover_cli");
+    int code = -1;
+    const Json j = Json::parse(RunBenchCommand({"--recover",
+                                                recover,
+                                                "--trials",
+                                                "1",
+                                                "--stops",
+                                                "1",
+                                                "--methods",
+                                                "verging",
+                                                "--head-calibration",
+                                                "truth",
+                                                "--guess-error",
+                                                "0.05",
+                                                "--guess-rotation",
+                                                "1.5",
+                                                "--threads",
+                                                "1",
+                                                "--json",
+                                                "--quiet",
+                                                "--no-plots",
+                                                "--out",
+                                                dir},
+                                               &code));
+    const Json& o = j["options"];
+    const bool tilt_given = recover == "2m,45deg,3deg";
+    EXPECT_NEAR(o["lost_sigma_translation_m"].get<double>(), tilt_given ? 2.0 : 1.5, 1e-12);
+    EXPECT_NEAR(o["lost_sigma_rotation_deg"].get<double>(), tilt_given ? 45.0 : 30.0, 1e-9);
+    EXPECT_NEAR(o["lost_sigma_tilt_deg"].get<double>(), tilt_given ? 3.0 : 2.0, 0.001);
+  }
+}
+
 TEST(BenchCommand, BadShardIsNamed) {
   int code = -1;
   EXPECT_THROW(RunBenchCommand({"--shard", "4/3", "--trials", "3", "--quiet", "--out",
