@@ -27,6 +27,17 @@ std::string RunBenchCommand(const std::vector<std::string>& args, int* code) {
   return RunSubcommand("bench", &SetupBench, args, code);
 }
 
+// `first`, then one geometric trial of `stops` stops from a 5 cm / 1.5 deg guess with the
+// true head, verging only, one thread, bench.json on stdout, no plots, output in `dir`.
+std::vector<std::string> OneTrialJson(std::vector<std::string> first, int stops,
+                                      const std::string& dir) {
+  first.insert(first.end(),
+               {"--trials", "1", "--stops", std::to_string(stops), "--methods", "verging",
+                "--head-calibration", "truth", "--guess-error", "0.05", "--guess-rotation", "1.5",
+                "--threads", "1", "--json", "--quiet", "--no-plots", "--out", dir});
+  return first;
+}
+
 std::vector<std::string> Lines(const std::string& text) {
   std::vector<std::string> out;
   std::istringstream in(text);
@@ -134,31 +145,11 @@ TEST(BenchCommand, MergedShardsPrintTheUnshardedTable) {
 TEST(BenchCommand, AsBuiltSigmasKeepTheScenesListedParts) {
   const std::string dir = test::MakeTempDir("bench_as_built_cli");
   int code = -1;
-  const Json j =
-      Json::parse(RunBenchCommand({"--sequence",
-                                   std::string(VERGE_DATASETS_DIR) + "/mockup/survey.json",
-                                   "--as-built",
-                                   "2mm,0.1deg",
-                                   "--trials",
-                                   "1",
-                                   "--stops",
-                                   "3",
-                                   "--methods",
-                                   "verging",
-                                   "--head-calibration",
-                                   "truth",
-                                   "--guess-error",
-                                   "0.05",
-                                   "--guess-rotation",
-                                   "1.5",
-                                   "--threads",
-                                   "1",
-                                   "--json",
-                                   "--quiet",
-                                   "--no-plots",
-                                   "--out",
-                                   dir},
-                                  &code));
+  const Json j = Json::parse(RunBenchCommand(
+      OneTrialJson({"--sequence", std::string(VERGE_DATASETS_DIR) + "/mockup/survey.json",
+                    "--as-built", "2mm,0.1deg"},
+                   3, dir),
+      &code));
   ASSERT_TRUE(j.contains("survey")) << j.dump();
   bool frame = false, bracket = false;
   for (const Json& r : j["survey"]) {
@@ -178,28 +169,8 @@ TEST(BenchCommand, RecoverGivesItsSigmasToTheRun) {
     SCOPED_TRACE(recover);
     const std::string dir = test::MakeTempDir("bench_recover_cli");
     int code = -1;
-    const Json j = Json::parse(RunBenchCommand({"--recover",
-                                                recover,
-                                                "--trials",
-                                                "1",
-                                                "--stops",
-                                                "1",
-                                                "--methods",
-                                                "verging",
-                                                "--head-calibration",
-                                                "truth",
-                                                "--guess-error",
-                                                "0.05",
-                                                "--guess-rotation",
-                                                "1.5",
-                                                "--threads",
-                                                "1",
-                                                "--json",
-                                                "--quiet",
-                                                "--no-plots",
-                                                "--out",
-                                                dir},
-                                               &code));
+    const Json j =
+        Json::parse(RunBenchCommand(OneTrialJson({"--recover", recover}, 1, dir), &code));
     const Json& o = j["options"];
     const bool tilt_given = recover == "2m,45deg,3deg";
     EXPECT_NEAR(o["lost_sigma_translation_m"].get<double>(), tilt_given ? 2.0 : 1.5, 1e-12);
