@@ -390,14 +390,15 @@ CoarseResult Summarize(const std::vector<Hypothesis>& kept, int n, const CoarseO
   CoarseResult out;
   out.points = n;
   for (const Hypothesis& h : kept) {
-    if (static_cast<int>(out.hypotheses.size()) >= o.max_hypotheses) break;
+    const bool capped = static_cast<int>(out.hypotheses.size()) >= o.max_hypotheses;
+    if (capped && h.inliers < kept[0].inliers) break;
     CoarseHypothesis ch;
     ch.world_T_robot = h.pose;
     ch.inliers = h.inliers;
     ch.rms_m = h.inliers > 0 ? std::sqrt(h.cost / h.inliers) : 0.0;
     ch.covariance = DiagonalCovariance(std::max(o.sigma_translation_m, h.sigma_translation_m),
                                        std::max(o.sigma_rotation_rad, h.sigma_rotation_rad));
-    out.hypotheses.push_back(ch);
+    (capped ? out.tied : out.hypotheses).push_back(ch);
   }
   out.inliers = kept.empty() ? 0 : kept[0].inliers;
   out.runner_up_inliers = kept.size() > 1 ? kept[1].inliers : 0;

@@ -95,21 +95,22 @@ int Disambiguator::BestCountingFix() {
 // to it) are dropped. -1 when none is left.
 int Disambiguator::NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened) const {
   int next = -1;
-  for (size_t h = 0; h < coarse_.hypotheses.size(); ++h) {
+  for (size_t h = 0; h < pending->size(); ++h) {
     if (!(*pending)[h]) continue;
-    const Pose3& hp = coarse_.hypotheses[h].world_T_robot;
+    const CoarseHypothesis& ch = HypothesisAt(coarse_, static_cast<int>(h));
+    const Pose3& hp = ch.world_T_robot;
     bool duplicate = false;
     for (const Trial& t : d_.trials) {
       if (!t.counts) continue;
       const Vec6 d = TangentBetween(t.fix.world_T_robot, hp);
-      const Mat6 S = t.fix.covariance + coarse_.hypotheses[h].covariance;
+      const Mat6 S = t.fix.covariance + ch.covariance;
       duplicate = duplicate || d.dot(S.ldlt().solve(d)) <= same_gate_;
     }
     if (duplicate) {
       (*pending)[h] = false;
       continue;
     }
-    (*screened)[h] = Unexplained(hp, coarse_.hypotheses[h].covariance);
+    (*screened)[h] = Unexplained(hp, ch.covariance);
     if (next < 0 || (*screened)[h] < (*screened)[next]) next = static_cast<int>(h);
   }
   return next;
@@ -119,9 +120,8 @@ void Disambiguator::RunTrial(int hypothesis) {
   Trial t;
   t.hypothesis = hypothesis;
   t.pool_begin = pooled_.size();
-  t.fix = RunFineStage(s_, coarse_.hypotheses[hypothesis].world_T_robot,
-                       coarse_.hypotheses[hypothesis].covariance, {}, 0, &pooled_,
-                       o_.max_junctions + 4);
+  const CoarseHypothesis& ch = HypothesisAt(coarse_, hypothesis);
+  t.fix = RunFineStage(s_, ch.world_T_robot, ch.covariance, {}, 0, &pooled_, o_.max_junctions + 4);
   t.pool_end = pooled_.size();
   t.counts = t.fix.usable() && InsideGuess(t.fix.world_T_robot);
   if (t.fix.usable() && !t.counts) {
@@ -133,10 +133,14 @@ void Disambiguator::RunTrial(int hypothesis) {
 }
 
 // Fine stages from the hypotheses, the most promising first, while one may still compete
-// with the best fix so far: the head only visits what can change the decision.
+// with the best fix so far: the head only visits what can change the decision. The ties the
+// coarse stage's cap left out (CoarseResult::tied) are screened the same way: on the
+// measurements pooled since the coarse stage a copy it could not rank may explain more
+// than the copy tried, and nothing else would test it.
 void Disambiguator::RunTrials() {
-  std::vector<bool> pending(coarse_.hypotheses.size(), true);
-  std::vector<int> screened(coarse_.hypotheses.size(), 0);  // unexplained under the hypothesis
+  const size_t n = coarse_.hypotheses.size() + coarse_.tied.size();
+  std::vector<bool> pending(n, true);
+  std::vector<int> screened(n, 0);  // unexplained under the hypothesis
   for (;;) {
     const int best_fix = BestCountingFix();
     const int next = NextHypothesis(&pending, &screened);
@@ -272,6 +276,12 @@ Disambiguation Disambiguator::Run(const LocalizationSummary& fine, size_t fine_p
 }
 
 }  // namespace
+
+const CoarseHypothesis& HypothesisAt(const CoarseResult& coarse, int k) {
+  const size_t n = coarse.hypotheses.size();
+  return static_cast<size_t>(k) < n ? coarse.hypotheses[static_cast<size_t>(k)]
+                                    : coarse.tied.at(static_cast<size_t>(k) - n);
+}
 
 Disambiguation Disambiguate(const LocalizerContext& context, const Pose3& guess,
                             const Mat6& guess_covariance, const LocalizationSummary& fine,

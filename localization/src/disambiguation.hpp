@@ -5,6 +5,7 @@
 //    unexplained), while one may still compete with the best fix so far. A fix counts when
 //    usable and inside the first guess's 99.9 % ellipsoid. Every measurement of every stage
 //    is pooled: each is of a real junction, so the true pose explains (almost) all of them.
+//    The ties beyond the coarse stage's cap (CoarseResult::tied) are screened with them.
 //  - Decision: the winner is the counting fix, not refuted by its probes (below), with the
 //    least evidence against it
 //    (unexplained pooled measurements plus its discriminating predictions not found; ties:
@@ -31,7 +32,7 @@ namespace verge::localization::internal {
 
 struct Trial {
   LocalizationSummary fix;
-  int hypothesis = -1;  // index into the coarse hypotheses; -1: the fine stage from the guess
+  int hypothesis = -1;  // HypothesisAt's index; -1: the fine stage from the guess
   bool counts = false;  // usable and inside the first guess's ellipsoid
   int missed = 0;       // its discriminating predictions (probes) NOT_FOUND
   int probed = 0;       // its probes that found a junction or reported NOT_FOUND
@@ -56,6 +57,9 @@ struct Disambiguation {
   // Pooled measurements explained by trial a and not by trial b.
   int Support(int a, int b) const;
 };
+
+// Coarse hypothesis k: coarse.hypotheses[k], then coarse.tied[k - hypotheses.size()].
+const CoarseHypothesis& HypothesisAt(const CoarseResult& coarse, int k);
 
 // The trials from the fine stage from the guess (`fine`, whose measurements are
 // pooled[0, fine_pooled)) and the coarse hypotheses, the decision and the probes. Appends

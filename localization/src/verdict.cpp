@@ -202,14 +202,15 @@ LocalizationSummary VerdictMaker::Run() {
   const int n_pooled = static_cast<int>(pooled_.size());
   int hypotheses_tried = 0;
   for (const Trial& t : trials) hypotheses_tried += t.hypothesis >= 0 ? 1 : 0;
-  why_ << coarse.message << "; " << hypotheses_tried << " of " << coarse.hypotheses.size()
-       << " hypotheses tried, " << d_.probe_reports.size() << " discriminating junctions probed, "
-       << n_pooled << " measurements pooled";
+  why_ << coarse.message << "; " << hypotheses_tried << " of "
+       << coarse.hypotheses.size() + coarse.tied.size() << " hypotheses tried, "
+       << d_.probe_reports.size() << " discriminating junctions probed, " << n_pooled
+       << " measurements pooled";
   for (const Trial& t : trials) {
     if (t.hypothesis < 0) {
       why_ << "; the guess's fix: " << LocalizationStatusName(t.fix.status);
     } else {
-      why_ << "; #" << t.hypothesis << " (" << coarse.hypotheses[t.hypothesis].inliers
+      why_ << "; #" << t.hypothesis << " (" << HypothesisAt(coarse, t.hypothesis).inliers
            << " inliers): " << LocalizationStatusName(t.fix.status);
     }
     if (t.counts) {

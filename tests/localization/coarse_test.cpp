@@ -178,7 +178,9 @@ TEST(Coarse, PeriodicStructureIsAmbiguousNotWrong) {
 }
 
 // The ambiguity is reported with the distinct hypotheses, for the localiser to tell apart:
-// on the 0.5 m grid the truth is one of them, the others are shifted by whole pitches.
+// on the 0.5 m grid the truth is one of them, the others are shifted by whole pitches. The
+// grid has more copies than the cap keeps: those with as many inliers are listed as ties,
+// after the kept ones in the same order.
 TEST(Coarse, PeriodicStructureListsDistinctHypothesesIncludingTheTruth) {
   const auto map = GridRoom();
   const auto points = Observe(*map, kTruth, 8, 0, 0.003, 33);
@@ -186,27 +188,31 @@ TEST(Coarse, PeriodicStructureListsDistinctHypothesesIncludingTheTruth) {
   const CoarseResult r = AlignPoints(*map, points, kGuess, kGuessCovariance, o);
   ASSERT_TRUE(r.ambiguous) << r.message;
   ASSERT_GE(r.hypotheses.size(), 2u) << r.message;
-  EXPECT_LE(static_cast<int>(r.hypotheses.size()), o.max_hypotheses);
+  EXPECT_EQ(static_cast<int>(r.hypotheses.size()), o.max_hypotheses);
   EXPECT_EQ(r.hypotheses[0].inliers, r.hypotheses[1].inliers);
+  ASSERT_FALSE(r.tied.empty()) << r.message;
+  for (const CoarseHypothesis& t : r.tied) EXPECT_EQ(t.inliers, r.hypotheses[0].inliers);
+  std::vector<CoarseHypothesis> all = r.hypotheses;
+  all.insert(all.end(), r.tied.begin(), r.tied.end());
   int truth_found = 0;
-  for (size_t i = 0; i < r.hypotheses.size(); ++i) {
-    EXPECT_GE(r.hypotheses[i].inliers, o.min_inliers);
+  for (size_t i = 0; i < all.size(); ++i) {
+    EXPECT_GE(all[i].inliers, o.min_inliers);
     if (i > 0) {
-      EXPECT_LE(r.hypotheses[i].inliers, r.hypotheses[i - 1].inliers);
+      EXPECT_LE(all[i].inliers, all[i - 1].inliers);
       // Among as many inliers (periodic copies), the most likely under the guess first.
-      if (r.hypotheses[i].inliers == r.hypotheses[i - 1].inliers) {
+      if (all[i].inliers == all[i - 1].inliers) {
         const Mat6 info = kGuessCovariance.inverse();
-        const Vec6 a = TangentBetween(kGuess, r.hypotheses[i - 1].world_T_robot);
-        const Vec6 b = TangentBetween(kGuess, r.hypotheses[i].world_T_robot);
+        const Vec6 a = TangentBetween(kGuess, all[i - 1].world_T_robot);
+        const Vec6 b = TangentBetween(kGuess, all[i].world_T_robot);
         EXPECT_LE(a.dot(info * a), b.dot(info * b)) << "hypothesis " << i;
       }
     }
     for (size_t k = 0; k < i; ++k) {  // pairwise distinct (3 sigma of the coarse result)
-      const Vec6 d = TangentBetween(r.hypotheses[k].world_T_robot, r.hypotheses[i].world_T_robot);
+      const Vec6 d = TangentBetween(all[k].world_T_robot, all[i].world_T_robot);
       EXPECT_TRUE(d.head<3>().norm() > 3 * o.sigma_translation_m ||
                   d.tail<3>().norm() > 3 * o.sigma_rotation_rad);
     }
-    const PoseError e = PoseDifference(r.hypotheses[i].world_T_robot, kTruth);
+    const PoseError e = PoseDifference(all[i].world_T_robot, kTruth);
     if (e.translation_m < 0.01 && RadToDeg(e.rotation_rad) < 0.5) ++truth_found;
   }
   EXPECT_EQ(truth_found, 1) << r.message;

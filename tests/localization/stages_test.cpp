@@ -206,6 +206,50 @@ TEST(Disambiguation, FeatureDecidesTheCorridor) {
       }());
 }
 
+// A tie the coarse stage's cap left out (CoarseResult::tied) is screened with the kept
+// hypotheses: in the corridor with its feature, a coarse result that kept only the copy one
+// pitch along (max_hypotheses 1) and lists the truth as a tie. The copy's fine stage and the
+// pool put the truth in competition, its trial is run and it wins; without the tie listed
+// no trial comes near the truth.
+TEST(Disambiguation, ATieBeyondTheCapIsTried) {
+  const std::uint64_t seed = verge::test::TestSeed(45);
+  SCOPED_TRACE(verge::test::SeedTrace(seed));
+  LocalizerOptions options;
+  options.coarse.max_hypotheses = 1;
+  const LocalizerContext c = MakeContext(test::Corridor(true), kCorridorTruth, seed, options);
+  std::vector<PooledObservation> pooled;
+  const LocalizationSummary fine = RunFineStage(c, kCorridorGuess, kPoorCovariance, {}, 0, &pooled);
+  const size_t fine_pooled = pooled.size();
+  CoarseResult coarse;
+  coarse.ambiguous = true;
+  CoarseHypothesis copy;
+  copy.world_T_robot = test::RobotPose(0.01, 0.5, 0.3);
+  copy.inliers = 8;
+  copy.covariance =
+      DiagonalCovariance(options.coarse.sigma_translation_m, options.coarse.sigma_rotation_rad);
+  CoarseHypothesis tie = copy;
+  tie.world_T_robot = test::RobotPose(-0.01, 0.01, -0.3);
+  coarse.hypotheses = {copy};
+  coarse.tied = {tie};
+  std::vector<PooledObservation> pooled_without = pooled;
+  const Disambiguation d =
+      Disambiguate(c, kCorridorGuess, kPoorCovariance, fine, fine_pooled, coarse, &pooled);
+  ASSERT_GE(d.winner, 0);
+  const Trial& w = d.trials[d.winner];
+  EXPECT_EQ(w.hypothesis, 1);  // HypothesisAt(coarse, 1): the tie
+  EXPECT_EQ(d.rival, -1);
+  EXPECT_LT(PoseDifference(w.fix.world_T_robot, kCorridorTruth).translation_m, 0.005);
+
+  coarse.tied.clear();
+  const LocalizerContext c2 = MakeContext(test::Corridor(true), kCorridorTruth, seed, options);
+  const Disambiguation d2 =
+      Disambiguate(c2, kCorridorGuess, kPoorCovariance, fine, fine_pooled, coarse, &pooled_without);
+  for (const Trial& t : d2.trials) {
+    if (t.hypothesis < 0 || !t.fix.usable()) continue;
+    EXPECT_GT(PoseDifference(t.fix.world_T_robot, kCorridorTruth).translation_m, 0.1);
+  }
+}
+
 // The verdict without coarse hypotheses, on crafted stage results.
 TEST(Verdict, DegradedFixWithoutHypothesesIsLostAtTheGuess) {
   const Pose3 guess = test::RobotPose(0.1, 0.2, 30.0);

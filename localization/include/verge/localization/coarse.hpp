@@ -131,6 +131,11 @@ struct CoarseResult {
   // filled whether or not `ok` (the first is the result when ok). Empty when no pose puts
   // min_inliers points on junctions.
   std::vector<CoarseHypothesis> hypotheses;
+  // The distinct hypotheses beyond max_hypotheses with as many inliers as the best (the
+  // other copies of a periodic or symmetric structure that the cap left out), in the same
+  // order. The head does not try them from here; the localiser refits them on what it
+  // measured and tries one that explains that as well as its best fix (localizer.hpp).
+  std::vector<CoarseHypothesis> tied;
   std::string message;
 };
 
