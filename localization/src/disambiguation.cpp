@@ -46,7 +46,8 @@ class Disambiguator {
   }
   void RunTrials();
   int BestCountingFix();
-  int NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened) const;
+  int NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened,
+                     size_t considered) const;
   void RunTrial(int hypothesis);
   bool DistinctFrom(int a, int b) const;
   bool Refuted(const Trial& t) const {
@@ -90,12 +91,13 @@ int Disambiguator::BestCountingFix() {
   return best_fix;
 }
 
-// The pending hypothesis that leaves fewest pooled measurements unexplained under the coarse
-// covariance; hypotheses inside the 99.9 % region of a fix already made (they would converge
-// to it) are dropped. -1 when none is left.
-int Disambiguator::NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened) const {
+// The pending hypothesis among the first `considered` that leaves fewest pooled measurements
+// unexplained under the coarse covariance; hypotheses inside the 99.9 % region of a fix
+// already made (they would converge to it) are dropped. -1 when none is left.
+int Disambiguator::NextHypothesis(std::vector<bool>* pending, std::vector<int>* screened,
+                                  size_t considered) const {
   int next = -1;
-  for (size_t h = 0; h < pending->size(); ++h) {
+  for (size_t h = 0; h < considered; ++h) {
     if (!(*pending)[h]) continue;
     const CoarseHypothesis& ch = HypothesisAt(coarse_, static_cast<int>(h));
     const Pose3& hp = ch.world_T_robot;
@@ -134,16 +136,19 @@ void Disambiguator::RunTrial(int hypothesis) {
 
 // Fine stages from the hypotheses, the most promising first, while one may still compete
 // with the best fix so far: the head only visits what can change the decision. The ties the
-// coarse stage's cap left out (CoarseResult::tied) are screened the same way: on the
-// measurements pooled since the coarse stage a copy it could not rank may explain more
-// than the copy tried, and nothing else would test it.
+// coarse stage's cap left out (CoarseResult::tied) challenge a fix: once one counts they
+// are screened the same way, since on the measurements pooled since the coarse stage a
+// copy it could not rank may explain more than the fix, and nothing else would test it.
+// Without a counting fix they are not tried (the stop is LOST either way, and the head
+// time would grow with the number of ties).
 void Disambiguator::RunTrials() {
   const size_t n = coarse_.hypotheses.size() + coarse_.tied.size();
   std::vector<bool> pending(n, true);
   std::vector<int> screened(n, 0);  // unexplained under the hypothesis
   for (;;) {
     const int best_fix = BestCountingFix();
-    const int next = NextHypothesis(&pending, &screened);
+    const int next =
+        NextHypothesis(&pending, &screened, best_fix >= 0 ? n : coarse_.hypotheses.size());
     if (next < 0) break;
     if (best_fix >= 0 && screened[next] >= d_.trials[best_fix].against + margin_) break;
     pending[next] = false;

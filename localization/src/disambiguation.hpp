@@ -5,7 +5,8 @@
 //    unexplained), while one may still compete with the best fix so far. A fix counts when
 //    usable and inside the first guess's 99.9 % ellipsoid. Every measurement of every stage
 //    is pooled: each is of a real junction, so the true pose explains (almost) all of them.
-//    The ties beyond the coarse stage's cap (CoarseResult::tied) are screened with them.
+//    Once a fix counts, the ties beyond the coarse stage's cap (CoarseResult::tied) are
+//    screened with them.
 //  - Decision: the winner is the counting fix, not refuted by its probes (below), with the
 //    least evidence against it
 //    (unexplained pooled measurements plus its discriminating predictions not found; ties:

@@ -209,8 +209,8 @@ TEST(Disambiguation, FeatureDecidesTheCorridor) {
 // A tie the coarse stage's cap left out (CoarseResult::tied) is screened with the kept
 // hypotheses: in the corridor with its feature, a coarse result that kept only the copy one
 // pitch along (max_hypotheses 1) and lists the truth as a tie. The copy's fine stage and the
-// pool put the truth in competition, its trial is run and it wins; without the tie listed
-// no trial comes near the truth.
+// pool put the truth in competition, its trial is run and it wins; without a counting fix
+// the tie is not tried; without the tie listed no trial comes near the truth.
 TEST(Disambiguation, ATieBeyondTheCapIsTried) {
   const std::uint64_t seed = verge::test::TestSeed(45);
   SCOPED_TRACE(verge::test::SeedTrace(seed));
@@ -239,6 +239,21 @@ TEST(Disambiguation, ATieBeyondTheCapIsTried) {
   EXPECT_EQ(w.hypothesis, 1);  // HypothesisAt(coarse, 1): the tie
   EXPECT_EQ(d.rival, -1);
   EXPECT_LT(PoseDifference(w.fix.world_T_robot, kCorridorTruth).translation_m, 0.005);
+
+  // Without a counting fix the ties are not tried: a kept hypothesis 5 m above the
+  // corridor (nothing to see) and no fix from the guess.
+  {
+    CoarseResult nothing = coarse;
+    nothing.hypotheses[0].world_T_robot =
+        PoseFromTangent(kCorridorTruth, (Vec6() << 0.0, 0.0, 5.0, 0.0, 0.0, 0.0).finished());
+    std::vector<PooledObservation> pooled_nothing;
+    const LocalizerContext c3 = MakeContext(test::Corridor(true), kCorridorTruth, seed, options);
+    const Disambiguation d3 = Disambiguate(c3, kCorridorGuess, DiagonalCovariance(6.0, 0.5),
+                                           LocalizationSummary{}, 0, nothing, &pooled_nothing);
+    EXPECT_EQ(d3.winner, -1);
+    ASSERT_EQ(d3.trials.size(), 1u);
+    EXPECT_EQ(d3.trials[0].hypothesis, 0);
+  }
 
   coarse.tied.clear();
   const LocalizerContext c2 = MakeContext(test::Corridor(true), kCorridorTruth, seed, options);

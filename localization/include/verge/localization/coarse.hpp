@@ -133,8 +133,8 @@ struct CoarseResult {
   std::vector<CoarseHypothesis> hypotheses;
   // The distinct hypotheses beyond max_hypotheses with as many inliers as the best (the
   // other copies of a periodic or symmetric structure that the cap left out), in the same
-  // order. The head does not try them from here; the localiser refits them on what it
-  // measured and tries one that explains that as well as its best fix (localizer.hpp).
+  // order. Once a fix counts the localiser tries a tie that, on the measurements pooled by
+  // then, may explain as much as that fix (localizer.hpp).
   std::vector<CoarseHypothesis> tied;
   std::string message;
 };

@@ -22,7 +22,8 @@
 //     solution fails); DEGRADED when the pose is poorly determined (rank-deficient or wide
 //     covariance); OK otherwise.
 //  5. when the guess is too poor for the fine windows, or the fine stage found no usable fix:
-//     the coarse stage (coarse.hpp), the fine stage from each of its hypotheses, active
+//     the coarse stage (coarse.hpp), the fine stage from each of its hypotheses (and, once
+//     a fix counts, from the ties beyond its cap that may explain as much), active
 //     probing of the junctions that tell the fixes apart, and the verdict (a fix is OK only
 //     when clearly better than every distinct alternative).
 // The stages live in localization/src (stage_context.hpp, fine_stage.hpp, coarse_stage.hpp,
