@@ -658,7 +658,32 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
         MergeShards({shards[0], other}, files);
       },
       ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'check_lines'")));
-  // The plan, the recovery sigmas and the line test go through the shard file.
+  other = shards[1];
+  other.options.model_tolerance = localization::ModelTolerance{0.003, DegToRad(0.2)};
+  EXPECT_THAT(
+      [&] {
+        MergeShards({shards[0], other}, files);
+      },
+      ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'model_tolerance'")));
+  other = shards[1];
+  other.options.as_built = simulation::AsBuiltSpec{};
+  EXPECT_THAT(
+      [&] {
+        MergeShards({shards[0], other}, files);
+      },
+      ::testing::ThrowsMessage<Error>(::testing::HasSubstr("option 'as_built'")));
+  // The plan, the recovery sigmas, the line test, the as-built world and the model tolerance
+  // go through the shard file.
+  other.options.check_lines = true;
+  other.options.model_tolerance = localization::ModelTolerance{0.003, DegToRad(0.2)};
+  simulation::AsBuiltSpec as_built;
+  as_built.part_shift_sigma_m = 0.002;
+  as_built.part_rotation_sigma_rad = DegToRad(0.1);
+  as_built.seed = 77;
+  as_built.parts.push_back({3, Vec3(0.01, -0.02, 0.0), Vec3(0.0, 0.0, DegToRad(0.5)), false});
+  as_built.parts.push_back({5, Vec3::Zero(), Vec3::Zero(), true});
+  as_built.extra.push_back({Vec3(0.1, 0.2, 0.0), Vec3(0.3, 0.4, 0.5)});
+  other.options.as_built = as_built;
   other.options.plan = localization::VisitPlan::kPerSecond;
   other.options.lost_sigma_translation_m = 2.0;
   other.options.lost_sigma_rotation_rad = DegToRad(45.0);
@@ -671,6 +696,37 @@ TEST(BenchShards, MergedShardsEqualTheUnshardedRun) {
   EXPECT_EQ(read.lost_sigma_translation_m, 2.0);
   EXPECT_NEAR(read.lost_sigma_rotation_rad, DegToRad(45.0), 1e-15);
   EXPECT_NEAR(read.lost_sigma_tilt_rad, DegToRad(3.0), 1e-15);
+  ASSERT_TRUE(read.model_tolerance.has_value());
+  EXPECT_EQ(read.model_tolerance->part_shift_sigma_m, 0.003);
+  EXPECT_EQ(read.model_tolerance->part_rotation_sigma_rad, DegToRad(0.2));
+  ASSERT_TRUE(read.as_built.has_value());
+  EXPECT_EQ(read.as_built->part_shift_sigma_m, 0.002);
+  EXPECT_EQ(read.as_built->part_rotation_sigma_rad, DegToRad(0.1));
+  EXPECT_EQ(read.as_built->seed, 77u);
+  ASSERT_EQ(read.as_built->parts.size(), 2u);
+  EXPECT_EQ(read.as_built->parts[0].part, 3);
+  EXPECT_EQ(read.as_built->parts[0].shift_m, Vec3(0.01, -0.02, 0.0));
+  EXPECT_EQ(read.as_built->parts[0].rotation_rad, Vec3(0.0, 0.0, DegToRad(0.5)));
+  EXPECT_TRUE(read.as_built->parts[1].missing);
+  ASSERT_EQ(read.as_built->extra.size(), 1u);
+  EXPECT_EQ(read.as_built->extra[0].max_m, Vec3(0.3, 0.4, 0.5));
+  EXPECT_FALSE(ReadShard(files[0]).options.as_built.has_value());  // unset: the scene's
+  // A bad as-built sigma in a shard file is named with the file and the field.
+  Json edited;
+  {
+    std::ifstream in(planned);
+    in >> edited;
+  }
+  edited["options"]["as_built"]["part_shift_sigma_m"] = -1.0;
+  const std::string bad_shard = dir + "/bad_as_built.json";
+  {
+    std::ofstream out(bad_shard);
+    out << edited.dump();
+  }
+  EXPECT_THAT([&] { ReadShard(bad_shard); },
+              ::testing::ThrowsMessage<Error>(::testing::AllOf(
+                  ::testing::HasSubstr(bad_shard), ::testing::HasSubstr("'as_built'"),
+                  ::testing::HasSubstr("part_shift_sigma_m"))));
   BenchOptions bad = o;
   bad.lost_sigma_translation_m = -1.0;
   EXPECT_THAT([&] { bad.Validate(); },

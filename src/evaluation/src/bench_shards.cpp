@@ -83,6 +83,80 @@ localization::Method MethodFrom(const std::string& name, const std::string& wher
   }
 }
 
+// BenchOptions::as_built and ::model_tolerance: null when unset (the scene's); angles in
+// radians (exact).
+Json AsBuiltJson(const std::optional<simulation::AsBuiltSpec>& a) {
+  if (!a) return Json(nullptr);
+  Json parts = Json::array();
+  for (const simulation::PartDeviation& d : a->parts)
+    parts.push_back(Json{{"part", d.part},
+                         {"shift_m", Vector<3>(d.shift_m)},
+                         {"rotation_rad", Vector<3>(d.rotation_rad)},
+                         {"missing", d.missing}});
+  Json extra = Json::array();
+  for (const simulation::ExtraBox& b : a->extra)
+    extra.push_back(Json{{"min_m", Vector<3>(b.min_m)}, {"max_m", Vector<3>(b.max_m)}});
+  return Json{{"part_shift_sigma_m", Num(a->part_shift_sigma_m)},
+              {"part_rotation_sigma_rad", Num(a->part_rotation_sigma_rad)},
+              {"seed", a->seed},
+              {"parts", parts},
+              {"extra", extra}};
+}
+Json ModelToleranceJson(const std::optional<localization::ModelTolerance>& t) {
+  if (!t) return Json(nullptr);
+  return Json{{"part_shift_sigma_m", Num(t->part_shift_sigma_m)},
+              {"part_rotation_sigma_rad", Num(t->part_rotation_sigma_rad)}};
+}
+Vec3 Vec3From(const Json& j, const std::string& source, const char* key) {
+  Vec3 v;
+  MatrixFrom(At(j, source, key), source, key, &v);
+  return v;
+}
+const Json& ArrayAt(const Json& j, const std::string& source, const char* key) {
+  const Json& v = At(j, source, key);
+  VERGE_THROW_IF(!v.is_array(), source << ": '" << key << "' must be an array");
+  return v;
+}
+std::optional<simulation::AsBuiltSpec> AsBuiltFrom(const Json& j, const std::string& src) {
+  if (j.is_null()) return std::nullopt;
+  simulation::AsBuiltSpec a;
+  a.part_shift_sigma_m = D(j, src, "part_shift_sigma_m");
+  a.part_rotation_sigma_rad = D(j, src, "part_rotation_sigma_rad");
+  const Json& seed = At(j, src, "seed");
+  VERGE_THROW_IF(!seed.is_number_unsigned(), src << ": 'seed' must be a non-negative integer");
+  a.seed = seed.get<std::uint64_t>();
+  const Json& parts = ArrayAt(j, src, "parts");
+  for (size_t i = 0; i < parts.size(); ++i) {
+    const std::string where = src + "/parts/" + std::to_string(i);
+    simulation::PartDeviation d;
+    d.part = I(parts[i], where, "part");
+    d.shift_m = Vec3From(parts[i], where, "shift_m");
+    d.rotation_rad = Vec3From(parts[i], where, "rotation_rad");
+    d.missing = B(parts[i], where, "missing");
+    a.parts.push_back(d);
+  }
+  const Json& extra = ArrayAt(j, src, "extra");
+  for (size_t i = 0; i < extra.size(); ++i) {
+    const std::string where = src + "/extra/" + std::to_string(i);
+    a.extra.push_back({Vec3From(extra[i], where, "min_m"), Vec3From(extra[i], where, "max_m")});
+  }
+  a.Validate(src);
+  return a;
+}
+std::optional<localization::ModelTolerance> ModelToleranceFrom(const Json& j,
+                                                               const std::string& src) {
+  if (j.is_null()) return std::nullopt;
+  localization::ModelTolerance t;
+  t.part_shift_sigma_m = D(j, src, "part_shift_sigma_m");
+  t.part_rotation_sigma_rad = D(j, src, "part_rotation_sigma_rad");
+  try {
+    t.Validate();
+  } catch (const Error& e) {
+    throw Error(src + ": " + e.what());
+  }
+  return t;
+}
+
 Json OptionsJson(const BenchOptions& o) {
   return Json{{"scene", o.scene_path},
               {"sequence", o.sequence_path},
@@ -105,6 +179,8 @@ Json OptionsJson(const BenchOptions& o) {
               {"lost_sigma_rotation_deg", Num(RadToDecimalDeg(o.lost_sigma_rotation_rad))},
               {"lost_sigma_tilt_deg", Num(RadToDecimalDeg(o.lost_sigma_tilt_rad))},
               {"check_lines", o.check_lines},
+              {"as_built", AsBuiltJson(o.as_built)},
+              {"model_tolerance", ModelToleranceJson(o.model_tolerance)},
               {"gate_translation_m", Num(o.gate_translation_m)},
               {"gate_rotation_deg", Num(RadToDecimalDeg(o.gate_rotation_rad))},
               {"false_accept_probability", Num(o.false_accept_probability)},
@@ -147,6 +223,9 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   if (j.contains("lost_sigma_tilt_deg"))
     o.lost_sigma_tilt_rad = DegToRad(D(j, src, "lost_sigma_tilt_deg"));
   if (j.contains("check_lines")) o.check_lines = B(j, src, "check_lines");
+  if (j.contains("as_built")) o.as_built = AsBuiltFrom(j.at("as_built"), src + ": 'as_built'");
+  if (j.contains("model_tolerance"))
+    o.model_tolerance = ModelToleranceFrom(j.at("model_tolerance"), src + ": 'model_tolerance'");
   if (j.contains("plan")) {
     try {
       o.plan = localization::ParseVisitPlan(S(j, src, "plan"));
