@@ -55,6 +55,11 @@ const Json& At(const Json& j, const std::string& source, const char* key) {
   VERGE_THROW_IF(!j.is_object() || !j.contains(key), source << ": missing '" << key << "'");
   return j.at(key);
 }
+const Json& ArrayAt(const Json& j, const std::string& source, const char* key) {
+  const Json& v = At(j, source, key);
+  VERGE_THROW_IF(!v.is_array(), source << ": '" << key << "' must be an array");
+  return v;
+}
 double D(const Json& j, const std::string& source, const char* key) {
   return NumFrom(At(j, source, key), source, key);
 }
@@ -112,11 +117,6 @@ Vec3 Vec3From(const Json& j, const std::string& source, const char* key) {
   MatrixFrom(At(j, source, key), source, key, &v);
   return v;
 }
-const Json& ArrayAt(const Json& j, const std::string& source, const char* key) {
-  const Json& v = At(j, source, key);
-  VERGE_THROW_IF(!v.is_array(), source << ": '" << key << "' must be an array");
-  return v;
-}
 std::optional<simulation::AsBuiltSpec> AsBuiltFrom(const Json& j, const std::string& src) {
   if (j.is_null()) return std::nullopt;
   simulation::AsBuiltSpec a;
@@ -127,7 +127,7 @@ std::optional<simulation::AsBuiltSpec> AsBuiltFrom(const Json& j, const std::str
   a.seed = seed.get<std::uint64_t>();
   const Json& parts = ArrayAt(j, src, "parts");
   for (size_t i = 0; i < parts.size(); ++i) {
-    const std::string where = src + "/parts/" + std::to_string(i);
+    const std::string where = src + ": parts[" + std::to_string(i) + "]";
     simulation::PartDeviation d;
     d.part = I(parts[i], where, "part");
     d.shift_m = Vec3From(parts[i], where, "shift_m");
@@ -137,7 +137,7 @@ std::optional<simulation::AsBuiltSpec> AsBuiltFrom(const Json& j, const std::str
   }
   const Json& extra = ArrayAt(j, src, "extra");
   for (size_t i = 0; i < extra.size(); ++i) {
-    const std::string where = src + "/extra/" + std::to_string(i);
+    const std::string where = src + ": extra[" + std::to_string(i) + "]";
     a.extra.push_back({Vec3From(extra[i], where, "min_m"), Vec3From(extra[i], where, "max_m")});
   }
   a.Validate(src);
@@ -193,8 +193,7 @@ BenchOptions OptionsFrom(const Json& j, const std::string& src) {
   BenchOptions o;
   o.scene_path = S(j, src, "scene");
   o.sequence_path = S(j, src, "sequence");
-  const Json& methods = At(j, src, "methods");
-  VERGE_THROW_IF(!methods.is_array(), src << ": 'methods' must be an array");
+  const Json& methods = ArrayAt(j, src, "methods");
   o.methods.clear();
   for (const Json& m : methods) {
     VERGE_THROW_IF(!m.is_string(), src << ": 'methods' must hold strings");
@@ -402,8 +401,7 @@ BenchResult ShardFromJson(const Json& j, const std::string& src) {
   r.options.Validate();
   r.threads_used = I(j, src, "threads_used");
   r.wall_time_s = D(j, src, "wall_time_s");
-  const Json& fixes = At(j, src, "fixes");
-  VERGE_THROW_IF(!fixes.is_array(), src << ": 'fixes' must be an array");
+  const Json& fixes = ArrayAt(j, src, "fixes");
   const TrialRange range =
       ShardTrials(r.options.trials, r.options.shard_index, r.options.shard_count);
   for (size_t i = 0; i < fixes.size(); ++i) {
